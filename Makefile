@@ -1,0 +1,34 @@
+# Thin front end. Every target installs what is missing first (make deps).
+PY      := .venv/bin/python
+NP      ?= 2
+BUILD   := build
+STAMPS  := .stamps
+
+.PHONY: all deps build test paper bench bench-styles stress clean
+all: build
+
+deps:
+	@./tools/deps.sh
+
+$(BUILD)/lmp: deps $(wildcard lammps_plugin/src/*) lammps_plugin/CMakeLists.txt
+	@cmake -S lammps_plugin -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	@cmake --build $(BUILD) -j 2 -- --no-print-directory
+
+build: $(BUILD)/lmp
+
+test: build
+	$(PY) -m pytest -q tests
+
+paper: build
+	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force
+
+bench: bench-styles
+
+bench-styles: build
+	$(PY) -m benchmarks.styles --out docs/benchmarks.md
+
+stress: build
+	$(PY) -m pytest -q -m stress tests
+
+clean:
+	rm -rf $(BUILD) results .pytest_cache

@@ -1,0 +1,36 @@
+#!/bin/sh
+# Install what the project needs when it is missing; quiet and idempotent.
+# System packages come from Debian (apt-get), Python packages go into .venv.
+set -eu
+cd "$(dirname "$0")/.."
+
+APT_PACKAGES="lammps liblammps-dev python3-lammps openmpi-bin libopenmpi-dev \
+libfmt-dev g++ make cmake python3 python3-venv python3-dev"
+
+missing=""
+for pkg in $APT_PACKAGES; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" \
+        || missing="$missing $pkg"
+done
+if [ -n "$missing" ]; then
+    echo "deps: installing Debian packages:$missing"
+    if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing >/dev/null
+fi
+
+# The venv uses Debian's python3, the interpreter python3-lammps is built for.
+VENV=.venv
+STAMP=$VENV/.requirements.sha
+want=$(sha256sum requirements.txt | cut -d' ' -f1)
+if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
+    echo "deps: creating Python environment in $VENV"
+    /usr/bin/python3 -m venv $VENV
+    $VENV/bin/python -m pip install -q --upgrade pip
+    $VENV/bin/python -m pip install -q -r requirements.txt
+    echo "$want" > $STAMP
+fi
+# Debian's `lammps` Python module: link it into the venv (it is pure Python
+# over ctypes and loads Debian's liblammps).
+site=$($VENV/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+[ -e "$site/lammps" ] || ln -s /usr/lib/python3/dist-packages/lammps "$site/lammps"
