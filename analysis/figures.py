@@ -1,0 +1,203 @@
+"""Figures of one run (matplotlib, object-oriented API, Agg canvas, PNG).
+
+Each ``plot_*`` function draws on axes it is given, so the single figures
+and the one-page sheet share the drawing code. No pyplot state is used.
+PNG files carry no time stamp, so the same run gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .io import atomic_write_bytes
+
+__all__ = [
+    "new_figure", "save_figure",
+    "plot_energy", "plot_speeds", "plot_mass", "plot_azimuth", "plot_elevation", "plot_speed_mass",
+    "write_figures", "write_sheet",
+]
+
+DPI = 110
+
+
+def new_figure(figsize=(6.0, 4.2)):
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig, path, dpi=DPI):
+    """Render ``fig`` to PNG at ``path`` atomically (no time stamp)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_energy(ax, thermo, e0):
+    """Kinetic (and total) energy over the initial total energy vs time.
+
+    ``e0 = ke + pe`` at step 0 (MODEL.md section 4, Figure 1 of the source).
+    """
+    t_ms = thermo["time_s"].to_numpy() * 1e3
+    ax.plot(t_ms, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / $E_0$")
+    etot = thermo["ke_J"].to_numpy() + thermo["pe_J"].to_numpy()
+    ax.plot(t_ms, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / $E_0$")
+    ax.set_xlabel("time t (ms)")
+    ax.set_ylabel("energy / initial total energy $E_0$ (-)")
+    ax.set_ylim(bottom=0)
+    ax.set_xlim(left=0)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title("energy history")
+
+
+def plot_speeds(ax, catalog):
+    """Histogram of fragment centre-of-mass speeds."""
+    s = catalog["speed_m_s"].to_numpy()
+    edges = np.linspace(0.0, max(float(s.max()), 1e-12) * 1.0001, 31)
+    ax.hist(s, bins=edges, color="C0", edgecolor="white", lw=0.3)
+    med = float(np.median(s))
+    ax.axvline(med, color="k", ls="--", lw=1, label=f"median {med:.3g} m/s")
+    ax.set_xlabel("fragment speed (m/s, centre-of-mass frame)")
+    ax.set_ylabel("number of fragments")
+    ax.legend(fontsize=8)
+    ax.set_title("ejection speeds")
+
+
+def plot_mass(ax, catalog, fit=None, element_mass=None):
+    """Cumulative number of fragments N(>= m) vs m, log-log, with the fit.
+
+    The fit line is the truncated discrete power law of
+    :mod:`analysis.powerlaw` over its range, drawn as the cumulative count it
+    predicts (plus the fragments above the range).
+    """
+    m = np.sort(catalog["mass_kg"].to_numpy())
+    values, first = np.unique(m, return_index=True)
+    n_ge = len(m) - first
+    ax.step(values, n_ge, where="post", color="C0", lw=1)
+    ax.plot(values, n_ge, "o", ms=3, color="C0", label="fragments")
+    if fit is not None and element_mass is not None:
+        n = np.arange(fit.n_min, fit.n_max + 1)
+        sizes = catalog["n_elements"].to_numpy()
+        above = int(np.sum(sizes > fit.n_max))
+        model = above + fit.n_fit * fit.survival(n)
+        ax.plot(n * element_mass, model, color="C3", lw=1.5,
+                label=f"fit $N(\\geq m) \\propto m^{{-{fit.exponent:.2f} \\pm {fit.exponent_err:.2f}}}$")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("fragment mass m (kg)")
+    ax.set_ylabel("number of fragments N(>= m)")
+    ax.legend(fontsize=8)
+    ax.set_title("cumulative mass distribution")
+
+
+def plot_azimuth(ax, catalog):
+    """Histogram of fragment azimuths (xy plane, from +x)."""
+    ax.hist(catalog["azimuth_deg"].to_numpy(), bins=np.arange(-180, 181, 10), color="C2", edgecolor="white", lw=0.3)
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(np.arange(-180, 181, 60))
+    ax.set_xlabel("azimuth of velocity in xy plane, from +x (deg)")
+    ax.set_ylabel("number of fragments")
+    ax.set_title("azimuth")
+
+
+def plot_elevation(ax, catalog):
+    """Histogram of fragment elevations (from the xy plane)."""
+    ax.hist(catalog["elevation_deg"].to_numpy(), bins=np.arange(-90, 91, 10), color="C4", edgecolor="white", lw=0.3)
+    ax.set_xlim(-90, 90)
+    ax.set_xticks(np.arange(-90, 91, 30))
+    ax.set_xlabel("elevation of velocity from xy plane (deg)")
+    ax.set_ylabel("number of fragments")
+    ax.set_title("elevation")
+
+
+def plot_speed_mass(ax, catalog):
+    """Fragment speed vs mass, log-log (fragments at rest are not shown)."""
+    m = catalog["mass_kg"].to_numpy()
+    s = catalog["speed_m_s"].to_numpy()
+    ok = s > 0
+    ax.scatter(m[ok], s[ok], s=10, color="C0", alpha=0.7, lw=0)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("fragment mass (kg)")
+    ax.set_ylabel("fragment speed (m/s)")
+    ax.set_title("speed vs mass")
+
+
+def _angles_figure(catalog):
+    fig = new_figure((10.0, 4.0))
+    a1, a2 = fig.subplots(1, 2)
+    plot_azimuth(a1, catalog)
+    plot_elevation(a2, catalog)
+    fig.tight_layout()
+    return fig
+
+
+def write_figures(run_dir, thermo, e0, catalog, fit, element_mass):
+    """Write the five figures of a run; returns their file names."""
+    out = {}
+
+    def one(name, draw):
+        fig = new_figure()
+        draw(fig.add_subplot())
+        fig.tight_layout()
+        save_figure(fig, run_dir / name)
+        out[name] = name
+
+    one("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0))
+    one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
+    one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
+    save_figure(_angles_figure(catalog), run_dir / "fig_angles.png")
+    out["fig_angles.png"] = "fig_angles.png"
+    one("fig_speed_mass.png", lambda ax: plot_speed_mass(ax, catalog))
+    return sorted(out)
+
+
+def _summary_text(summary):
+    pl = summary["mass_power_law"]
+    if pl.get("exponent") is not None:
+        pl_text = (f"{pl['exponent']:.2f} +/- {pl['uncertainty']:.2f}\n"
+                   f"  over {pl['n_min_elements']}..{pl['n_max_elements']} elements "
+                   f"({pl['n_fragments_fit']} fragments)")
+    else:
+        pl_text = f"no fit ({pl.get('reason', '')})"
+    sizes = summary["n_by_size"]
+    small = ", ".join(f"{k}:{v}" for k, v in list(sizes.items())[:8])
+    lines = [
+        f"elements            {summary['n_elements']}",
+        f"fragments           {summary['n_fragments']}",
+        f"largest / total     {summary['largest_fraction']:.3f}",
+        f"second / total      {summary['second_fraction']:.3f}",
+        f"by size (n:count)   {small}{' ...' if len(sizes) > 8 else ''}",
+        f"median speed        {summary['median_speed_m_s']:.3g} m/s",
+        f"90th pct speed      {summary['speed_p90_m_s']:.3g} m/s",
+        f"final KE / E0       {summary['kinetic_energy_ratio_final']:.3f}",
+        f"bonds               {summary['bonds_initial']} initial, {summary['bonds_broken']} broken",
+        f"N(>=m) exponent     {pl_text}",
+        f"steps               {summary['steps']}",
+        f"wall time           {summary['wall_time_s']:.1f} s" if summary["wall_time_s"] is not None
+        else "wall time           n/a",
+    ]
+    return "\n".join(lines)
+
+
+def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass):
+    """One PNG page: the five figures and the summary numbers."""
+    fig = new_figure((18.0, 9.5))
+    gs = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 0.95])
+    plot_energy(fig.add_subplot(gs[0, 0]), thermo, e0)
+    plot_mass(fig.add_subplot(gs[0, 1]), catalog, fit, element_mass)
+    plot_speed_mass(fig.add_subplot(gs[0, 2]), catalog)
+    plot_speeds(fig.add_subplot(gs[1, 0]), catalog)
+    plot_azimuth(fig.add_subplot(gs[1, 1]), catalog)
+    plot_elevation(fig.add_subplot(gs[1, 2]), catalog)
+    tax = fig.add_subplot(gs[:, 3])
+    tax.axis("off")
+    tax.text(0.0, 1.0, _summary_text(summary), va="top", ha="left", family="monospace", fontsize=10,
+             transform=tax.transAxes)
+    fig.suptitle(title, fontsize=14)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=90)

@@ -1,0 +1,255 @@
+"""Fragments: connected components of the graph of surviving bonds.
+
+The Python clustering here is the reference for fragments. LAMMPS's own
+``compute fragment/atom`` (in the Debian LAMMPS this project builds on)
+follows the special-bond lists, not the bond types, so it does not see bonds
+broken by a bond style (``bond_style harmonic/break`` marks a broken bond by
+its type, the special lists keep it); it would report the unbroken bodies.
+It is therefore not used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from MDAnalysis.analysis.base import Results
+
+__all__ = ["find_fragments", "FragmentAnalysis", "CATALOG_COLUMNS", "fragments_after_breaks"]
+
+#: Columns of ``fragments.csv``, in order.
+CATALOG_COLUMNS = [
+    "fragment_id", "n_elements", "mass_kg",
+    "x_m", "y_m", "z_m",
+    "vx_m_s", "vy_m_s", "vz_m_s",
+    "speed_m_s", "azimuth_deg", "elevation_deg",
+    "first_atom_id",
+]
+
+
+def find_fragments(n_atoms, pairs, masses=None):
+    """Label each element with its fragment.
+
+    A fragment is a connected component of the undirected graph whose nodes
+    are the elements and whose edges are the surviving bonds; an element
+    with no surviving bond is a fragment of one.
+
+    Parameters
+    ----------
+    n_atoms : int
+        Number of elements N.
+    pairs : array_like, shape (M, 2)
+        Bonds as 0-based element indices (duplicates allowed).
+    masses : array_like, shape (N,), optional
+        Used to order fragments of equal size (heavier first).
+
+    Returns
+    -------
+    labels : ndarray, shape (N,), int
+        Fragment index of each element, ``0 .. n_fragments-1``; fragments
+        are numbered by decreasing number of elements, then decreasing mass,
+        then increasing index of their first element, so the numbering does
+        not depend on the order of the bonds.
+    sizes : ndarray, shape (n_fragments,), int
+        Number of elements in each fragment.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    if len(pairs) and (pairs.min() < 0 or pairs.max() >= n_atoms):
+        raise ValueError(f"bond index out of range 0..{n_atoms - 1}")
+    graph = coo_matrix(
+        (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n_atoms, n_atoms)
+    ).tocsr()
+    n_frag, raw = connected_components(graph, directed=False)
+    sizes = np.bincount(raw, minlength=n_frag)
+    first = np.full(n_frag, n_atoms, dtype=np.int64)
+    np.minimum.at(first, raw, np.arange(n_atoms))
+    frag_mass = np.bincount(raw, weights=masses, minlength=n_frag) if masses is not None else sizes.astype(float)
+    order = np.lexsort((first, -frag_mass, -sizes))  # last key is primary
+    rank = np.empty(n_frag, dtype=np.int64)
+    rank[order] = np.arange(n_frag)
+    return rank[raw], sizes[order]
+
+
+def _ids_to_index(ids, pairs):
+    """Map atom ids in ``pairs`` (M, 2) to indices into sorted ``ids``."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    idx = np.searchsorted(ids, pairs)
+    idx_c = np.minimum(idx, len(ids) - 1)
+    bad = ids[idx_c] != pairs
+    if bad.any():
+        raise ValueError(f"bond refers to atom id {int(pairs[bad][0])}, which is not in the snapshot")
+    return idx
+
+
+def fragments_after_breaks(ids, initial_bonds, breaks):
+    """Number of fragments the break record implies.
+
+    Parameters
+    ----------
+    ids : array_like, shape (N,)
+        Sorted atom ids.
+    initial_bonds : array_like, shape (M, 2)
+        Bonds at the start (atom ids), e.g. from the data file.
+    breaks : array_like, shape (B, 2)
+        Atom id pairs of the broken bonds (``breaks.txt`` ``id1 id2``).
+
+    Returns
+    -------
+    int
+        Number of connected components of the initial bond graph with the
+        broken bonds removed.
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    bonds = np.sort(np.asarray(initial_bonds, dtype=np.int64).reshape(-1, 2), axis=1)
+    broken = np.sort(np.asarray(breaks, dtype=np.int64).reshape(-1, 2), axis=1)
+    key = bonds[:, 0] * (ids.max() + 1) + bonds[:, 1]
+    kb = broken[:, 0] * (ids.max() + 1) + broken[:, 1]
+    left = bonds[~np.isin(key, kb)]
+    labels, sizes = find_fragments(len(ids), _ids_to_index(ids, left))
+    return len(sizes)
+
+
+class FragmentAnalysis:
+    """Fragment catalog of one snapshot.
+
+    Parameters
+    ----------
+    ids : array_like, shape (N,)
+        Atom ids (any order, unique).
+    masses : array_like, shape (N,)
+        kg.
+    positions : array_like, shape (N, 3)
+        m.
+    velocities : array_like, shape (N, 3)
+        m/s.
+    bonds : array_like, shape (M, 2)
+        Atom ids of each surviving bond.
+
+    Notes
+    -----
+    Positions and velocities are first taken to the centre-of-mass frame of
+    the whole system, :math:`\\mathbf r_i \\to \\mathbf r_i - \\sum_j m_j
+    \\mathbf r_j / M` and the same for :math:`\\mathbf v_i`, whatever frame
+    they were given in. For a fragment :math:`F`:
+
+    .. math::
+
+        M_F = \\sum_{i \\in F} m_i, \\quad
+        \\mathbf R_F = \\frac{1}{M_F} \\sum_{i \\in F} m_i \\mathbf r_i, \\quad
+        \\mathbf V_F = \\frac{1}{M_F} \\sum_{i \\in F} m_i \\mathbf v_i,
+
+    speed :math:`|\\mathbf V_F|`, azimuth :math:`\\operatorname{atan2}(V_y,
+    V_x)` in (-180, 180] degrees (in the xy plane, from +x towards +y) and
+    elevation :math:`\\operatorname{atan2}(V_z, \\sqrt{V_x^2 + V_y^2})` in
+    [-90, 90] degrees (from the xy plane). The direction is that of the
+    fragment's velocity; a fragment at rest has azimuth and elevation 0.
+
+    Examples
+    --------
+    >>> fa = FragmentAnalysis(ids, masses, x, v, bonds).run()
+    >>> fa.results.catalog.head()
+    """
+
+    def __init__(self, ids, masses, positions, velocities, bonds):
+        ids = np.asarray(ids, dtype=np.int64)
+        n = len(ids)
+        order = np.argsort(ids)
+        self.ids = ids[order]
+        if n == 0:
+            raise ValueError("no elements")
+        if np.any(np.diff(self.ids) == 0):
+            raise ValueError("atom ids must be unique")
+        self.masses = self._check(masses, (n,), "masses")[order]
+        self.positions = self._check(positions, (n, 3), "positions")[order]
+        self.velocities = self._check(velocities, (n, 3), "velocities")[order]
+        if np.any(self.masses <= 0):
+            raise ValueError("masses must be positive")
+        self.bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+        self._results = None
+
+    @staticmethod
+    def _check(arr, shape, name):
+        arr = np.asarray(arr, dtype=np.float64)
+        if arr.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contain non-finite values")
+        return arr
+
+    @property
+    def results(self) -> Results:
+        """Results of :meth:`run`.
+
+        Attributes
+        ----------
+        labels : ndarray, shape (N,)
+            ``fragment_id`` of each element (elements in ascending id order,
+            see ``ids``).
+        ids : ndarray, shape (N,)
+        catalog : pandas.DataFrame
+            One row per fragment, columns :data:`CATALOG_COLUMNS`, sorted by
+            ``fragment_id`` (1 = the most elements).
+        n_fragments : int
+        total_mass : float
+            kg.
+        com_position, com_velocity : ndarray, shape (3,)
+            Centre of mass of the whole system in the input frame.
+        momentum : ndarray, shape (3,)
+            Total momentum of the catalog in the centre-of-mass frame
+            (zero up to round-off), kg m/s.
+
+        Raises
+        ------
+        RuntimeError
+            :meth:`run` has not been called.
+        """
+        if self._results is None:
+            raise RuntimeError("FragmentAnalysis: no results yet, call run() first")
+        return self._results
+
+    def run(self) -> "FragmentAnalysis":
+        """Find the fragments and build the catalog. Returns ``self``."""
+        m = self.masses
+        total = m.sum()
+        com_r = m @ self.positions / total
+        com_v = m @ self.velocities / total
+        r = self.positions - com_r
+        v = self.velocities - com_v
+        labels, sizes = find_fragments(len(m), _ids_to_index(self.ids, self.bonds), m)
+        nf = len(sizes)
+        mf = np.bincount(labels, weights=m, minlength=nf)
+        R = np.stack([np.bincount(labels, weights=m * r[:, k], minlength=nf) for k in range(3)], axis=1) / mf[:, None]
+        V = np.stack([np.bincount(labels, weights=m * v[:, k], minlength=nf) for k in range(3)], axis=1) / mf[:, None]
+        speed = np.linalg.norm(V, axis=1)
+        azimuth = np.degrees(np.arctan2(V[:, 1], V[:, 0]))
+        azimuth[azimuth == -180.0] = 180.0
+        elevation = np.degrees(np.arctan2(V[:, 2], np.hypot(V[:, 0], V[:, 1])))
+        first = np.full(nf, np.iinfo(np.int64).max)
+        np.minimum.at(first, labels, self.ids)
+        catalog = pd.DataFrame(
+            {
+                "fragment_id": np.arange(1, nf + 1),
+                "n_elements": sizes,
+                "mass_kg": mf,
+                "x_m": R[:, 0], "y_m": R[:, 1], "z_m": R[:, 2],
+                "vx_m_s": V[:, 0], "vy_m_s": V[:, 1], "vz_m_s": V[:, 2],
+                "speed_m_s": speed,
+                "azimuth_deg": azimuth,
+                "elevation_deg": elevation,
+                "first_atom_id": first,
+            },
+            columns=CATALOG_COLUMNS,
+        )
+        res = Results()
+        res.ids = self.ids
+        res.labels = labels + 1
+        res.catalog = catalog
+        res.n_fragments = nf
+        res.total_mass = float(total)
+        res.com_position = com_r
+        res.com_velocity = com_v
+        res.momentum = mf @ V
+        self._results = res
+        return self

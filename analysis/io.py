@@ -1,0 +1,703 @@
+"""Readers for the files of a run directory, and atomic writers.
+
+Every reader fails with :class:`RunFileError` (a :class:`ValueError`) naming
+the file when the file is truncated or malformed, and with
+:class:`FileNotFoundError` naming the file when it is missing.
+
+Files read (all text, SI units):
+
+``dump.atoms``
+    LAMMPS ``dump custom`` with ``id type mass x y z vx vy vz`` (several
+    snapshots, shrink-wrapped box). Positions and velocities are read with
+    MDAnalysis; see :func:`read_atom_dump`.
+``dump.bonds``
+    LAMMPS ``dump local`` of the surviving bonds (atom id 1, atom id 2, bond
+    type), one snapshot per atom snapshot; see :func:`read_bond_dump`.
+``breaks.txt``
+    The break record, one line ``step time id1 id2 x y z length`` per broken
+    bond; see :func:`read_breaks`.
+``thermo.txt``
+    ``fix print`` history ``step time_s ke_J pe_J etotal_J bonds_left
+    bonds_broken``; see :func:`read_thermo`. :func:`read_log_thermo` reads the
+    thermo table of ``log.lammps`` instead.
+``system.data``
+    LAMMPS data file, ``atom_style bond``; see :func:`read_data_file`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "RunFileError",
+    "AtomTrajectory",
+    "BondSnapshots",
+    "DataFile",
+    "read_atom_dump",
+    "read_bond_dump",
+    "read_breaks",
+    "read_thermo",
+    "read_log_thermo",
+    "read_data_file",
+    "read_json",
+    "atomic_write_bytes",
+    "atomic_write_text",
+]
+
+
+class RunFileError(ValueError):
+    """A file of a run directory is truncated or malformed.
+
+    The message starts with the file's path.
+    """
+
+    def __init__(self, path, problem):
+        self.path = Path(path)
+        super().__init__(f"{path}: {problem}")
+
+
+def _require(path) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: file is missing")
+    return path
+
+
+# --------------------------------------------------------------------------
+# LAMMPS dump files (custom and local): a validating block scanner
+
+
+@dataclass(frozen=True)
+class _DumpBlock:
+    """Header of one snapshot of a LAMMPS text dump."""
+
+    step: int
+    n_rows: int
+    box: np.ndarray  # (3, 2) lo, hi
+    columns: tuple
+    rows: list | None  # the data lines, when kept
+
+
+def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
+    """Walk a LAMMPS text dump snapshot by snapshot, checking its structure.
+
+    Parameters
+    ----------
+    path : Path
+        The dump file.
+    count_item : str
+        ``"NUMBER OF ATOMS"`` (dump custom) or ``"NUMBER OF ENTRIES"``
+        (dump local).
+    rows_item : str
+        ``"ATOMS"`` or ``"ENTRIES"``.
+    keep_rows : callable
+        ``keep_rows(index) -> bool``: keep the data lines of snapshot
+        ``index`` in the returned block.
+
+    Returns
+    -------
+    list of _DumpBlock
+
+    Raises
+    ------
+    RunFileError
+        On a missing item line, a bad number, a snapshot with fewer data
+        lines than announced, or a data line with the wrong number of fields
+        (a file cut in the middle of a line).
+    """
+    blocks = []
+    with open(path, "r") as fh:
+        lineno = 0
+
+        def next_line(what):
+            nonlocal lineno
+            line = fh.readline()
+            lineno += 1
+            if not line:
+                raise RunFileError(path, f"truncated: file ends where {what} was expected (line {lineno})")
+            return line
+
+        def expect_item(name):
+            line = next_line(f"'ITEM: {name}'")
+            if not line.startswith(f"ITEM: {name}"):
+                raise RunFileError(path, f"line {lineno}: expected 'ITEM: {name}', found {line.strip()[:60]!r}")
+            return line
+
+        def read_int(what):
+            line = next_line(what)
+            try:
+                return int(line.split()[0])
+            except (ValueError, IndexError):
+                raise RunFileError(path, f"line {lineno}: expected {what}, found {line.strip()[:60]!r}") from None
+
+        while True:
+            first = fh.readline()
+            lineno += 1
+            if not first:
+                break
+            if not first.strip():
+                continue
+            if not first.startswith("ITEM: TIMESTEP"):
+                raise RunFileError(path, f"line {lineno}: expected 'ITEM: TIMESTEP', found {first.strip()[:60]!r}")
+            step = read_int("a time step number")
+            expect_item(count_item)
+            n_rows = read_int("a row count")
+            expect_item("BOX BOUNDS")
+            box = np.zeros((3, 2))
+            for d in range(3):
+                line = next_line("a box bounds line")
+                try:
+                    box[d] = [float(v) for v in line.split()[:2]]
+                except ValueError:
+                    raise RunFileError(path, f"line {lineno}: bad box bounds {line.strip()[:60]!r}") from None
+            header = expect_item(rows_item)
+            columns = tuple(header.split()[2:])
+            if not columns:
+                raise RunFileError(path, f"line {lineno}: no column names after 'ITEM: {rows_item}'")
+            keep = keep_rows(len(blocks))
+            rows = [] if keep else None
+            for r in range(n_rows):
+                line = fh.readline()
+                lineno += 1
+                if not line or line.startswith("ITEM:"):
+                    raise RunFileError(
+                        path,
+                        f"truncated: snapshot at step {step} announces {n_rows} rows "
+                        f"but has only {r} (line {lineno})",
+                    )
+                if keep:
+                    rows.append(line)
+                elif r == n_rows - 1:
+                    rows_last = line
+            last = rows[-1] if (keep and rows) else (rows_last if n_rows else None)
+            if last is not None and (len(last.split()) != len(columns) or not last.endswith("\n")):
+                raise RunFileError(
+                    path,
+                    f"truncated: last row of the snapshot at step {step} (line {lineno}) "
+                    f"has {len(last.split())} fields, {len(columns)} expected",
+                )
+            blocks.append(_DumpBlock(step, n_rows, box, columns, rows))
+    if not blocks:
+        raise RunFileError(path, "empty: no snapshot found")
+    return blocks
+
+
+def _rows_to_array(path, block, dtype=float):
+    if block.n_rows == 0:
+        return np.zeros((0, len(block.columns)), dtype=dtype)
+    try:
+        arr = np.loadtxt(io.StringIO("".join(block.rows)), dtype=dtype, ndmin=2)
+    except ValueError as exc:
+        raise RunFileError(path, f"snapshot at step {block.step}: unreadable rows ({exc})") from None
+    if arr.shape != (block.n_rows, len(block.columns)):
+        raise RunFileError(path, f"snapshot at step {block.step}: rows do not match the columns {block.columns}")
+    return arr
+
+
+class AtomTrajectory:
+    """Snapshots of a ``dump custom`` file of elements.
+
+    Positions and velocities come from an MDAnalysis ``Universe`` (format
+    ``LAMMPSDUMP``). Two things are handled here because the MDAnalysis 2.7
+    reader does not: it does not read a ``mass`` column (masses are taken
+    from the dump's first snapshot here, or from the data file's ``Masses``
+    section by type when the dump has no ``mass`` column), and it shifts
+    positions so that the box starts at the origin (the box's lower corner,
+    read from the file here, is added back by :meth:`frame`).
+
+    Attributes
+    ----------
+    path : Path
+    universe : MDAnalysis.Universe
+    ids : ndarray, shape (N,)
+        Atom ids, ascending (MDAnalysis sorts each snapshot by id).
+    types : ndarray, shape (N,)
+    masses : ndarray, shape (N,)
+        kg.
+    steps : ndarray, shape (F,)
+        Time step number of each snapshot.
+    box_lo : ndarray, shape (F, 3)
+        Lower corner of each snapshot's (shrink-wrapped) box, m.
+    """
+
+    def __init__(self, path, universe, ids, types, masses, steps, box_lo):
+        self.path = Path(path)
+        self.universe = universe
+        self.ids = ids
+        self.types = types
+        self.masses = masses
+        self.steps = steps
+        self.box_lo = box_lo
+
+    @property
+    def n_atoms(self) -> int:
+        return len(self.ids)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.steps)
+
+    def frame(self, index):
+        """Positions and velocities of snapshot ``index``.
+
+        Returns
+        -------
+        positions : ndarray, shape (N, 3), float64
+            m, in the frame of the simulation box (not yet centre-of-mass).
+        velocities : ndarray, shape (N, 3), float64
+            m/s.
+        """
+        ts = self.universe.trajectory[index]
+        if not ts.has_velocities:
+            raise RunFileError(self.path, "no vx vy vz columns: velocities are needed")
+        positions = ts.positions.astype(np.float64) + self.box_lo[index]
+        return positions, ts.velocities.astype(np.float64)
+
+
+def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
+    """Read a LAMMPS ``dump custom`` file of elements.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``dump.atoms``: columns ``id type mass x y z vx vy vz`` (``mass``
+        optional when ``type_masses`` is given), constant number of atoms.
+    type_masses : dict, optional
+        ``{type: mass_kg}``, used when the dump has no ``mass`` column.
+
+    Returns
+    -------
+    AtomTrajectory
+
+    Raises
+    ------
+    FileNotFoundError
+        The file is missing.
+    RunFileError
+        The file is truncated or malformed, lacks ``id``/``type``/``vx vy vz``,
+        or the number of atoms changes between snapshots.
+    """
+    path = _require(path)
+    blocks = _scan_dump(path, "NUMBER OF ATOMS", "ATOMS", keep_rows=lambda i: i == 0)
+    first = blocks[0]
+    for b in blocks[1:]:
+        if b.n_rows != first.n_rows:
+            raise RunFileError(path, f"number of atoms changes from {first.n_rows} to {b.n_rows} at step {b.step}")
+    cols = first.columns
+    for needed in ("id", "type", "x", "y", "z", "vx", "vy", "vz"):
+        if needed not in cols:
+            raise RunFileError(path, f"column {needed!r} missing from 'ITEM: ATOMS {' '.join(cols)}'")
+    table = _rows_to_array(path, first)
+    ids = table[:, cols.index("id")].astype(np.int64)
+    order = np.argsort(ids)
+    ids = ids[order]
+    if np.any(np.diff(ids) == 0):
+        raise RunFileError(path, "duplicate atom ids in the first snapshot")
+    types = table[order, cols.index("type")].astype(np.int64)
+    if "mass" in cols:
+        masses = table[order, cols.index("mass")].astype(np.float64)
+    elif type_masses is not None:
+        try:
+            masses = np.array([type_masses[int(t)] for t in types], dtype=np.float64)
+        except KeyError as exc:
+            raise RunFileError(path, f"no mass column and no mass for type {exc}") from None
+    else:
+        raise RunFileError(path, "no 'mass' column, and no masses by type were given")
+
+    import MDAnalysis as mda
+
+    with warnings.catch_warnings():
+        # the topology guesser warns that it cannot guess masses from
+        # numeric types; masses come from the dump itself (see above)
+        warnings.simplefilter("ignore")
+        try:
+            universe = mda.Universe(str(path), format="LAMMPSDUMP")
+        except Exception as exc:  # MDAnalysis raises assorted types
+            raise RunFileError(path, f"MDAnalysis cannot read it ({type(exc).__name__}: {exc})") from exc
+    if universe.trajectory.n_frames != len(blocks) or universe.atoms.n_atoms != len(ids):
+        raise RunFileError(path, "MDAnalysis sees a different number of frames or atoms than the file holds")
+    steps = np.array([b.step for b in blocks], dtype=np.int64)
+    box_lo = np.array([b.box[:, 0] for b in blocks])
+    return AtomTrajectory(path, universe, ids, types, masses, steps, box_lo)
+
+
+class BondSnapshots:
+    """Surviving bonds read from a ``dump local`` file.
+
+    Attributes
+    ----------
+    path : Path
+    steps : ndarray, shape (F,)
+        Time step of each snapshot, in file order.
+    table : pandas.DataFrame
+        One row per bond per snapshot, columns ``step, atom1, atom2, btype``
+        (``atom1 < atom2``; a bond listed twice in a snapshot is kept once;
+        rows with ``btype <= 0``, the LAMMPS marker of a broken bond, are
+        dropped).
+    """
+
+    def __init__(self, path, steps, table):
+        self.path = Path(path)
+        self.steps = steps
+        self.table = table
+
+    def at(self, step) -> np.ndarray:
+        """Bonds surviving at ``step``, shape (M, 2), atom ids.
+
+        Raises
+        ------
+        KeyError
+            No snapshot at that step.
+        """
+        if step not in set(self.steps.tolist()):
+            raise KeyError(f"{self.path}: no bond snapshot at step {step} (steps: {self.steps.tolist()})")
+        sub = self.table[self.table["step"] == step]
+        return sub[["atom1", "atom2"]].to_numpy(dtype=np.int64)
+
+
+def read_bond_dump(path) -> BondSnapshots:
+    """Read a LAMMPS ``dump local`` file of bonds.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``dump.bonds``; entries ``atom-id-1 atom-id-2 [bond-type ...]`` (the
+        column names, e.g. ``c_bonds[1] c_bonds[2] c_bonds[3]``, are not
+        used: the first two columns are the atom ids, the third, if any, the
+        bond type).
+
+    Returns
+    -------
+    BondSnapshots
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+    """
+    path = _require(path)
+    blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES", keep_rows=lambda i: True)
+    frames = []
+    for b in blocks:
+        if len(b.columns) < 2:
+            raise RunFileError(path, f"snapshot at step {b.step}: need two atom-id columns, found {b.columns}")
+        arr = _rows_to_array(path, b)
+        pair = np.sort(arr[:, :2].astype(np.int64), axis=1)
+        btype = arr[:, 2].astype(np.int64) if arr.shape[1] > 2 else np.ones(len(arr), dtype=np.int64)
+        keep = btype > 0
+        df = pd.DataFrame({"step": b.step, "atom1": pair[keep, 0], "atom2": pair[keep, 1], "btype": btype[keep]})
+        frames.append(df.drop_duplicates(subset=["atom1", "atom2"]))
+    table = pd.concat(frames, ignore_index=True)
+    table = table.astype({"step": np.int64, "atom1": np.int64, "atom2": np.int64, "btype": np.int64})
+    return BondSnapshots(path, np.array([b.step for b in blocks], dtype=np.int64), table)
+
+
+# --------------------------------------------------------------------------
+# column files: break record and thermo history
+
+BREAK_COLUMNS = ["step", "time", "id1", "id2", "x", "y", "z", "length"]
+
+
+def _read_columns(path, names, comment="#"):
+    """Whitespace-separated table with fixed column names; every row full."""
+    try:
+        df = pd.read_csv(path, sep=r"\s+", comment=comment, header=None, names=names, dtype=float)
+    except pd.errors.EmptyDataError:
+        return pd.DataFrame({n: pd.Series(dtype=float) for n in names})
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise RunFileError(path, f"malformed table ({exc})") from None
+    bad = df.isna().any(axis=1).to_numpy()
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        where = "last row" if first == len(df) - 1 else f"data row {first + 1}"
+        raise RunFileError(path, f"truncated or short {where}: {len(names)} columns expected ({' '.join(names)})")
+    with open(path, "rb") as fh:
+        fh.seek(0, os.SEEK_END)
+        if fh.tell() > 0:
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                raise RunFileError(path, "truncated: the last line has no end of line")
+    return df
+
+
+def read_breaks(path) -> pd.DataFrame:
+    """Read the break record.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``breaks.txt``: two ``#`` comment lines, then one line per broken
+        bond, ``step time id1 id2 x y z length`` (``id1 < id2``; ``x y z``
+        where it broke, ``length`` its length when it broke, SI).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``step, time, id1, id2, x, y, z, length``; ``step``, ``id1``,
+        ``id2`` are integers. Empty (with these columns) when nothing broke.
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+    """
+    path = _require(path)
+    df = _read_columns(path, BREAK_COLUMNS)
+    return df.astype({"step": np.int64, "id1": np.int64, "id2": np.int64})
+
+
+THERMO_REQUIRED = ["step", "time_s", "ke_J", "pe_J"]
+
+
+def read_thermo(path) -> pd.DataFrame:
+    """Read the thermo history written by ``fix print``.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``thermo.txt``: a header line ``# step time_s ke_J pe_J etotal_J
+        bonds_left bonds_broken`` (the names are taken from it), then one
+        row per output step, step 0 included.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One column per header name; at least ``step, time_s, ke_J, pe_J``.
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+        Missing file, no header, a missing required column, a short or
+        non-numeric row, or no rows.
+    """
+    path = _require(path)
+    with open(path) as fh:
+        header = fh.readline()
+    if not header.startswith("#"):
+        raise RunFileError(path, "first line must be the '# step time_s ...' header")
+    names = header.lstrip("#").split()
+    missing = [c for c in THERMO_REQUIRED if c not in names]
+    if missing:
+        raise RunFileError(path, f"header lacks column(s) {missing}: {header.strip()}")
+    df = _read_columns(path, names)
+    if df.empty:
+        raise RunFileError(path, "no data rows")
+    return df.astype({"step": np.int64})
+
+
+_LOG_NAMES = {"Step": "step", "Time": "time_s", "KinEng": "ke_J", "PotEng": "pe_J", "TotEng": "etotal_J"}
+
+
+def read_log_thermo(path) -> pd.DataFrame:
+    """Read the thermo table(s) of a LAMMPS log file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``log.lammps``; thermo output must include ``Step``, ``Time``,
+        ``KinEng`` and ``PotEng`` (``thermo_style custom``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Rows of all run blocks (a block starts at a ``Step ...`` header line
+        and ends at ``Loop time of``), columns renamed ``Step -> step``,
+        ``Time -> time_s``, ``KinEng -> ke_J``, ``PotEng -> pe_J``,
+        ``TotEng -> etotal_J``; a row repeated at the start of a following
+        run is kept once.
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+        Missing file, no thermo block, a block not closed by ``Loop time``
+        (the run did not finish), or a required column missing.
+    """
+    path = _require(path)
+    tables = []
+    names = None
+    rows = []
+    with open(path) as fh:
+        for line in fh:
+            words = line.split()
+            if names is None:
+                if words and words[0] == "Step":
+                    names, rows = words, []
+                continue
+            if line.startswith("Loop time of"):
+                tables.append(pd.DataFrame(rows, columns=names))
+                names = None
+                continue
+            if len(words) == len(names):
+                try:
+                    rows.append([float(w) for w in words])
+                except ValueError:
+                    pass  # warnings interleaved with thermo output
+    if names is not None:
+        raise RunFileError(path, "truncated: a thermo block is not closed by 'Loop time of' (run did not finish)")
+    if not tables:
+        raise RunFileError(path, "no thermo block ('Step ...' header) found")
+    df = pd.concat(tables, ignore_index=True).rename(columns=_LOG_NAMES)
+    missing = [c for c in THERMO_REQUIRED if c not in df.columns]
+    if missing:
+        raise RunFileError(path, f"thermo output lacks {missing} (needs Step Time KinEng PotEng)")
+    df = df.drop_duplicates(subset="step", keep="first").reset_index(drop=True)
+    return df.astype({"step": np.int64})
+
+
+# --------------------------------------------------------------------------
+# LAMMPS data file (atom_style bond)
+
+
+@dataclass
+class DataFile:
+    """What the analysis needs from a LAMMPS data file.
+
+    Attributes
+    ----------
+    n_atoms, n_bonds : int
+        Header counts.
+    type_masses : dict
+        ``{type: mass_kg}`` from the ``Masses`` section.
+    bonds : ndarray, shape (n_bonds, 2)
+        Atom ids of each bond (``Bonds`` section: ``id type atom1 atom2``),
+        smaller id first.
+    bond_types : ndarray, shape (n_bonds,)
+    atom_ids, atom_types : ndarray, shape (n_atoms,)
+        From the ``Atoms`` section (``atom_style bond``: ``id mol type x y
+        z``), ascending id.
+    velocities : ndarray, shape (n_atoms, 3) or None
+        From the ``Velocities`` section (``id vx vy vz``), same order; None
+        when the file has none.
+    """
+
+    n_atoms: int
+    n_bonds: int
+    type_masses: dict
+    bonds: np.ndarray
+    bond_types: np.ndarray
+    atom_ids: np.ndarray
+    atom_types: np.ndarray
+    velocities: np.ndarray | None
+
+    @property
+    def masses(self) -> np.ndarray:
+        """Mass of each atom from its type, shape (n_atoms,), kg."""
+        return np.array([self.type_masses[int(t)] for t in self.atom_types], dtype=np.float64)
+
+
+_DATA_SECTIONS = {
+    "Atoms", "Velocities", "Masses", "Bonds", "Angles", "Dihedrals", "Impropers",
+    "Pair Coeffs", "PairIJ Coeffs", "Bond Coeffs", "Angle Coeffs", "Dihedral Coeffs", "Improper Coeffs",
+}
+
+
+def read_data_file(path) -> DataFile:
+    """Read the header counts, masses and bonds of a LAMMPS data file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``system.data`` (``atom_style bond``).
+
+    Returns
+    -------
+    DataFile
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+        Missing file, missing ``atoms``/``bonds`` header counts, or a
+        ``Bonds`` section with fewer lines than the header announces.
+    """
+    path = _require(path)
+    with open(path) as fh:
+        lines = fh.read().splitlines()
+    counts = {}
+    sections = {}
+    current = None
+    for line in lines[1:]:  # first line is a title
+        text = line.split("#")[0].strip()
+        if not text:
+            continue
+        if text in _DATA_SECTIONS:
+            current = text
+            sections[current] = []
+            continue
+        if current is None:
+            words = text.split()
+            if len(words) == 2 and words[1] in ("atoms", "bonds"):
+                counts[words[1]] = int(words[0])
+        else:
+            sections[current].append(text.split())
+    if "atoms" not in counts:
+        raise RunFileError(path, "header lacks the 'N atoms' line")
+    n_bonds = counts.get("bonds", 0)
+    rows = sections.get("Bonds", [])
+    if len(rows) != n_bonds or any(len(r) < 4 for r in rows):
+        raise RunFileError(path, f"Bonds section has {len(rows)} complete lines, header announces {n_bonds} (truncated?)")
+    arr = np.array([r[:4] for r in rows], dtype=np.int64).reshape(-1, 4)
+    type_masses = {int(r[0]): float(r[1]) for r in sections.get("Masses", [])}
+    atoms = sections.get("Atoms", [])
+    if len(atoms) != counts["atoms"] or any(len(r) < 6 for r in atoms):
+        raise RunFileError(path, f"Atoms section has {len(atoms)} complete lines, header announces "
+                                 f"{counts['atoms']} (truncated?)")
+    a = np.array([r[:3] for r in atoms], dtype=np.int64).reshape(-1, 3)
+    order = np.argsort(a[:, 0])
+    atom_ids, atom_types = a[order, 0], a[order, 2]
+    missing = sorted(set(atom_types.tolist()) - set(type_masses))
+    if missing:
+        raise RunFileError(path, f"Masses section lacks atom type(s) {missing}")
+    velocities = None
+    vel = sections.get("Velocities")
+    if vel is not None:
+        if len(vel) != counts["atoms"] or any(len(r) < 4 for r in vel):
+            raise RunFileError(path, f"Velocities section has {len(vel)} complete lines, "
+                                     f"{counts['atoms']} expected (truncated?)")
+        varr = np.array([r[:4] for r in vel], dtype=np.float64)
+        vorder = np.argsort(varr[:, 0])
+        if not np.array_equal(varr[vorder, 0].astype(np.int64), atom_ids):
+            raise RunFileError(path, "Velocities ids do not match Atoms ids")
+        velocities = varr[vorder, 1:4]
+    return DataFile(counts["atoms"], n_bonds, type_masses, np.sort(arr[:, 2:4], axis=1), arr[:, 1],
+                    atom_ids, atom_types, velocities)
+
+
+def read_json(path) -> dict:
+    """Read a JSON file (``run.json``, ``derived.json``), naming it on error."""
+    path = _require(path)
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise RunFileError(path, f"not valid JSON, truncated? ({exc})") from None
+
+
+# --------------------------------------------------------------------------
+# atomic output
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same
+    directory and :func:`os.replace`, so that ``path`` is never half written."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Text version of :func:`atomic_write_bytes` (UTF-8, ``\\n`` line ends)."""
+    atomic_write_bytes(path, text.encode("utf-8"))

@@ -1,0 +1,135 @@
+"""Pictures of the impact: snapshots and an animated GIF (matplotlib 3D).
+
+Elements are drawn at their positions in the centre-of-mass frame of the
+whole system, coloured by the fragment they belong to at the end of the run
+(so the colour shows where each final fragment came from); elements that end
+as single-element fragments are drawn small and black. LAMMPS ``dump image``
+is not used because the dump files hold everything needed and matplotlib
+needs no rerun. These pictures cost seconds to minutes: they are made only
+when asked for (``pictures=True`` / ``--pictures``).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib import colormaps
+
+from .figures import new_figure, save_figure
+
+__all__ = ["write_snapshots", "write_movie", "frame_positions"]
+
+
+def frame_positions(traj, masses):
+    """Positions of every snapshot in the centre-of-mass frame.
+
+    Returns
+    -------
+    ndarray, shape (F, N, 3)
+        m.
+    """
+    out = np.empty((traj.n_frames, traj.n_atoms, 3))
+    total = masses.sum()
+    for i in range(traj.n_frames):
+        x, _ = traj.frame(i)
+        out[i] = x - masses @ x / total
+    return out
+
+
+def _colours(labels, sizes_of_label):
+    cmap = colormaps["tab20"]
+    rgba = np.array([cmap((lab - 1) % 20) for lab in labels])
+    single = sizes_of_label == 1
+    rgba[single] = (0.0, 0.0, 0.0, 1.0)
+    size = np.where(single, 3.0, 9.0)
+    return rgba, size
+
+
+def _limits(positions):
+    """Half-width of a cube around the origin holding most elements at all
+    times (98th percentile of |coordinate|, so a few fast ejecta do not
+    shrink the bodies to dots)."""
+    per_frame = np.percentile(np.abs(positions).reshape(len(positions), -1), 98, axis=1)
+    return float(per_frame.max()) * 1.05 + 1e-12
+
+
+def _draw(ax, x, rgba, size, half, title):
+    inside = np.all(np.abs(x) <= half, axis=1)
+    ax.scatter(x[inside, 0], x[inside, 1], x[inside, 2], c=rgba[inside], s=size[inside], depthshade=False, lw=0)
+    for setter in (ax.set_xlim, ax.set_ylim, ax.set_zlim):
+        setter(-half, half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (m)", fontsize=8)
+    ax.set_ylabel("y (m)", fontsize=8)
+    ax.set_zlabel("z (m)", fontsize=8)
+    ax.tick_params(labelsize=6)
+    ax.view_init(elev=35, azim=-60)
+    ax.set_title(title, fontsize=9)
+
+
+def _time_label(step, times):
+    t = times.get(int(step))
+    return f"t = {t * 1e3:.3f} ms (step {step})" if t is not None else f"step {step}"
+
+
+def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6):
+    """A grid of 3D snapshots at ``n_panels`` times spread over the run.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (F, N, 3)
+        From :func:`frame_positions`.
+    labels : ndarray, shape (N,)
+        Final fragment id of each element (ascending atom id order).
+    sizes_of_label : ndarray, shape (N,)
+        Number of elements of each element's final fragment.
+    times : dict
+        ``{step: time_s}``.
+    """
+    rgba, size = _colours(labels, sizes_of_label)
+    half = _limits(positions)
+    idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(n_panels, traj.n_frames))).astype(int))
+    ncol = 3
+    nrow = int(np.ceil(len(idx) / ncol))
+    fig = new_figure((4.2 * ncol, 4.0 * nrow))
+    for p, i in enumerate(idx):
+        ax = fig.add_subplot(nrow, ncol, p + 1, projection="3d")
+        _draw(ax, positions[i], rgba, size, half, _time_label(traj.steps[i], times))
+    fig.suptitle("impact snapshots, centre-of-mass frame; colour = fragment at the end of the run (black: single elements)",
+                 fontsize=10)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, wspace=0.1, hspace=0.15)
+    save_figure(fig, path, dpi=90)
+
+
+def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames=120, fps=10):
+    """Animated GIF of the whole run (matplotlib animation, Pillow writer).
+
+    At most ``max_frames`` snapshots, evenly spread; written to a temporary
+    file in the same directory, then renamed.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    rgba, size = _colours(labels, sizes_of_label)
+    half = _limits(positions)
+    idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(max_frames, traj.n_frames))).astype(int))
+    fig = new_figure((5.5, 5.0))
+    ax = fig.add_subplot(projection="3d")
+
+    def update(i):
+        ax.cla()
+        _draw(ax, positions[i], rgba, size, half, _time_label(traj.steps[i], times))
+        return ()
+
+    anim = FuncAnimation(fig, update, frames=list(idx), blit=False)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=80)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
