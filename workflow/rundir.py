@@ -1,0 +1,172 @@
+"""Writing a run directory: scene copy, derivation, data file and settings.
+
+Layout (what the deck and the analysis rely on): scene.toml, derived.json,
+derivation.txt, system.data, settings.in, impact.in; the run adds log.lammps,
+thermo.txt, dump.atoms, dump.bonds, breaks.txt, final.restart, run.json.
+"""
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+import shutil
+
+import numpy as np
+
+from .assemble import build_system
+from .datafile import write_data
+from .derive import derive_materials
+from .errors import SceneError
+from .numerics import choose_numerics
+from .scene import load_scene
+
+REPO = Path(__file__).resolve().parent.parent
+DECK = REPO / "inputs" / "impact.in"
+GENERATED = ("scene.toml", "derived.json", "derivation.txt", "system.data",
+             "settings.in", "impact.in")
+PRODUCED = ("log.lammps", "thermo.txt", "dump.atoms", "dump.bonds",
+            "breaks.txt", "final.restart", "run.json")
+RUN_FILES = GENERATED + PRODUCED
+
+
+@dataclass
+class Generated:
+    """What ``generate`` made: the scene, its derivations and the system."""
+    out: Path
+    scene: object
+    materials: dict
+    placed: list
+    snapshot: object
+    numerics: object
+    derived: dict
+
+
+def prepare_out(out, force=False):
+    """Create ``out``; refuse if it already holds a run, unless ``force``
+    (then only the run files listed in RUN_FILES are removed)."""
+    out = Path(out)
+    if any(c.isspace() for c in str(out.resolve())):
+        raise SceneError(f"--out {out}: LAMMPS cannot use a path with spaces")
+    if out.exists() and not out.is_dir():
+        raise SceneError(f"--out {out}: exists and is not a directory")
+    present = [f for f in RUN_FILES if (out / f).exists()]
+    if present and not force:
+        raise SceneError(f"--out {out}: already holds a run ({', '.join(present)});"
+                         " use --force to replace it, or another directory")
+    out.mkdir(parents=True, exist_ok=True)
+    for f in present:
+        (out / f).unlink()
+    return out
+
+
+def _derived_dict(scene, materials, placed, snap, num):
+    bodies = {}
+    for b in placed:
+        sel = snap.types == b.index
+        m = float(snap.masses[sel].sum())
+        com = snap.masses[sel] @ snap.positions[sel] / m
+        vcom = snap.masses[sel] @ snap.velocities[sel] / m
+        bodies[b.name] = dict(
+            type=b.index, material=b.material.name, elements=list(b.n),
+            count=int(sel.sum()), mass=m,
+            size=[n * b.material.l0 for n in b.n],
+            bonds_lattice=b.nbonds_lattice, flaws=b.nflaws,
+            bonds=int(len(b.bonds)), orientation_matrix=b.rotation.tolist(),
+            center=com.tolist(), velocity=vcom.tolist(), **b.info)
+    ke = snap.kinetic_energy()
+    out = dict(
+        units="si", title=scene.title,
+        materials={n: m.as_dict() for n, m in materials.items()},
+        bodies=bodies,
+        system=dict(atoms=snap.N, bonds=int(len(snap.bonds)),
+                    atom_types=snap.ntypes, bond_types=len(placed),
+                    mass=snap.total_mass(), kinetic_energy=ke,
+                    momentum=snap.momentum().tolist(), frame="centre of mass"),
+        numerics=num.as_dict(), seed=scene.numerics.seed)
+    if scene.impact is not None:
+        imp = scene.impact
+        proj, targ = bodies[imp.projectile], bodies[imp.target]
+        mp, mt = proj["mass"], targ["mass"]
+        out["impact"] = dict(
+            projectile=imp.projectile, target=imp.target, speed=imp.speed,
+            azimuth_deg=imp.azimuth_deg, elevation_deg=imp.elevation_deg,
+            placement=imp.placement,
+            projectile_ke_lab=0.5 * mp * imp.speed ** 2,
+            projectile_ke_per_target_mass=0.5 * mp * imp.speed ** 2 / mt,
+            reduced_ke=0.5 * mp * mt / (mp + mt) * imp.speed ** 2)
+    return out
+
+
+def _derivation_text(scene, materials, placed, derived, num):
+    lines = [f"Derivation for scene: {scene.title or '(untitled)'}",
+             "Equations numbered as in MODEL.md section 1 (SI units).", ""]
+    for m in materials.values():
+        lines += m.steps + [f"    => m = {m.m:.6g} kg, k = {m.k:.6g} N/m, "
+                            f"vs = {m.vs:.6g} m/s, r0 = {m.r0:.6g} m, lbar = "
+                            f"{m.lbar:.6g} m, tau = {m.tau:.6g} s", ""]
+    for b in placed:
+        d = derived["bodies"][b.name]
+        lines.append(f"body {b.name} (type {b.index}, material {b.material.name}):"
+                     f" {b.n[0]} x {b.n[1]} x {b.n[2]} = {d['count']} elements")
+        lines.append(f"    (4) size = N l0 = {' x '.join(f'{s:.6g}' for s in d['size'])} m;"
+                     f" (2) M = N m = {d['mass']:.6g} kg")
+        lines.append(f"    bonds: {d['bonds_lattice']} nearest-neighbour, {d['flaws']}"
+                     f" flaws, {d['bonds']} at start")
+        lines.append(f"    centre of mass (COM frame) {np.round(d['center'], 9).tolist()} m,"
+                     f" velocity {np.round(d['velocity'], 6).tolist()} m/s")
+    if "impact" in derived:
+        imp = derived["impact"]
+        lines += ["", f"impact: {imp['projectile']} -> {imp['target']} at "
+                  f"{imp['speed']:g} m/s, azimuth {imp['azimuth_deg']:g} deg, "
+                  f"elevation {imp['elevation_deg']:g} deg ({imp['placement']})",
+                  f"    projectile KE per target mass = {imp['projectile_ke_per_target_mass']:.4g} J/kg"]
+    lines += ["", "numerics (workflow/numerics.py):"] + ["    " + s for s in num.steps]
+    lines += ["    WARNING: " + w for w in num.warnings]
+    return "\n".join(lines) + "\n"
+
+
+def settings_text(scene, num, data_title=""):
+    """settings.in: the scene-specific index variables of inputs/impact.in."""
+    rows = [
+        ("dt", f"{num.dt:.17g}", "time step (s)"),
+        ("nsteps", str(num.nsteps), f"steps: {num.duration:.6g} s simulated"),
+        ("thermo_every", str(num.thermo_every), "steps between thermo lines"),
+        ("snapshot_every", str(num.snapshot_every), "steps between snapshots"),
+        ("skin", f"{num.skin:.17g}", "neighbour skin (m)"),
+        ("comm_cutoff", f"{num.comm_cutoff:.17g}", "ghost cut-off (m)"),
+        ("vmax", f"{num.vmax:.17g}", "contact design speed (m/s)"),
+        ("overlap", f"{num.overlap:.17g}", "contact overlap at vmax / d"),
+        ("seed", str(scene.numerics.seed), "flaw seed (used by the generator)"),
+    ]
+    out = [f"# settings.in -- generated by `python -m workflow` for: "
+           f"{scene.title or '(untitled)'}",
+           "# Index variables: a -var on the command line takes precedence.", ""]
+    out += [f"variable {n:<15s} index {v:<24s} # {c}" for n, v, c in rows]
+    return "\n".join(out) + "\n"
+
+
+def generate(scene_path, out, force=False):
+    """Validate the scene and write the run directory (no LAMMPS run).
+    Everything is checked before any file is written."""
+    scene = load_scene(scene_path)
+    materials = derive_materials(scene)
+    placed, snap = build_system(scene, materials)
+    num = choose_numerics(scene, placed, snap)
+    derived = _derived_dict(scene, materials, placed, snap, num)
+    out = prepare_out(out, force)
+    (out / "scene.toml").write_text(scene.source)
+    bond_coeffs = {b.index: (b.material.k, b.material.l0, b.material.lbar,
+                             b.material.tau, b.material.f) for b in placed}
+    pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
+    write_data(out / "system.data", snap, title=scene.title,
+               bond_coeffs=bond_coeffs, pair_coeffs=pair_coeffs,
+               type_names={b.index: b.name for b in placed},
+               margin=max(m.l0 for m in materials.values()))
+    (out / "settings.in").write_text(settings_text(scene, num))
+    shutil.copyfile(DECK, out / "impact.in")
+    with open(out / "derived.json", "w") as fh:
+        json.dump(derived, fh, indent=2, default=float)
+        fh.write("\n")
+    (out / "derivation.txt").write_text(
+        _derivation_text(scene, materials, placed, derived, num))
+    return Generated(out=out, scene=scene, materials=materials, placed=placed,
+                     snapshot=snap, numerics=num, derived=derived)

@@ -1,0 +1,360 @@
+"""Reading and validating scene files (TOML).
+
+Every key, its unit and its default is documented in ``inputs/README.md``.
+Every invalid value raises :class:`~workflow.errors.SceneError` naming the
+key (dotted path, e.g. ``materials.al.eta``), its value and the allowed range,
+before anything is generated or run.
+"""
+from dataclasses import dataclass, field
+import math
+import tomllib
+
+from .errors import SceneError, bad
+from .materials import TABLE
+
+_REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    """A material as written in the scene: ``mode`` is 'table' or 'direct';
+    ``values`` holds the keys given (validated), SI."""
+    name: str
+    mode: str
+    values: dict
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """A rectangular block of a simple-cubic lattice.
+
+    ``elements`` (Nx, Ny, Nz); ``center`` (m), position of its centre of
+    mass; ``orientation`` (deg) rotations about x, then y, then z (fixed
+    axes); ``velocity`` (m/s); ``flaws`` fraction of bonds broken at t=0;
+    ``size`` (m) optional lx, ly, lz checked against eq. (4).
+    """
+    name: str
+    material: str
+    elements: tuple
+    center: tuple = (0.0, 0.0, 0.0)
+    orientation: tuple = (0.0, 0.0, 0.0)
+    velocity: tuple = (0.0, 0.0, 0.0)
+    flaws: float = 0.0
+    size: tuple | None = None
+    given: frozenset = frozenset()
+
+
+@dataclass(frozen=True)
+class ImpactSpec:
+    projectile: str
+    target: str
+    speed: float
+    azimuth_deg: float = 0.0
+    elevation_deg: float = 0.0
+    placement: str = "line_of_flight"
+    gap: float = 1.0
+    impact_parameter: float = 0.0
+
+
+@dataclass(frozen=True)
+class NumericsSpec:
+    duration: float
+    dt: float | None = None
+    steps_per_spring_period: float = 50.0
+    contact_w0_dt: float = 0.1
+    vmax_safety: float = 1.5
+    contact_overlap: float = 0.1
+    max_move_fraction: float = 0.05
+    skin_over_l0: float = 0.2
+    comm_margin: float = 0.1
+    warn_w0_dt: float = 0.2
+    warn_steps_per_period: float = 10.0
+    warn_move_fraction: float = 0.1
+    seed: int = 12345
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    thermo_interval: float | None = None
+    snapshot_interval: float | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene. ``source`` is the TOML text it was read from."""
+    title: str
+    materials: dict
+    bodies: dict
+    impact: ImpactSpec | None
+    numerics: NumericsSpec
+    output: OutputSpec
+    source: str = field(default="", repr=False)
+
+
+# ---------------------------------------------------------------- checks
+def _number(key, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise bad(key, v, "must be a number")
+    v = float(v)
+    if not math.isfinite(v):
+        raise bad(key, v, "must be finite")
+    return v
+
+
+def positive(key, v):
+    v = _number(key, v)
+    if not v > 0:
+        raise bad(key, v, "must be > 0")
+    return v
+
+
+def nonneg(key, v):
+    v = _number(key, v)
+    if not v >= 0:
+        raise bad(key, v, "must be >= 0")
+    return v
+
+
+def number(key, v):
+    return _number(key, v)
+
+
+def interval(lo, hi, lo_open=False, hi_open=False):
+    """A check for a number in [lo, hi] (brackets follow the openness)."""
+    text = (("(" if lo_open else "[") + f"{lo:g}, {hi:g}" + (")" if hi_open else "]"))
+
+    def check(key, v):
+        v = _number(key, v)
+        ok = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        if not ok:
+            raise bad(key, v, f"must be in {text}")
+        return v
+    return check
+
+
+def string(key, v):
+    if not isinstance(v, str) or not v:
+        raise bad(key, v, "must be a non-empty string")
+    return v
+
+
+def one_of(*choices):
+    def check(key, v):
+        if v not in choices:
+            raise bad(key, v, "must be one of " + ", ".join(map(repr, choices)))
+        return v
+    return check
+
+
+def vector3(key, v):
+    if not isinstance(v, list) or len(v) != 3:
+        raise bad(key, v, "must be a list of 3 numbers")
+    return tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(v))
+
+
+def positive3(key, v):
+    out = vector3(key, v)
+    for i, x in enumerate(out):
+        if not x > 0:
+            raise bad(f"{key}[{i}]", x, "must be > 0")
+    return out
+
+
+def counts3(key, v):
+    if not isinstance(v, list) or len(v) != 3:
+        raise bad(key, v, "must be a list of 3 integers >= 1")
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, int) or x < 1:
+            raise bad(f"{key}[{i}]", x, "must be an integer >= 1")
+    return tuple(v)
+
+
+def seed_int(key, v):
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise bad(key, v, "must be an integer >= 0")
+    return v
+
+
+def _table(key, v):
+    if not isinstance(v, dict):
+        raise bad(key, v, "must be a table")
+    return v
+
+
+def _parse(path, raw, schema):
+    """Validate the table ``raw`` at dotted ``path`` against ``schema``
+    ({key: (check, default)}); unknown and missing keys are errors."""
+    raw = _table(path, raw)
+    unknown = sorted(set(raw) - set(schema))
+    if unknown:
+        raise SceneError(f"{path}: unknown key(s) {', '.join(unknown)}; "
+                         f"allowed: {', '.join(schema)}")
+    out = {}
+    for key, (check, default) in schema.items():
+        full = f"{path}.{key}" if path else key
+        if key in raw:
+            out[key] = check(full, raw[key])
+        elif default is _REQUIRED:
+            raise SceneError(f"{full}: missing required key")
+        elif default is not None:
+            out[key] = default
+    return out
+
+
+# ---------------------------------------------------------------- schemas
+_TABLE_MATERIAL = {
+    "table": (one_of(*TABLE), _REQUIRED),
+    "density": (positive, _REQUIRED),
+    "vs": (positive, _REQUIRED),
+    "l0": (positive, _REQUIRED),
+    "eta": (interval(0, 1), _REQUIRED),
+    "f": (interval(0, 1, lo_open=True), 1.0),
+    "Pbar": (positive, None),
+    "eps": (positive, None),
+    "lambda": (positive, None),
+    "Tf": (positive, None),
+    "r0_over_l0": (positive, None),
+    "lbar_over_l0": (positive, None),
+    "tau": (nonneg, None),
+    "tau_over_l0_vs": (nonneg, None),
+    "Q": (positive, None),
+}
+_DIRECT_MATERIAL = {
+    "m": (positive, _REQUIRED),
+    "k": (positive, _REQUIRED),
+    "l0": (positive, _REQUIRED),
+    "r0": (positive, _REQUIRED),
+    "lbar": (positive, _REQUIRED),
+    "tau": (nonneg, _REQUIRED),
+    "eta": (interval(0, 1), _REQUIRED),
+    "f": (interval(0, 1, lo_open=True), 1.0),
+}
+_BODY = {
+    "material": (string, _REQUIRED),
+    "elements": (counts3, _REQUIRED),
+    "center": (vector3, None),
+    "orientation": (vector3, None),
+    "velocity": (vector3, None),
+    "flaws": (interval(0, 1, hi_open=True), None),
+    "size": (positive3, None),
+}
+_IMPACT = {
+    "projectile": (string, _REQUIRED),
+    "target": (string, _REQUIRED),
+    "speed": (positive, _REQUIRED),
+    "azimuth_deg": (interval(-180, 180), 0.0),
+    "elevation_deg": (interval(-90, 90), 0.0),
+    "placement": (one_of("line_of_flight", "given"), "line_of_flight"),
+    "gap": (positive, None),
+    "impact_parameter": (nonneg, None),
+}
+_NUMERICS = {
+    "duration": (positive, _REQUIRED),
+    "dt": (positive, None),
+    "steps_per_spring_period": (positive, 50.0),
+    "contact_w0_dt": (interval(0, 0.5, lo_open=True), 0.1),
+    "vmax_safety": (interval(1, 100), 1.5),
+    "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), 0.1),
+    "max_move_fraction": (interval(0, 0.5, lo_open=True), 0.05),
+    "skin_over_l0": (interval(0, 10, lo_open=True), 0.2),
+    "comm_margin": (interval(0, 10), 0.1),
+    "warn_w0_dt": (interval(0, 0.5, lo_open=True), 0.2),
+    "warn_steps_per_period": (positive, 10.0),
+    "warn_move_fraction": (interval(0, 1, lo_open=True), 0.1),
+    "seed": (seed_int, 12345),
+}
+_OUTPUT = {
+    "thermo_interval": (positive, None),
+    "snapshot_interval": (positive, None),
+}
+_TOP = {
+    "title": (string, ""),
+    "materials": (_table, _REQUIRED),
+    "bodies": (_table, _REQUIRED),
+    "impact": (_table, None),
+    "numerics": (_table, _REQUIRED),
+    "output": (_table, {}),
+}
+
+
+# ---------------------------------------------------------------- parsing
+def _material(name, raw):
+    path = f"materials.{name}"
+    raw = _table(path, raw)
+    if "table" in raw:
+        v = _parse(path, raw, _TABLE_MATERIAL)
+        given = [k for k in ("tau", "tau_over_l0_vs", "Q") if k in v]
+        if len(given) != 1:
+            raise SceneError(f"{path}: give exactly one of tau (s), "
+                             f"tau_over_l0_vs, Q; got {given or 'none'}")
+        return MaterialSpec(name, "table", v)
+    return MaterialSpec(name, "direct", _parse(path, raw, _DIRECT_MATERIAL))
+
+
+def _body(name, raw, materials):
+    path = f"bodies.{name}"
+    v = _parse(path, raw, _BODY)
+    if v["material"] not in materials:
+        raise bad(f"{path}.material", v["material"],
+                  "must name a table under [materials]: "
+                  + ", ".join(sorted(materials)))
+    given = frozenset(k for k in ("center", "velocity") if k in v)
+    return BodySpec(name=name, given=given, **v)
+
+
+def parse_scene(data, source=""):
+    """Validate a scene given as a dict (as returned by ``tomllib``)."""
+    top = _parse("", data, _TOP)
+    if not top["materials"]:
+        raise SceneError("materials: at least one material is required")
+    materials = {n: _material(n, r) for n, r in top["materials"].items()}
+    if not top["bodies"]:
+        raise SceneError("bodies: at least one body is required")
+    bodies = {n: _body(n, r, materials) for n, r in top["bodies"].items()}
+    impact = None
+    if "impact" in top:
+        iv = _parse("impact", top["impact"], _IMPACT)
+        for role in ("projectile", "target"):
+            if iv[role] not in bodies:
+                raise bad(f"impact.{role}", iv[role], "must name a table "
+                          "under [bodies]: " + ", ".join(sorted(bodies)))
+        if iv["projectile"] == iv["target"]:
+            raise bad("impact.target", iv["target"],
+                      "must differ from impact.projectile")
+        proj = bodies[iv["projectile"]]
+        if "velocity" in proj.given:
+            raise SceneError(f"bodies.{proj.name}.velocity: not allowed, "
+                             "the projectile's velocity is set by [impact]")
+        if iv["placement"] == "line_of_flight":
+            if "center" in proj.given:
+                raise SceneError(
+                    f"bodies.{proj.name}.center: not allowed with "
+                    "impact.placement = 'line_of_flight' (the projectile is "
+                    "placed on the line of flight); use placement = 'given'")
+            iv.setdefault("gap", 1.0)
+            iv.setdefault("impact_parameter", 0.0)
+        else:
+            for key in ("gap", "impact_parameter"):
+                if key in iv:
+                    raise SceneError(f"impact.{key}: only used with "
+                                     "impact.placement = 'line_of_flight'")
+        impact = ImpactSpec(**iv)
+    numerics = NumericsSpec(**_parse("numerics", top["numerics"], _NUMERICS))
+    output = OutputSpec(**_parse("output", top["output"], _OUTPUT))
+    return Scene(title=top["title"], materials=materials, bodies=bodies,
+                 impact=impact, numerics=numerics, output=output,
+                 source=source)
+
+
+def load_scene(path):
+    """Read and validate the scene file at ``path``."""
+    try:
+        with open(path, "rb") as fh:
+            text = fh.read().decode()
+    except OSError as exc:
+        raise SceneError(f"scene file {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene file {path}: not valid TOML: {exc}") from None
+    return parse_scene(data, source=text)
