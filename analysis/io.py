@@ -320,7 +320,9 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
         # numeric types; masses come from the dump itself (see above)
         warnings.simplefilter("ignore")
         try:
-            universe = mda.Universe(str(path), format="LAMMPSDUMP")
+            # dt only silences the reader's "no dt" warning; times come from
+            # the thermo history, steps from ts.data["step"]
+            universe = mda.Universe(str(path), format="LAMMPSDUMP", dt=1.0)
         except Exception as exc:  # MDAnalysis raises assorted types
             raise RunFileError(path, f"MDAnalysis cannot read it ({type(exc).__name__}: {exc})") from exc
     if universe.trajectory.n_frames != len(blocks) or universe.atoms.n_atoms != len(ids):

@@ -167,7 +167,7 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
     bonds_initial = data.n_bonds if data is not None else int(len(bonds.at(int(bonds.steps[0]))))
     fit, pl_entry = power_law_summary(cat, total, small_fraction)
     sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
-    frac = cat["mass_kg"].to_numpy() / total
+    frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)
     speed = cat["speed_m_s"].to_numpy()
     summary = {
         "n_elements": int(traj.n_atoms),

@@ -79,9 +79,8 @@ class PowerLawFit:
         """Model fraction of fitted fragments with size ``>= n``."""
         n = np.atleast_1d(np.asarray(n, dtype=float))
         k = np.arange(self.n_min, self.n_max + 1, dtype=float)
-        p = k ** -self.alpha
-        p /= p.sum()
-        tail = np.cumsum(p[::-1])[::-1]  # tail[j] = P(k >= k_j)
+        tail = np.cumsum((k ** -self.alpha)[::-1])[::-1]
+        tail /= tail[0]  # tail[j] = P(k >= k_j); tail[0] = 1 exactly
         idx = np.clip(np.ceil(n - self.n_min).astype(int), 0, len(k))
         return np.where(idx < len(k), tail[np.minimum(idx, len(k) - 1)], 0.0)
 

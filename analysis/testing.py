@@ -119,3 +119,44 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
     (run_dir / "derived.json").write_text(json.dumps({"m": float(masses[0])}) + "\n")
     (run_dir / "scene.toml").write_text("# test scene\n")
     return run_dir
+
+
+def write_tiny_run(run_dir, steps=(0, 50, 100), dt=1e-4):
+    """Nine elements, one body at step 0; two bonds break, leaving fragments
+    of 5 (ids 4-8), 3 (ids 1-3) and 1 (id 9) elements.
+
+    Masses (kg): ids 1, 2, 3 -> 1, 2, 3; ids 4-8 -> 1; id 9 -> 2. Velocities
+    constant: fragment of 3 moves at (1, 1, 1) m/s, fragment of 5 at
+    (-1, -0.2, 0), id 9 at (-0.5, -2.5, -3); total momentum zero.
+
+    Returns
+    -------
+    dict
+        ``ids, masses, positions (F, N, 3), velocities (F, N, 3),
+        initial_bonds, final_bonds, breaks`` as written.
+    """
+    ids = np.arange(1, 10)
+    types = np.array([1, 2, 3, 1, 1, 1, 1, 1, 2])
+    type_masses = {1: 1.0, 2: 2.0, 3: 3.0}
+    x0 = np.zeros((9, 3))
+    x0[:3, 0] = [0.0, 0.02, 0.04]
+    x0[3:8, 1] = np.arange(5) * 0.02
+    x0[3:8, 0] = 0.06
+    x0[8] = [0.06, 0.10, 0.0]
+    v = np.zeros((9, 3))
+    v[:3] = [[6, 0, 0], [0, 3, 0], [0, 0, 2]]
+    v[3:8] = [[-1, 0, 0], [-1, 0, 0], [-1, 0, 0], [-1, 0, 0], [-1, -1, 0]]
+    v[8] = [-0.5, -2.5, -3.0]
+    t = np.asarray(steps, float) * dt
+    positions = np.array([x0 + v * ti for ti in t])
+    velocities = np.array([v for _ in t])
+    chain3 = [[1, 2], [2, 3]]
+    chain5 = [[4, 5], [5, 6], [6, 7], [7, 8]]
+    initial = np.array(chain3 + [[3, 4]] + chain5 + [[8, 9]])
+    final = np.array(chain3 + chain5)
+    breaks = [(10, 10 * dt, 3, 4, 0.05, 0.0, 0.0, 0.0204), (20, 20 * dt, 8, 9, 0.06, 0.09, 0.0, 0.0205)]
+    write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initial, final, breaks=breaks,
+                  steps=steps, dt=dt)
+    masses = np.array([type_masses[t] for t in types])
+    return dict(ids=ids, masses=masses, positions=positions, velocities=velocities,
+                initial_bonds=initial, final_bonds=final, breaks=breaks)

@@ -1,0 +1,149 @@
+"""run_analysis / python -m analysis on a hand-built run directory."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import CATALOG_COLUMNS, SUMMARY_KEYS, RunFileError, run_analysis
+from analysis.pipeline import FIGURES, PICTURES
+from analysis.testing import write_tiny_run
+
+ISSUE_COLUMNS = ["fragment_id", "n_elements", "mass_kg", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
+                 "speed_m_s", "azimuth_deg", "elevation_deg"]
+ISSUE_KEYS = ["n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
+              "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final", "bonds_initial",
+              "bonds_broken", "mass_power_law", "wall_time_s", "steps"]
+
+
+@pytest.fixture
+def run(tmp_path):
+    d = tmp_path / "run"
+    return d, write_tiny_run(d)
+
+
+def test_outputs_of_the_tiny_run(run):
+    d, ref = run
+    summary = run_analysis(d)
+    cat = pd.read_csv(d / "fragments.csv")
+    assert list(cat.columns)[:12] == ISSUE_COLUMNS and list(cat.columns) == CATALOG_COLUMNS
+    assert cat["n_elements"].tolist() == [5, 3, 1]
+    assert cat["mass_kg"].tolist() == [5.0, 6.0, 2.0]
+    np.testing.assert_allclose(cat.loc[1, ["vx_m_s", "vy_m_s", "vz_m_s"]].to_numpy(float), [1, 1, 1], rtol=1e-6)
+    np.testing.assert_allclose(cat.loc[0, ["vx_m_s", "vy_m_s", "vz_m_s"]].to_numpy(float), [-1, -0.2, 0],
+                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(cat.loc[1, "azimuth_deg"], 45.0, atol=1e-4)
+
+    on_disk = json.loads((d / "summary.json").read_text())
+    assert on_disk == summary and list(on_disk) == ISSUE_KEYS == SUMMARY_KEYS
+    assert summary["n_elements"] == 9 and summary["n_fragments"] == 3
+    assert summary["largest_fraction"] == pytest.approx(6 / 13)
+    assert summary["second_fraction"] == pytest.approx(5 / 13)
+    assert summary["n_by_size"] == {"1": 1, "3": 1, "5": 1}
+    speeds = np.array([np.hypot(1, 0.2), np.sqrt(3), np.sqrt(0.25 + 6.25 + 9)])
+    assert summary["median_speed_m_s"] == pytest.approx(np.median(speeds), rel=1e-6)
+    assert summary["speed_p90_m_s"] == pytest.approx(np.percentile(speeds, 90), rel=1e-6)
+    assert summary["kinetic_energy_ratio_final"] == pytest.approx(0.25)  # ke 10 -> 2.5, pe 0
+    assert summary["bonds_initial"] == 8 and summary["bonds_broken"] == 2
+    assert summary["steps"] == 100 and summary["wall_time_s"] == 1.5
+    pl = summary["mass_power_law"]
+    # no fragment is lighter than 10 % of the total mass: nothing to fit
+    assert pl["exponent"] is None and pl["uncertainty"] is None and "no fragment lighter" in pl["reason"]
+
+    checks = json.loads((d / "checks.json").read_text())
+    assert checks["fragments_implied_by_breaks"] == 3 and checks["breaks_recorded"] == 2
+    assert checks["catalog_mass_kg"] == pytest.approx(13.0)
+    np.testing.assert_allclose(checks["catalog_momentum_kg_m_s"], 0, atol=1e-5)
+    for name in FIGURES:
+        assert (d / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in PICTURES:
+        assert not (d / name).exists()  # only when asked for
+    assert not list(d.glob(".*.tmp"))  # no temporary files left behind
+
+
+def test_running_twice_gives_identical_outputs(run):
+    d, _ = run
+    run_analysis(d)
+    first = {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+    run_analysis(d)
+    second = {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+    assert first.keys() == second.keys()
+    for name in ["fragments.csv", "summary.json", "checks.json"] + FIGURES:
+        assert first[name] == second[name], name
+
+
+def test_power_law_entry_on_many_fragments(tmp_path):
+    # one remnant of 60 elements plus 40 singles, 10 pairs and 4 triples
+    from analysis.testing import write_run_dir
+
+    sizes = [60] + [1] * 40 + [2] * 10 + [3] * 4
+    ids, bonds, start = [], [], 1
+    for s in sizes:
+        block = list(range(start, start + s))
+        ids += block
+        bonds += [[a, a + 1] for a in block[:-1]]
+        start += s
+    n = len(ids)
+    rng = np.random.default_rng(0)
+    x = rng.random((n, 3))
+    v = rng.normal(size=(n, 3))
+    run_dir = write_run_dir(tmp_path / "r", np.array(ids), [1] * n, {1: 0.5}, np.array([x, x + v]),
+                            np.array([v, v]), np.array(bonds), np.array(bonds), steps=(0, 10))
+    s = run_analysis(run_dir)
+    pl = s["mass_power_law"]
+    assert s["n_fragments"] == 55
+    assert pl["n_min_elements"] == 1 and pl["n_max_elements"] == 3 and pl["n_fragments_fit"] == 54
+    assert pl["m_min_kg"] == 0.5 and pl["m_max_kg"] == 1.5
+    assert pl["exponent"] > 0 and pl["uncertainty"] > 0 and pl["reason"] is None
+
+
+def test_pictures_when_asked(run):
+    from PIL import Image
+
+    d, _ = run
+    run_analysis(d, pictures=True)
+    assert (d / "snapshots.png").stat().st_size > 1000
+    with Image.open(d / "impact.gif") as gif:
+        assert gif.n_frames == 3
+    assert not [p for p in d.iterdir() if p.name.startswith(".")]
+
+
+def test_command_line(run):
+    d, _ = run
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-m", "analysis", str(d)], cwd=root, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "3 fragments of 9 elements" in out.stdout
+    assert (d / "sheet.png").exists()
+    (d / "dump.bonds").unlink()
+    out = subprocess.run([sys.executable, "-m", "analysis", str(d)], cwd=root, capture_output=True, text=True)
+    assert out.returncode == 2 and "dump.bonds: file is missing" in out.stderr
+
+
+def test_truncated_dump_at_a_snapshot_boundary_is_caught(run):
+    d, _ = run
+    text = (d / "dump.atoms").read_text()
+    (d / "dump.atoms").write_text(text[:text.rindex("ITEM: TIMESTEP")])  # last snapshot lost
+    with pytest.raises(RunFileError, match=r"dump.atoms: last snapshot is at step 50 but run.json says"):
+        run_analysis(d)
+
+
+def test_thermo_from_log_when_thermo_txt_is_missing(run):
+    d, _ = run
+    (d / "thermo.txt").unlink()
+    (d / "log.lammps").write_text(
+        "   Step          Time          KinEng         PotEng         TotEng\n"
+        "0 0 10 0 10\n50 0.005 5 0 5\n100 0.01 2.5 0 2.5\nLoop time of 0.1 on 1 procs for 100 steps\n")
+    assert run_analysis(d)["kinetic_energy_ratio_final"] == pytest.approx(0.25)
+    (d / "log.lammps").unlink()
+    with pytest.raises(FileNotFoundError, match="thermo.txt: file is missing"):
+        run_analysis(d)
+
+
+def test_missing_run_directory(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere: run directory is missing"):
+        run_analysis(tmp_path / "nowhere")

@@ -1,0 +1,229 @@
+"""Readers: the exact LAMMPS layouts round-trip; truncated or missing files
+raise errors that name the file."""
+
+import json
+
+import numpy as np
+import pytest
+
+from analysis import (
+    RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
+    read_log_thermo, read_thermo,
+)
+from analysis.testing import write_tiny_run
+
+
+@pytest.fixture
+def run(tmp_path):
+    d = tmp_path / "run"
+    return d, write_tiny_run(d)
+
+
+def test_atom_dump_through_mdanalysis(run):
+    d, ref = run
+    traj = read_atom_dump(d / "dump.atoms")
+    assert traj.n_frames == 3 and traj.n_atoms == 9
+    assert traj.steps.tolist() == [0, 50, 100]
+    assert traj.ids.tolist() == list(range(1, 10))
+    np.testing.assert_array_equal(traj.masses, ref["masses"])  # from the dump's mass column
+    for f in range(3):
+        x, v = traj.frame(f)
+        # float32 inside MDAnalysis; box origin added back
+        np.testing.assert_allclose(x, ref["positions"][f], atol=1e-7)
+        np.testing.assert_allclose(v, ref["velocities"][f], rtol=1e-6)
+
+
+def test_atom_dump_rows_in_any_order(run):
+    d, ref = run
+    lines = (d / "dump.atoms").read_text().splitlines(keepends=True)
+    # reverse the atom rows of every snapshot (LAMMPS with several ranks)
+    out, i = [], 0
+    while i < len(lines):
+        out += lines[i:i + 9]
+        out += lines[i + 9:i + 18][::-1]
+        i += 18
+    (d / "dump.atoms").write_text("".join(out))
+    traj = read_atom_dump(d / "dump.atoms")
+    np.testing.assert_array_equal(traj.masses, ref["masses"])
+    np.testing.assert_allclose(traj.frame(2)[1], ref["velocities"][2], rtol=1e-6)
+
+
+def test_atom_dump_masses_from_types_when_no_mass_column(run):
+    d, ref = run
+    text = (d / "dump.atoms").read_text().replace("id type mass x", "id type x")
+    rows = []
+    for line in text.splitlines(keepends=True):
+        w = line.split()
+        rows.append(" ".join(w[:2] + w[3:]) + "\n" if len(w) == 9 else line)
+    (d / "dump.atoms").write_text("".join(rows))
+    with pytest.raises(RunFileError, match="dump.atoms: no 'mass' column"):
+        read_atom_dump(d / "dump.atoms")
+    traj = read_atom_dump(d / "dump.atoms", type_masses=read_data_file(d / "system.data").type_masses)
+    np.testing.assert_array_equal(traj.masses, ref["masses"])
+
+
+def test_bond_dump(run):
+    d, ref = run
+    bonds = read_bond_dump(d / "dump.bonds")
+    assert bonds.steps.tolist() == [0, 50, 100]
+    assert list(bonds.table.columns) == ["step", "atom1", "atom2", "btype"]
+    assert bonds.at(0).tolist() == ref["initial_bonds"].tolist()
+    assert bonds.at(100).tolist() == ref["final_bonds"].tolist()
+    with pytest.raises(KeyError, match="no bond snapshot at step 7"):
+        bonds.at(7)
+
+
+def test_bond_dump_empty_snapshot_and_broken_type(tmp_path):
+    p = tmp_path / "dump.bonds"
+    box = "ITEM: BOX BOUNDS ss ss ss\n0 1\n0 1\n0 1\n"
+    p.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ENTRIES\n2\n" + box
+                 + "ITEM: ENTRIES c_bonds[1] c_bonds[2] c_bonds[3]\n2 1 1\n2 3 0\n"
+                 + "ITEM: TIMESTEP\n10\nITEM: NUMBER OF ENTRIES\n0\n" + box
+                 + "ITEM: ENTRIES c_bonds[1] c_bonds[2] c_bonds[3]\n")
+    b = read_bond_dump(p)
+    assert b.at(0).tolist() == [[1, 2]]  # sorted pair; type 0 (broken) dropped
+    assert b.at(10).shape == (0, 2)
+
+
+def test_breaks_thermo_data_json(run):
+    d, ref = run
+    br = read_breaks(d / "breaks.txt")
+    assert list(br.columns) == ["step", "time", "id1", "id2", "x", "y", "z", "length"]
+    assert br[["id1", "id2"]].to_numpy().tolist() == [[3, 4], [8, 9]]
+    assert br["step"].dtype == np.int64
+    th = read_thermo(d / "thermo.txt")
+    assert list(th.columns) == ["step", "time_s", "ke_J", "pe_J", "etotal_J", "bonds_left", "bonds_broken"]
+    assert th["step"].tolist() == [0, 50, 100]
+    data = read_data_file(d / "system.data")
+    assert data.n_atoms == 9 and data.n_bonds == 8
+    assert data.bonds.tolist() == ref["initial_bonds"].tolist()
+    np.testing.assert_allclose(data.masses, ref["masses"])
+    np.testing.assert_allclose(data.velocities, ref["velocities"][0])
+    assert read_json(d / "run.json")["steps"] == 100
+
+
+def test_empty_break_record(tmp_path):
+    p = tmp_path / "breaks.txt"
+    p.write_text("# bonds broken\n# step time id1 id2 x y z length\n")
+    br = read_breaks(p)
+    assert len(br) == 0 and list(br.columns)[:4] == ["step", "time", "id1", "id2"]
+
+
+LOG = """LAMMPS (2 Aug 2023)
+units si
+Per MPI rank memory allocation (min/avg/max) = 5 | 5 | 5 Mbytes
+   Step          Time          KinEng         PotEng         TotEng
+         0   0              100            0              100
+        10   1e-05          90             5              95
+Loop time of 0.01 on 1 procs for 10 steps with 9 atoms
+
+   Step          Time          KinEng         PotEng         TotEng
+        10   1e-05          90             5              95
+WARNING: something (src/x.cpp:1)
+        20   2e-05          80             6              86
+Loop time of 0.01 on 1 procs for 10 steps with 9 atoms
+Total wall time: 0:00:00
+"""
+
+
+def test_log_thermo(tmp_path):
+    p = tmp_path / "log.lammps"
+    p.write_text(LOG)
+    th = read_log_thermo(p)
+    assert th["step"].tolist() == [0, 10, 20]
+    assert th["ke_J"].tolist() == [100, 90, 80]
+    p.write_text(LOG[:LOG.rindex("Loop time")])
+    with pytest.raises(RunFileError, match=r"log.lammps: truncated: .*run did not finish"):
+        read_log_thermo(p)
+
+
+def _cut(path, n_bytes_from_end):
+    data = path.read_bytes()
+    path.write_bytes(data[:-n_bytes_from_end])
+
+
+@pytest.mark.parametrize("cut", [5, 40, 200])
+def test_truncated_atom_dump(run, cut):
+    d, _ = run
+    _cut(d / "dump.atoms", cut)
+    with pytest.raises(RunFileError, match=r"dump.atoms: truncated"):
+        read_atom_dump(d / "dump.atoms")
+
+
+def test_atom_dump_cut_inside_the_header(run):
+    d, _ = run
+    text = (d / "dump.atoms").read_text()
+    (d / "dump.atoms").write_text(text[:text.rindex("ITEM: BOX")])
+    with pytest.raises(RunFileError, match=r"dump.atoms: truncated: file ends where 'ITEM: BOX BOUNDS'"):
+        read_atom_dump(d / "dump.atoms")
+
+
+@pytest.mark.parametrize("cut", [3, 12])
+def test_truncated_bond_dump(run, cut):
+    d, _ = run
+    _cut(d / "dump.bonds", cut)
+    with pytest.raises(RunFileError, match=r"dump.bonds: truncated"):
+        read_bond_dump(d / "dump.bonds")
+
+
+def test_truncated_breaks(run):
+    d, _ = run
+    _cut(d / "breaks.txt", 12)
+    with pytest.raises(RunFileError, match=r"breaks.txt: truncated or short last row"):
+        read_breaks(d / "breaks.txt")
+
+
+def test_breaks_cut_at_end_of_number(run):
+    d, _ = run
+    _cut(d / "breaks.txt", 1)  # only the final newline is lost
+    with pytest.raises(RunFileError, match=r"breaks.txt: truncated: the last line has no end of line"):
+        read_breaks(d / "breaks.txt")
+
+
+def test_truncated_thermo(run):
+    d, _ = run
+    _cut(d / "thermo.txt", 6)
+    with pytest.raises(RunFileError, match=r"thermo.txt: truncated or short last row"):
+        read_thermo(d / "thermo.txt")
+
+
+def test_thermo_without_header(tmp_path):
+    p = tmp_path / "thermo.txt"
+    p.write_text("0 0 1 0 1 3 0\n")
+    with pytest.raises(RunFileError, match=r"thermo.txt: first line must be the '# step time_s"):
+        read_thermo(p)
+    p.write_text("# step ke_J\n0 1\n")
+    with pytest.raises(RunFileError, match=r"thermo.txt: header lacks column\(s\) \['time_s', 'pe_J'\]"):
+        read_thermo(p)
+
+
+def test_truncated_data_file(run):
+    d, _ = run
+    _cut(d / "system.data", 9)
+    with pytest.raises(RunFileError, match=r"system.data: Bonds section has 7 complete lines, header announces 8"):
+        read_data_file(d / "system.data")
+
+
+def test_truncated_json(run):
+    d, _ = run
+    _cut(d / "run.json", 5)
+    with pytest.raises(RunFileError, match=r"run.json: not valid JSON"):
+        read_json(d / "run.json")
+
+
+@pytest.mark.parametrize(
+    "reader, name",
+    [(read_atom_dump, "dump.atoms"), (read_bond_dump, "dump.bonds"), (read_breaks, "breaks.txt"),
+     (read_thermo, "thermo.txt"), (read_log_thermo, "log.lammps"), (read_data_file, "system.data"),
+     (read_json, "run.json")],
+)
+def test_missing_files_are_named(tmp_path, reader, name):
+    with pytest.raises(FileNotFoundError, match=f"{name}: file is missing"):
+        reader(tmp_path / name)
+
+
+def test_garbage_dump(tmp_path):
+    p = tmp_path / "dump.atoms"
+    p.write_text("hello\n")
+    with pytest.raises(RunFileError, match=r"dump.atoms: line 1: expected 'ITEM: TIMESTEP'"):
+        read_atom_dump(p)
