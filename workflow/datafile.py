@@ -2,7 +2,8 @@
 
 The writer is separate from the Snapshot; the reader reads files written by
 this module or by LAMMPS's ``write_data`` (used to check the round trip).
-One format string per section.
+One format string per data section; header values use the shortest
+string that reads back to the same float.
 """
 import io
 
@@ -12,7 +13,6 @@ from .snapshot import Snapshot
 
 ATOM_STYLE = "bond"
 _FMT = {
-    "Masses": "%d %.17g",
     "Atoms": "%d %d %d %.17g %.17g %.17g",      # id mol type x y z
     "Velocities": "%d %.17g %.17g %.17g",       # id vx vy vz
     "Bonds": "%d %d %d %d",                     # id type atom1 atom2
@@ -50,17 +50,17 @@ def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
            "(written by workflow.datafile)", "",
            f"{snap.N} atoms", f"{len(snap.bonds)} bonds",
            f"{snap.ntypes} atom types", f"{nbt} bond types", ""]
-    out += [f"{lo[i]:.17g} {hi[i]:.17g} {a}lo {a}hi" for i, a in enumerate("xyz")]
+    out += [f"{lo[i]!r} {hi[i]!r} {a}lo {a}hi" for i, a in enumerate("xyz")]
     out += ["", "Masses", ""]
-    out += [(_FMT["Masses"] % (t, m)) + (f"  # {names[t]}" if t in names else "")
+    out += [f"{t} {float(m)!r}" + (f"  # {names[t]}" if t in names else "")
             for t, m in masses.items()]
     if bond_coeffs is not None:
         out += ["", "Bond Coeffs  # harmonic/break: k l0 lbar tau f", ""]
-        out += [f"{t} " + " ".join(f"{c:.17g}" for c in bond_coeffs[t])
+        out += [f"{t} " + " ".join(repr(float(c)) for c in bond_coeffs[t])
                 for t in sorted(bond_coeffs)]
     if pair_coeffs is not None:
         out += ["", "PairIJ Coeffs  # hardcore/inelastic: d eta", ""]
-        out += [f"{i} {j} " + " ".join(f"{c:.17g}" for c in pair_coeffs[(i, j)])
+        out += [f"{i} {j} " + " ".join(repr(float(c)) for c in pair_coeffs[(i, j)])
                 for i, j in sorted(pair_coeffs)]
     text = "\n".join(out) + "\n"
     text += f"\nAtoms  # {ATOM_STYLE}\n\n" + _rows(
