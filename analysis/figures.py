@@ -12,6 +12,7 @@ import io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from .io import atomic_write_bytes
 
@@ -64,6 +65,7 @@ def plot_speeds(ax, catalog):
     ax.set_xlabel("fragment speed (m/s, centre-of-mass frame)")
     ax.set_ylabel("number of fragments")
     ax.legend(fontsize=8)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title("ejection speeds")
 
 
@@ -101,6 +103,7 @@ def plot_azimuth(ax, catalog):
     ax.set_xticks(np.arange(-180, 181, 60))
     ax.set_xlabel("azimuth of velocity in xy plane, from +x (deg)")
     ax.set_ylabel("number of fragments")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title("azimuth")
 
 
@@ -111,6 +114,7 @@ def plot_elevation(ax, catalog):
     ax.set_xticks(np.arange(-90, 91, 30))
     ax.set_xlabel("elevation of velocity from xy plane (deg)")
     ax.set_ylabel("number of fragments")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title("elevation")
 
 

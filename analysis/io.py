@@ -685,6 +685,14 @@ def read_json(path) -> dict:
 # atomic output
 
 
+def set_default_mode(path) -> None:
+    """Give ``path`` the mode a newly created file gets (0666 minus the
+    umask); :func:`tempfile.mkstemp` creates files readable by the owner only."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
 def atomic_write_bytes(path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same
     directory and :func:`os.replace`, so that ``path`` is never half written."""
@@ -693,6 +701,7 @@ def atomic_write_bytes(path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        set_default_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

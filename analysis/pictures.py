@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib import colormaps
 
 from .figures import new_figure, save_figure
+from .io import set_default_mode
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions"]
 
@@ -129,6 +130,7 @@ def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames
     os.close(fd)
     try:
         anim.save(tmp, writer=PillowWriter(fps=fps), dpi=80)
+        set_default_mode(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -102,7 +102,7 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
     run_dir.mkdir(parents=True, exist_ok=True)
     ids = np.asarray(ids)
     masses = np.array([type_masses[t] for t in types])
-    steps = list(steps)
+    steps = [int(s) for s in steps]
     if ke is None:
         ke = [10.0 * 0.5 ** f for f in range(len(steps))]
     if pe is None:

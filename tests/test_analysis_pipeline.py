@@ -1,6 +1,7 @@
 """run_analysis / python -m analysis on a hand-built run directory."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -63,6 +64,9 @@ def test_outputs_of_the_tiny_run(run):
     for name in PICTURES:
         assert not (d / name).exists()  # only when asked for
     assert not list(d.glob(".*.tmp"))  # no temporary files left behind
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (d / "summary.json").stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600
 
 
 def test_running_twice_gives_identical_outputs(run):
