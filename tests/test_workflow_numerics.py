@@ -47,6 +47,15 @@ def test_neighbour_settings(paper):
     assert num.skin >= 0.2 * mat.l0
     assert num.comm_cutoff >= mat.lbar * 1.1 + num.skin
     assert num.comm_cutoff >= 2 * mat.r0 + num.skin
+    assert num.neighbor_style == "nsq"                # 527 elements
+
+
+def test_neighbor_style_bin_for_large_systems():
+    import dataclasses
+    scene = load_scene(INPUTS / "paper_test_case.toml")
+    scene = dataclasses.replace(scene, numerics=dataclasses.replace(
+        scene.numerics, nsq_max_atoms=100))
+    assert plan(scene)[3].neighbor_style == "bin"
 
 
 def test_settings_file(paper):
@@ -55,7 +64,7 @@ def test_settings_file(paper):
     values = {ln.split()[1]: ln.split()[3] for ln in text.splitlines()
               if ln.startswith("variable")}
     assert set(values) == {"dt", "nsteps", "thermo_every", "snapshot_every", "skin",
-                           "comm_cutoff", "vmax", "overlap", "seed"}
+                           "neighbor_style", "comm_cutoff", "vmax", "overlap", "seed"}
     assert float(values["dt"]) == num.dt
     assert int(values["nsteps"]) == num.nsteps
     assert all(ln.split()[2] == "index" for ln in text.splitlines()

@@ -24,7 +24,10 @@ Neighbours: ``neighbor SKIN bin`` with ``SKIN = max(skin_over_l0 * l0,
 4 vmax dt)`` (lists are checked every step and rebuilt when an element moved
 SKIN/2, so an element moving up to vmax dt per step is never missed), and a ghost cut-off
 ``max(lbar_max (1 + comm_margin), d_max) + SKIN`` so that every bond up to its
-breakup length and every contact is seen across ranks.
+breakup length and every contact is seen across ranks. Neighbour lists are
+built by ``nsq`` for systems of at most ``nsq_max_atoms`` elements (the
+shrink-wrapped box grows to metres as fragments fly apart, and binning a
+nearly empty box that size costs memory), else by ``bin``.
 """
 from dataclasses import dataclass, field, asdict
 import math
@@ -44,6 +47,7 @@ class Numerics:
     thermo_every: int
     snapshot_every: int
     skin: float
+    neighbor_style: str
     comm_cutoff: float
     vmax: float
     overlap: float
@@ -163,9 +167,13 @@ def choose_numerics(scene, placed, snap):
     steps.append(f"skin = max({nm.skin_over_l0:g} l0, 4 vmax dt) = {skin:.6g} m; "
                  f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max) + skin"
                  f" = {comm:.6g} m")
+    style = nm.neighbor_style
+    if style == "auto":
+        style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
+    steps.append(f"neighbor {style} ({snap.N} elements; nsq up to {nm.nsq_max_atoms})")
     return Numerics(dt=dt, nsteps=nsteps, duration=duration,
                     thermo_every=thermo_every, snapshot_every=snapshot_every,
-                    skin=skin, comm_cutoff=comm, vmax=vmax,
+                    skin=skin, neighbor_style=style, comm_cutoff=comm, vmax=vmax,
                     overlap=nm.contact_overlap, v_ref=v_ref, v_fast=v_fast,
                     w0_max=w0, t_spring_min=t_min, dt_rule=dt_rule,
                     dt_limits=limits, pair=pair, user_dt=nm.dt is not None,

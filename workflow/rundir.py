@@ -132,6 +132,7 @@ def settings_text(scene, num, data_title=""):
         ("thermo_every", str(num.thermo_every), "steps between thermo lines"),
         ("snapshot_every", str(num.snapshot_every), "steps between snapshots"),
         ("skin", repr(float(num.skin)), "neighbour skin (m)"),
+        ("neighbor_style", num.neighbor_style, "neighbour list build: nsq or bin"),
         ("comm_cutoff", repr(float(num.comm_cutoff)), "ghost cut-off (m)"),
         ("vmax", repr(float(num.vmax)), "contact design speed (m/s)"),
         ("overlap", repr(float(num.overlap)), "contact overlap at vmax / d"),
