@@ -145,6 +145,8 @@ class FragmentAnalysis:
     elevation :math:`\\operatorname{atan2}(V_z, \\sqrt{V_x^2 + V_y^2})` in
     [-90, 90] degrees (from the xy plane). The direction is that of the
     fragment's velocity; a fragment at rest has azimuth and elevation 0.
+    ``first_atom_id`` is the smallest atom id in the fragment (a handle to
+    find it in the dumps).
 
     Examples
     --------

@@ -100,8 +100,8 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
     rows_item : str
         ``"ATOMS"`` or ``"ENTRIES"``.
     keep_rows : callable
-        ``keep_rows(index) -> bool``: keep the data lines of snapshot
-        ``index`` in the returned block.
+        ``keep_rows(index, step) -> bool``: keep the data lines of snapshot
+        number ``index`` (at time step ``step``) in the returned block.
 
     Returns
     -------
@@ -163,7 +163,7 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
             columns = tuple(header.split()[2:])
             if not columns:
                 raise RunFileError(path, f"line {lineno}: no column names after 'ITEM: {rows_item}'")
-            keep = keep_rows(len(blocks))
+            keep = keep_rows(len(blocks), step)
             rows = [] if keep else None
             for r in range(n_rows):
                 line = fh.readline()
@@ -287,7 +287,7 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
         or the number of atoms changes between snapshots.
     """
     path = _require(path)
-    blocks = _scan_dump(path, "NUMBER OF ATOMS", "ATOMS", keep_rows=lambda i: i == 0)
+    blocks = _scan_dump(path, "NUMBER OF ATOMS", "ATOMS", keep_rows=lambda i, step: i == 0)
     first = blocks[0]
     for b in blocks[1:]:
         if b.n_rows != first.n_rows:
@@ -340,17 +340,21 @@ class BondSnapshots:
     path : Path
     steps : ndarray, shape (F,)
         Time step of each snapshot, in file order.
+    loaded : set
+        Steps whose bonds were loaded (all of them unless the reader was
+        asked for some).
     table : pandas.DataFrame
-        One row per bond per snapshot, columns ``step, atom1, atom2, btype``
+        One row per bond per loaded snapshot, columns ``step, atom1, atom2, btype``
         (``atom1 < atom2``; a bond listed twice in a snapshot is kept once;
         rows with ``btype <= 0``, the LAMMPS marker of a broken bond, are
         dropped).
     """
 
-    def __init__(self, path, steps, table):
+    def __init__(self, path, steps, table, loaded=None):
         self.path = Path(path)
         self.steps = steps
         self.table = table
+        self.loaded = set(steps.tolist()) if loaded is None else set(loaded)
 
     def at(self, step) -> np.ndarray:
         """Bonds surviving at ``step``, shape (M, 2), atom ids.
@@ -358,15 +362,17 @@ class BondSnapshots:
         Raises
         ------
         KeyError
-            No snapshot at that step.
+            No snapshot at that step, or it was not loaded.
         """
         if step not in set(self.steps.tolist()):
             raise KeyError(f"{self.path}: no bond snapshot at step {step} (steps: {self.steps.tolist()})")
+        if step not in self.loaded:
+            raise KeyError(f"{self.path}: the bonds of step {step} were not loaded (read_bond_dump(steps=...))")
         sub = self.table[self.table["step"] == step]
         return sub[["atom1", "atom2"]].to_numpy(dtype=np.int64)
 
 
-def read_bond_dump(path) -> BondSnapshots:
+def read_bond_dump(path, steps=None) -> BondSnapshots:
     """Read a LAMMPS ``dump local`` file of bonds.
 
     Parameters
@@ -376,6 +382,9 @@ def read_bond_dump(path) -> BondSnapshots:
         column names, e.g. ``c_bonds[1] c_bonds[2] c_bonds[3]``, are not
         used: the first two columns are the atom ids, the third, if any, the
         bond type).
+    steps : iterable of int, optional
+        Load the bonds of these steps only (every snapshot is still checked
+        for truncation); default all.
 
     Returns
     -------
@@ -386,9 +395,13 @@ def read_bond_dump(path) -> BondSnapshots:
     FileNotFoundError, RunFileError
     """
     path = _require(path)
-    blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES", keep_rows=lambda i: True)
+    wanted = None if steps is None else {int(s) for s in steps}
+    blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES",
+                        keep_rows=lambda i, step: wanted is None or step in wanted)
     frames = []
     for b in blocks:
+        if b.rows is None:
+            continue
         if len(b.columns) < 2:
             raise RunFileError(path, f"snapshot at step {b.step}: need two atom-id columns, found {b.columns}")
         arr = _rows_to_array(path, b)
@@ -397,9 +410,11 @@ def read_bond_dump(path) -> BondSnapshots:
         keep = btype > 0
         df = pd.DataFrame({"step": b.step, "atom1": pair[keep, 0], "atom2": pair[keep, 1], "btype": btype[keep]})
         frames.append(df.drop_duplicates(subset=["atom1", "atom2"]))
-    table = pd.concat(frames, ignore_index=True)
+    empty = pd.DataFrame({c: pd.Series(dtype=np.int64) for c in ("step", "atom1", "atom2", "btype")})
+    table = pd.concat([empty] + frames, ignore_index=True)
     table = table.astype({"step": np.int64, "atom1": np.int64, "atom2": np.int64, "btype": np.int64})
-    return BondSnapshots(path, np.array([b.step for b in blocks], dtype=np.int64), table)
+    loaded = [b.step for b in blocks if b.rows is not None]
+    return BondSnapshots(path, np.array([b.step for b in blocks], dtype=np.int64), table, loaded)
 
 
 # --------------------------------------------------------------------------

@@ -139,12 +139,12 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
         raise FileNotFoundError(f"{run_dir}: run directory is missing")
     data = read_data_file(run_dir / "system.data") if (run_dir / "system.data").exists() else None
     traj = read_atom_dump(run_dir / "dump.atoms", type_masses=data.type_masses if data else None)
-    bonds = read_bond_dump(run_dir / "dump.bonds")
     thermo = _load_thermo(run_dir)
     run_info = read_json(run_dir / "run.json") if (run_dir / "run.json").exists() else {}
     breaks = read_breaks(run_dir / "breaks.txt") if (run_dir / "breaks.txt").exists() else None
 
     last_step = int(traj.steps[-1])
+    bonds = read_bond_dump(run_dir / "dump.bonds", steps={int(traj.steps[0]), last_step})
     if run_info.get("steps") is not None and int(run_info["steps"]) != last_step:
         raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
                                       f"has {run_info['steps']} steps (dump truncated?)")
@@ -164,7 +164,14 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
     e0 = float(first["ke_J"] + first["pe_J"])
     ke_ratio = float(thermo["ke_J"].iloc[-1] / e0) if e0 != 0 else None
 
-    bonds_initial = data.n_bonds if data is not None else int(len(bonds.at(int(bonds.steps[0]))))
+    if data is not None:
+        bonds_initial = data.n_bonds
+    else:  # no data file: the bonds of the first snapshot
+        try:
+            bonds_initial = int(len(bonds.at(int(traj.steps[0]))))
+        except KeyError:
+            raise RunFileError(bonds.path, f"no snapshot at step {traj.steps[0]}, the first step of dump.atoms, "
+                                           "and no system.data to count the initial bonds") from None
     fit, pl_entry = power_law_summary(cat, total, small_fraction)
     sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
     frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)

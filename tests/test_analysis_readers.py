@@ -227,3 +227,15 @@ def test_garbage_dump(tmp_path):
     p.write_text("hello\n")
     with pytest.raises(RunFileError, match=r"dump.atoms: line 1: expected 'ITEM: TIMESTEP'"):
         read_atom_dump(p)
+
+
+def test_bond_dump_selected_steps(run):
+    d, ref = run
+    bonds = read_bond_dump(d / "dump.bonds", steps=[100])
+    assert bonds.steps.tolist() == [0, 50, 100] and bonds.loaded == {100}
+    assert bonds.at(100).tolist() == ref["final_bonds"].tolist()
+    with pytest.raises(KeyError, match="bonds of step 0 were not loaded"):
+        bonds.at(0)
+    _cut(d / "dump.bonds", 3)  # a truncated snapshot is found even when not loaded
+    with pytest.raises(RunFileError, match="dump.bonds: truncated"):
+        read_bond_dump(d / "dump.bonds", steps=[0])
