@@ -1,0 +1,599 @@
+/* ----------------------------------------------------------------------
+   Fragmentation styles for LAMMPS: bond_style harmonic/break.
+
+   A harmonic spring that breaks for good the first time its length exceeds
+   a breakup length, with a dashpot along the bond and neighbour weakening:
+   every break multiplies the breakup length of the bonds that share an
+   element with the broken one by a factor f. Every break is written once
+   to a record file.
+   SPDX-License-Identifier: GPL-2.0-or-later
+------------------------------------------------------------------------- */
+
+#include "bond_harmonic_break.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix_harmonic_break.h"
+#include "force.h"
+#include "memory.h"
+#include "modify.h"
+#include "neighbor.h"
+#include "update.h"
+#include "utils.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+
+const char *const BondHarmonicBreak::COUNT_FIX_ID = "HARMONIC_BREAK_COUNT";
+const char *const BondHarmonicBreak::COUNT_NAME = "harmonic_break_count";
+const char *const BondHarmonicBreak::STATE_FIX_ID = "HARMONIC_BREAK";
+
+namespace {
+// step, time, id1, id2, midpoint x, y, z, length
+constexpr int RECORD_SIZE = 8;
+// weaken^n is tabulated up to this n
+constexpr int MAXPOWER = 32;
+
+std::string num(double value)
+{
+  char buf[32];
+  snprintf(buf, sizeof(buf), "%.10g", value);
+  return buf;
+}
+}    // namespace
+
+/* ---------------------------------------------------------------------- */
+
+BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
+    Bond(lmp), k(nullptr), r0(nullptr), rbreak(nullptr), tau(nullptr), weaken(nullptr),
+    damp_rate(nullptr), weaken_power(nullptr), damping_any(0), weakening_any(0),
+    record_append(false), record_fp(nullptr), fix_state(nullptr), count_index(-1),
+    count(nullptr), count_delta(nullptr), nmax_delta(0), nbroken_total(0)
+{
+  writedata = 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+BondHarmonicBreak::~BondHarmonicBreak()
+{
+  if (record_fp) fclose(record_fp);
+  if (allocated) {
+    memory->destroy(setflag);
+    memory->destroy(k);
+    memory->destroy(r0);
+    memory->destroy(rbreak);
+    memory->destroy(tau);
+    memory->destroy(weaken);
+    memory->destroy(damp_rate);
+    memory->destroy(weaken_power);
+  }
+  memory->destroy(count_delta);
+}
+
+/* ----------------------------------------------------------------------
+   forces of all bonds; breaks are applied at the end of the step
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+  breaks.clear();
+  break_atoms.clear();
+  if (weakening_any) count = atom->ivector[count_index];
+
+  if (evflag) {
+    if (damping_any) {
+      if (weakening_any) eval<1, 1, 1>();
+      else eval<1, 1, 0>();
+    } else {
+      if (weakening_any) eval<1, 0, 1>();
+      else eval<1, 0, 0>();
+    }
+  } else {
+    if (damping_any) {
+      if (weakening_any) eval<0, 1, 1>();
+      else eval<0, 1, 0>();
+    } else {
+      if (weakening_any) eval<0, 0, 1>();
+      else eval<0, 0, 0>();
+    }
+  }
+  finish_breaks();
+}
+
+/* ---------------------------------------------------------------------- */
+
+template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  double **f = atom->f;
+  const int *type = atom->type;
+  const double *mass = atom->mass;
+  const double *rmass = atom->rmass;
+  int **bondlist = neighbor->bondlist;
+  const int nbondlist = neighbor->nbondlist;
+  const int nlocal = atom->nlocal;
+  const int newton_bond = force->newton_bond;
+  double ebond = 0.0;
+
+  for (int n = 0; n < nbondlist; n++) {
+    const int i1 = bondlist[n][0];
+    const int i2 = bondlist[n][1];
+    const int btype = bondlist[n][2];
+    if (btype <= 0) continue;    // broken earlier since the last neighbour build
+
+    const double delx = x[i1][0] - x[i2][0];
+    const double dely = x[i1][1] - x[i2][1];
+    const double delz = x[i1][2] - x[i2][2];
+    const double rsq = delx * delx + dely * dely + delz * delz;
+
+    double rb = rbreak[btype];
+    if (WEAKEN) rb *= breakup_length(btype, count[i1] + count[i2]);
+    if (rsq > rb * rb) {
+      break_bond(n, i1, i2, sqrt(rsq));
+      continue;
+    }
+
+    const double r = sqrt(rsq);
+    const double dr = r - r0[btype];
+    double fbond = (r > 0.0) ? -k[btype] * dr / r : 0.0;
+
+    if (DAMP) {
+      const double rate = damp_rate[btype];
+      if (rate > 0.0 && rsq > 0.0) {
+        const double m1 = rmass ? rmass[i1] : mass[type[i1]];
+        const double m2 = rmass ? rmass[i2] : mass[type[i2]];
+        const double vdotr = (v[i1][0] - v[i2][0]) * delx + (v[i1][1] - v[i2][1]) * dely +
+            (v[i1][2] - v[i2][2]) * delz;
+        fbond -= rate * (m1 * m2 / (m1 + m2)) * vdotr / rsq;
+      }
+    }
+
+    if (EVFLAG) ebond = 0.5 * k[btype] * dr * dr;
+
+    if (newton_bond || i1 < nlocal) {
+      f[i1][0] += delx * fbond;
+      f[i1][1] += dely * fbond;
+      f[i1][2] += delz * fbond;
+    }
+    if (newton_bond || i2 < nlocal) {
+      f[i2][0] -= delx * fbond;
+      f[i2][1] -= dely * fbond;
+      f[i2][2] -= delz * fbond;
+    }
+    if (EVFLAG) ev_tally(i1, i2, nlocal, newton_bond, ebond, fbond, delx, dely, delz);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   factor f^n on the breakup length after n breaks next to the bond
+------------------------------------------------------------------------- */
+
+double BondHarmonicBreak::breakup_length(int btype, int n) const
+{
+  if (n <= 0) return 1.0;
+  if (n <= MAXPOWER) return weaken_power[btype][n];
+  return pow(weaken[btype], n);
+}
+
+/* ----------------------------------------------------------------------
+   break bond n of the bond list for good: drop it from the bond list and
+   from the bond arrays of the local atoms that store it; the rank that
+   records it (exactly one) also queues the weakening of its neighbours
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::break_bond(int n, int i1, int i2, double r)
+{
+  const tagint *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const int newton_bond = force->newton_bond;
+
+  neighbor->bondlist[n][2] = 0;
+  if (i1 < nlocal) remove_from_atom(i1, tag[i2]);
+  if (!newton_bond && i2 < nlocal) remove_from_atom(i2, tag[i1]);
+
+  // with newton_bond off a bond across ranks is seen by both ranks: the one
+  // owning the atom with the smaller ID records it
+  const bool records = newton_bond || i2 < nlocal || tag[i1] < tag[i2];
+  if (!records) return;
+
+  double **x = atom->x;
+  const double time = update->atime + (update->ntimestep - update->atimestep) * update->dt;
+  breaks.push_back((double) update->ntimestep);
+  breaks.push_back(time);
+  breaks.push_back((double) std::min(tag[i1], tag[i2]));
+  breaks.push_back((double) std::max(tag[i1], tag[i2]));
+  for (int d = 0; d < 3; d++) breaks.push_back(0.5 * (x[i1][d] + x[i2][d]));
+  breaks.push_back(r);
+  break_atoms.push_back(i1);
+  break_atoms.push_back(i2);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void BondHarmonicBreak::remove_from_atom(int i, tagint partner)
+{
+  int *num_bond = atom->num_bond;
+  tagint **bond_atom = atom->bond_atom;
+  int **bond_type = atom->bond_type;
+  const int last = num_bond[i] - 1;
+  for (int m = 0; m <= last; m++) {
+    if (bond_atom[i][m] == partner) {
+      bond_atom[i][m] = bond_atom[i][last];
+      bond_type[i][m] = bond_type[i][last];
+      num_bond[i] = last;
+      return;
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   after the force loop: global count, record, weakening of neighbours.
+   Weakening takes effect from the next step, so the result of a step does
+   not depend on the order of the bond list (nor on the number of ranks).
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::finish_breaks()
+{
+  int nlocal_breaks = breaks.size() / RECORD_SIZE;
+  int nall_breaks = 0;
+  MPI_Allreduce(&nlocal_breaks, &nall_breaks, 1, MPI_INT, MPI_SUM, world);
+  if (nall_breaks == 0) return;
+
+  nbroken_total += nall_breaks;
+  atom->nbonds -= nall_breaks;
+
+  if (record_path.size()) {
+    int nsend = breaks.size();
+    std::vector<int> counts(comm->nprocs), displs(comm->nprocs);
+    MPI_Gather(&nsend, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+    std::vector<double> all;
+    if (comm->me == 0) {
+      int total = 0;
+      for (int p = 0; p < comm->nprocs; p++) {
+        displs[p] = total;
+        total += counts[p];
+      }
+      all.resize(total);
+    }
+    MPI_Gatherv(breaks.data(), nsend, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
+                MPI_DOUBLE, 0, world);
+    if (comm->me == 0) write_record(all);
+  }
+
+  if (weakening_any) {
+    const int nall = atom->nlocal + atom->nghost;
+    if (atom->nmax > nmax_delta) {
+      nmax_delta = atom->nmax;
+      memory->destroy(count_delta);
+      memory->create(count_delta, nmax_delta, "harmonic/break:count_delta");
+    }
+    std::fill(count_delta, count_delta + nall, 0);
+    for (std::size_t b = 0; b < break_atoms.size(); b++) count_delta[break_atoms[b]]++;
+
+    fix_state->reverse_values = count_delta;
+    comm->reverse_comm_fix(fix_state, 1);
+    count = atom->ivector[count_index];
+    for (int i = 0; i < atom->nlocal; i++) count[i] += count_delta[i];
+    fix_state->forward_values = count;
+    comm->forward_comm_fix(fix_state, 1);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   append this step's breaks, sorted by atom IDs so that the record does
+   not depend on the number of ranks
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::write_record(const std::vector<double> &all)
+{
+  if (!record_fp) return;
+  const int nrecords = all.size() / RECORD_SIZE;
+  std::vector<int> order(nrecords);
+  for (int b = 0; b < nrecords; b++) order[b] = b;
+  std::sort(order.begin(), order.end(), [&all](int a, int b) {
+    const double *ra = &all[a * RECORD_SIZE], *rb = &all[b * RECORD_SIZE];
+    return (ra[2] < rb[2]) || (ra[2] == rb[2] && ra[3] < rb[3]);
+  });
+  for (int b : order) {
+    const double *rec = &all[b * RECORD_SIZE];
+    fprintf(record_fp, "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\n", rec[0], rec[1], rec[2],
+            rec[3], rec[4], rec[5], rec[6], rec[7]);
+  }
+  fflush(record_fp);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void BondHarmonicBreak::allocate()
+{
+  allocated = 1;
+  const int np1 = atom->nbondtypes + 1;
+  memory->create(k, np1, "bond:k");
+  memory->create(r0, np1, "bond:r0");
+  memory->create(rbreak, np1, "bond:rbreak");
+  memory->create(tau, np1, "bond:tau");
+  memory->create(weaken, np1, "bond:weaken");
+  memory->create(damp_rate, np1, "bond:damp_rate");
+  memory->create(weaken_power, np1, MAXPOWER + 1, "bond:weaken_power");
+  memory->create(setflag, np1, "bond:setflag");
+  for (int i = 1; i < np1; i++) setflag[i] = 0;
+}
+
+/* ----------------------------------------------------------------------
+   bond_style harmonic/break [file PATH] [append yes/no]
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::settings(int narg, char **arg)
+{
+  std::string path = record_path;
+  bool append = false;
+  int iarg = 0;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "file") == 0) {
+      if (iarg + 2 > narg) error->all(FLERR, std::string("bond_style harmonic/break: file needs a path"));
+      path = arg[iarg + 1];
+      iarg += 2;
+    } else if (strcmp(arg[iarg], "append") == 0) {
+      if (iarg + 2 > narg) error->all(FLERR, std::string("bond_style harmonic/break: append needs yes or no"));
+      if (strcmp(arg[iarg + 1], "yes") == 0) append = true;
+      else if (strcmp(arg[iarg + 1], "no") == 0) append = false;
+      else error->all(FLERR, std::string("bond_style harmonic/break: append must be yes or no"));
+      iarg += 2;
+    } else {
+      error->all(FLERR, std::string("bond_style harmonic/break: unknown keyword ") + arg[iarg] +
+                     " (allowed: file, append)");
+    }
+  }
+  if (append && path.empty())
+    error->all(FLERR, std::string("bond_style harmonic/break: append needs a file"));
+
+  if (path != record_path || record_fp == nullptr) {
+    if (record_fp) fclose(record_fp);
+    record_fp = nullptr;
+    record_path = path;
+    record_append = append;
+    open_record();
+  }
+  ensure_state_fix();
+}
+
+/* ---------------------------------------------------------------------- */
+
+void BondHarmonicBreak::open_record()
+{
+  if (record_path.empty()) return;
+  int ok = 1;
+  if (comm->me == 0) {
+    record_fp = fopen(record_path.c_str(), record_append ? "a" : "w");
+    if (!record_fp) {
+      ok = 0;
+    } else if (ftell(record_fp) == 0) {
+      fprintf(record_fp, "# harmonic/break bond breaks (units of the run, time from atime)\n");
+      fprintf(record_fp, "# step time id1 id2 x y z length\n");
+      fflush(record_fp);
+    }
+  }
+  MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+  if (!ok)
+    error->all(FLERR, "bond_style harmonic/break: cannot open break record file " + record_path);
+}
+
+/* ----------------------------------------------------------------------
+   bond_coeff N k l0 lbar tau f
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::coeff(int narg, char **arg)
+{
+  if (narg != 6)
+    error->all(FLERR, std::string("bond_coeff for harmonic/break needs 5 coefficients: k l0 lbar tau f"));
+  if (!allocated) allocate();
+
+  int ilo, ihi;
+  utils::bounds(FLERR, arg[0], 1, atom->nbondtypes, ilo, ihi, error);
+
+  const double k_one = utils::numeric(FLERR, arg[1], false, lmp);
+  const double r0_one = utils::numeric(FLERR, arg[2], false, lmp);
+  const double rbreak_one = utils::numeric(FLERR, arg[3], false, lmp);
+  const double tau_one = utils::numeric(FLERR, arg[4], false, lmp);
+  const double weaken_one = utils::numeric(FLERR, arg[5], false, lmp);
+
+  if (!(k_one > 0.0))
+    error->all(FLERR, "bond_coeff harmonic/break: k = " + num(k_one) + " must be > 0");
+  if (!(r0_one > 0.0))
+    error->all(FLERR, "bond_coeff harmonic/break: l0 = " + num(r0_one) + " must be > 0");
+  if (!(rbreak_one > r0_one))
+    error->all(FLERR,
+               "bond_coeff harmonic/break: lbar = " + num(rbreak_one) + " must be > l0 = " +
+                   num(r0_one));
+  if (!(tau_one >= 0.0))
+    error->all(FLERR,
+               "bond_coeff harmonic/break: tau = " + num(tau_one) + " must be >= 0 (0: no damping)");
+  if (!(weaken_one > 0.0 && weaken_one <= 1.0))
+    error->all(FLERR,
+               "bond_coeff harmonic/break: f = " + num(weaken_one) +
+                   " must be in (0, 1] (1: no weakening)");
+
+  int count_set = 0;
+  for (int i = ilo; i <= ihi; i++) {
+    k[i] = k_one;
+    r0[i] = r0_one;
+    rbreak[i] = rbreak_one;
+    tau[i] = tau_one;
+    weaken[i] = weaken_one;
+    setflag[i] = 1;
+    count_set++;
+  }
+  if (count_set == 0) error->all(FLERR, std::string("Incorrect args for bond coefficients"));
+}
+
+/* ----------------------------------------------------------------------
+   derived per-type values, the internal fixes, and checks of the set-up
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::init_style()
+{
+  damping_any = weakening_any = 0;
+  for (int i = 1; i <= atom->nbondtypes; i++) {
+    damp_rate[i] = tau[i] > 0.0 ? 2.0 / tau[i] : 0.0;
+    if (tau[i] > 0.0) damping_any = 1;
+    if (weaken[i] < 1.0) weakening_any = 1;
+    weaken_power[i][0] = 1.0;
+    for (int n = 1; n <= MAXPOWER; n++) weaken_power[i][n] = weaken_power[i][n - 1] * weaken[i];
+  }
+
+  if (damping_any && !comm->ghost_velocity)
+    error->all(FLERR,
+               std::string("bond_style harmonic/break with tau > 0 damps relative velocities and needs "
+               "ghost velocities: add 'comm_modify vel yes'"));
+
+  ensure_state_fix();
+
+  if (weakening_any) {
+    int flag = -1, cols = -1;
+    count_index = atom->find_custom(COUNT_NAME, flag, cols);
+    if (count_index < 0) {
+      modify->add_fix(std::string(COUNT_FIX_ID) + " all property/atom i_" + COUNT_NAME +
+                      " ghost yes");
+      count_index = atom->find_custom(COUNT_NAME, flag, cols);
+    }
+    if (count_index < 0 || flag != 0 || cols != 0)
+      error->all(FLERR,
+                 std::string("bond_style harmonic/break: per-atom property i_") + COUNT_NAME +
+                     " must be an integer vector (fix property/atom i_" + COUNT_NAME +
+                     " ghost yes)");
+  }
+}
+
+/* ----------------------------------------------------------------------
+   the internal fix exists as soon as there is a box, so that thermo_style
+   and variables can refer to f_HARMONIC_BREAK right after bond_style
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::ensure_state_fix()
+{
+  if (!domain->box_exist) return;
+  int ifix = modify->find_fix(STATE_FIX_ID);
+  if (ifix < 0) {
+    modify->add_fix(std::string(STATE_FIX_ID) + " all HARMONIC/BREAK");
+    ifix = modify->find_fix(STATE_FIX_ID);
+  }
+  fix_state = dynamic_cast<FixHarmonicBreak *>(modify->fix[ifix]);
+  if (!fix_state)
+    error->all(FLERR, std::string("Fix ID ") + STATE_FIX_ID + " is reserved for harmonic/break");
+}
+
+/* ---------------------------------------------------------------------- */
+
+double BondHarmonicBreak::equilibrium_distance(int i)
+{
+  return r0[i];
+}
+
+/* ----------------------------------------------------------------------
+   coefficients to a restart file, broken count in the settings
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::write_restart(FILE *fp)
+{
+  const int n = atom->nbondtypes;
+  fwrite(&k[1], sizeof(double), n, fp);
+  fwrite(&r0[1], sizeof(double), n, fp);
+  fwrite(&rbreak[1], sizeof(double), n, fp);
+  fwrite(&tau[1], sizeof(double), n, fp);
+  fwrite(&weaken[1], sizeof(double), n, fp);
+  fwrite(&nbroken_total, sizeof(bigint), 1, fp);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void BondHarmonicBreak::read_restart(FILE *fp)
+{
+  allocate();
+  const int n = atom->nbondtypes;
+  if (comm->me == 0) {
+    utils::sfread(FLERR, &k[1], sizeof(double), n, fp, nullptr, error);
+    utils::sfread(FLERR, &r0[1], sizeof(double), n, fp, nullptr, error);
+    utils::sfread(FLERR, &rbreak[1], sizeof(double), n, fp, nullptr, error);
+    utils::sfread(FLERR, &tau[1], sizeof(double), n, fp, nullptr, error);
+    utils::sfread(FLERR, &weaken[1], sizeof(double), n, fp, nullptr, error);
+    utils::sfread(FLERR, &nbroken_total, sizeof(bigint), 1, fp, nullptr, error);
+  }
+  MPI_Bcast(&k[1], n, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&r0[1], n, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&rbreak[1], n, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&tau[1], n, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&weaken[1], n, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&nbroken_total, 1, MPI_LMP_BIGINT, 0, world);
+  for (int i = 1; i <= n; i++) setflag[i] = 1;
+  ensure_state_fix();
+}
+
+/* ---------------------------------------------------------------------- */
+
+void BondHarmonicBreak::write_data(FILE *fp)
+{
+  for (int i = 1; i <= atom->nbondtypes; i++)
+    fprintf(fp, "%d %.15g %.15g %.15g %.15g %.15g\n", i, k[i], r0[i], rbreak[i], tau[i],
+            weaken[i]);
+}
+
+/* ----------------------------------------------------------------------
+   energy and force of one bond, the formula of compute(); a bond that
+   would break has neither
+------------------------------------------------------------------------- */
+
+double BondHarmonicBreak::single(int btype, double rsq, int i, int j, double &fforce)
+{
+  fforce = 0.0;
+  double rb = rbreak[btype];
+  int flag, cols;
+  const int index = atom->find_custom(COUNT_NAME, flag, cols);
+  if (weaken[btype] < 1.0 && index >= 0)
+    rb *= breakup_length(btype, atom->ivector[index][i] + atom->ivector[index][j]);
+  if (rsq > rb * rb) return 0.0;
+
+  const double r = sqrt(rsq);
+  const double dr = r - r0[btype];
+  if (r > 0.0) fforce = -k[btype] * dr / r;
+  if (tau[btype] > 0.0 && rsq > 0.0) {
+    double **x = atom->x;
+    double **v = atom->v;
+    const double m1 = atom->rmass ? atom->rmass[i] : atom->mass[atom->type[i]];
+    const double m2 = atom->rmass ? atom->rmass[j] : atom->mass[atom->type[j]];
+    double vdotr = 0.0;
+    for (int d = 0; d < 3; d++) vdotr += (v[i][d] - v[j][d]) * (x[i][d] - x[j][d]);
+    fforce -= (2.0 / tau[btype]) * (m1 * m2 / (m1 + m2)) * vdotr / rsq;
+  }
+  return 0.5 * k[btype] * dr * dr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void *BondHarmonicBreak::extract(const char *str, int &dim)
+{
+  dim = 1;
+  if (strcmp(str, "k") == 0) return (void *) k;
+  if (strcmp(str, "r0") == 0) return (void *) r0;
+  if (strcmp(str, "lbar") == 0) return (void *) rbreak;
+  if (strcmp(str, "tau") == 0) return (void *) tau;
+  if (strcmp(str, "f") == 0) return (void *) weaken;
+  return nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double BondHarmonicBreak::memory_usage()
+{
+  double bytes = Bond::memory_usage();
+  bytes += (double) nmax_delta * sizeof(int);
+  bytes += (double) breaks.capacity() * sizeof(double);
+  return bytes;
+}

@@ -1,0 +1,78 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   Fragmentation styles for LAMMPS: bond_style harmonic/break.
+   SPDX-License-Identifier: GPL-2.0-or-later
+------------------------------------------------------------------------- */
+
+#ifndef FRAGMENT_BOND_HARMONIC_BREAK_H
+#define FRAGMENT_BOND_HARMONIC_BREAK_H
+
+#include "bond.h"
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace LAMMPS_NS {
+
+class FixHarmonicBreak;
+
+class BondHarmonicBreak : public Bond {
+  friend class FixHarmonicBreak;
+
+ public:
+  BondHarmonicBreak(class LAMMPS *);
+  ~BondHarmonicBreak() override;
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double equilibrium_distance(int) override;
+  void write_restart(FILE *) override;
+  void read_restart(FILE *) override;
+  void write_data(FILE *) override;
+  double single(int, double, int, int, double &) override;
+  void *extract(const char *, int &) override;
+  double memory_usage() override;
+
+  bigint bonds_broken() const { return nbroken_total; }
+
+  // ID and property name of the per-atom count of broken bonds
+  static const char *const COUNT_FIX_ID;
+  static const char *const COUNT_NAME;
+  // ID of the internal fix that communicates counts and reports totals
+  static const char *const STATE_FIX_ID;
+
+ protected:
+  double *k, *r0, *rbreak, *tau, *weaken;    // per bond type
+  double *damp_rate;                         // 2/tau, 0 when tau = 0
+  double **weaken_power;                     // weaken^n, n = 0..MAXPOWER
+  int damping_any, weakening_any;
+
+  std::string record_path;
+  bool record_append;
+  FILE *record_fp;
+
+  FixHarmonicBreak *fix_state;
+  int count_index;      // index of the count vector in atom->ivector
+  int *count;           // per-atom broken-bond count (owned + ghost)
+  int *count_delta;     // increments of this step, owned + ghost
+  int nmax_delta;
+
+  std::vector<double> breaks;     // this step's breaks recorded here, RECORD_SIZE each
+  std::vector<int> break_atoms;   // their two local atom indices
+  bigint nbroken_total;
+
+  void allocate();
+  template <int EVFLAG, int DAMP, int WEAKEN> void eval();
+  double breakup_length(int type, int n) const;
+  void break_bond(int n, int i1, int i2, double r);
+  void remove_from_atom(int i, tagint partner);
+  void finish_breaks();
+  void write_record(const std::vector<double> &all);
+  void open_record();
+  void ensure_state_fix();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,409 @@
+/* ----------------------------------------------------------------------
+   Fragmentation styles for LAMMPS: pair_style hardcore/inelastic.
+
+   A stiff linear spring-dashpot acting along the line of centres of two
+   elements closer than their contact distance d. The damping ratio is set
+   so that the normal relative velocity after a collision is -eta times the
+   one before, at any speed; the stiffness so that an approach at vmax
+   compresses the pair by at most a fraction `overlap` of d.
+   SPDX-License-Identifier: GPL-2.0-or-later
+------------------------------------------------------------------------- */
+
+#include "pair_hardcore_inelastic.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "update.h"
+#include "utils.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+
+namespace {
+constexpr double PI = 3.14159265358979323846;
+
+std::string num(double value)
+{
+  char buf[32];
+  snprintf(buf, sizeof(buf), "%.6g", value);
+  return buf;
+}
+
+// damping ratio of a linear spring-dashpot whose restitution is eta
+double damping_ratio(double restitution)
+{
+  if (restitution <= 0.0) return 1.0;    // critical damping: no rebound
+  const double lne = log(restitution);
+  return -lne / sqrt(PI * PI + lne * lne);
+}
+}    // namespace
+
+/* ---------------------------------------------------------------------- */
+
+PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
+    Pair(lmp), vmax(2.0e4), overlap(0.1), maxoverlap(0.5), d(nullptr), eta(nullptr),
+    zeta(nullptr), omega(nullptr)
+{
+  writedata = 1;
+  single_enable = 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+PairHardcoreInelastic::~PairHardcoreInelastic()
+{
+  if (allocated) {
+    memory->destroy(setflag);
+    memory->destroy(cutsq);
+    memory->destroy(d);
+    memory->destroy(eta);
+    memory->destroy(zeta);
+    memory->destroy(omega);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   contact forces F = m_red (omega^2 delta - 2 zeta omega v_n) along the
+   line of centres, delta = d - r the overlap, v_n the normal relative
+   velocity (positive when separating)
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+
+  double **x = atom->x;
+  double **v = atom->v;
+  double **f = atom->f;
+  const int *type = atom->type;
+  const double *mass = atom->mass;
+  const double *rmass = atom->rmass;
+  const int nlocal = atom->nlocal;
+  const int newton_pair = force->newton_pair;
+
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+  double evdwl = 0.0;
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
+    const int itype = type[i];
+    const double mi = rmass ? rmass[i] : mass[itype];
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    const double *cutsqi = cutsq[itype];
+
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double delx = xtmp - x[j][0];
+      const double dely = ytmp - x[j][1];
+      const double delz = ztmp - x[j][2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      const int jtype = type[j];
+      if (rsq >= cutsqi[jtype]) continue;
+
+      const double r = sqrt(rsq);
+      const double dij = d[itype][jtype];
+      const double delta = dij - r;
+      if (delta > maxoverlap * dij) overlap_error(i, j, delta / dij);
+
+      const double mj = rmass ? rmass[j] : mass[jtype];
+      const double mred = mi * mj / (mi + mj);
+      const double w = omega[itype][jtype];
+      const double vn = ((v[i][0] - v[j][0]) * delx + (v[i][1] - v[j][1]) * dely +
+                         (v[i][2] - v[j][2]) * delz) / r;
+      const double fpair = mred * (w * w * delta - 2.0 * zeta[itype][jtype] * w * vn) / r;
+
+      f[i][0] += delx * fpair;
+      f[i][1] += dely * fpair;
+      f[i][2] += delz * fpair;
+      if (newton_pair || j < nlocal) {
+        f[j][0] -= delx * fpair;
+        f[j][1] -= dely * fpair;
+        f[j][2] -= delz * fpair;
+      }
+      if (eflag) evdwl = 0.5 * mred * w * w * delta * delta;
+      if (evflag) ev_tally(i, j, nlocal, newton_pair, evdwl, 0.0, fpair, delx, dely, delz);
+    }
+  }
+
+  if (vflag_fdotr) virial_fdotr_compute();
+}
+
+/* ----------------------------------------------------------------------
+   an overlap this deep means the pair approached faster than vmax
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::overlap_error(int i, int j, double ratio)
+{
+  const double w = omega[atom->type[i]][atom->type[j]];
+  error->one(FLERR,
+             "pair hardcore/inelastic: overlap of atoms " + std::to_string(atom->tag[i]) +
+                 " and " + std::to_string(atom->tag[j]) + " at step " +
+                 std::to_string(update->ntimestep) + " is " + num(ratio) +
+                 " of the contact distance, above maxoverlap = " + num(maxoverlap) +
+                 ": they approached faster than vmax = " + num(vmax) +
+                 ". Raise vmax, and keep the timestep below " + num(OMEGA_DT_ACCURATE / w) +
+                 " * vmax_old / vmax_new");
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::allocate()
+{
+  allocated = 1;
+  const int np1 = atom->ntypes + 1;
+  memory->create(setflag, np1, np1, "pair:setflag");
+  for (int i = 1; i < np1; i++)
+    for (int j = i; j < np1; j++) setflag[i][j] = 0;
+  memory->create(cutsq, np1, np1, "pair:cutsq");
+  memory->create(d, np1, np1, "pair:d");
+  memory->create(eta, np1, np1, "pair:eta");
+  memory->create(zeta, np1, np1, "pair:zeta");
+  memory->create(omega, np1, np1, "pair:omega");
+}
+
+/* ----------------------------------------------------------------------
+   pair_style hardcore/inelastic [vmax V] [overlap F] [maxoverlap L]
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::settings(int narg, char **arg)
+{
+  int iarg = 0;
+  while (iarg < narg) {
+    if (iarg + 2 > narg)
+      error->all(FLERR, std::string("pair_style hardcore/inelastic: ") + arg[iarg] +
+                     " needs a value");
+    const double value = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+    if (strcmp(arg[iarg], "vmax") == 0) vmax = value;
+    else if (strcmp(arg[iarg], "overlap") == 0) overlap = value;
+    else if (strcmp(arg[iarg], "maxoverlap") == 0) maxoverlap = value;
+    else
+      error->all(FLERR, std::string("pair_style hardcore/inelastic: unknown keyword ") +
+                     arg[iarg] + " (allowed: vmax, overlap, maxoverlap)");
+    iarg += 2;
+  }
+  if (!(vmax > 0.0))
+    error->all(FLERR, "pair_style hardcore/inelastic: vmax = " + num(vmax) + " must be > 0");
+  if (!(overlap > 0.0 && overlap < 1.0))
+    error->all(FLERR,
+               "pair_style hardcore/inelastic: overlap = " + num(overlap) + " must be in (0, 1)");
+  if (!(maxoverlap > overlap && maxoverlap <= 1.0))
+    error->all(FLERR,
+               "pair_style hardcore/inelastic: maxoverlap = " + num(maxoverlap) +
+                   " must be in (overlap, 1] with overlap = " + num(overlap));
+  // a changed vmax or overlap changes omega of pairs already set
+  if (allocated)
+    for (int i = 1; i <= atom->ntypes; i++)
+      for (int j = i; j <= atom->ntypes; j++)
+        if (setflag[i][j]) omega[i][j] = vmax / (overlap * d[i][j]);
+}
+
+/* ----------------------------------------------------------------------
+   pair_coeff I J d eta
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::coeff(int narg, char **arg)
+{
+  if (narg != 4)
+    error->all(FLERR, std::string("pair_coeff for hardcore/inelastic needs I J d eta"));
+  if (!allocated) allocate();
+
+  int ilo, ihi, jlo, jhi;
+  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+
+  const double d_one = utils::numeric(FLERR, arg[2], false, lmp);
+  const double eta_one = utils::numeric(FLERR, arg[3], false, lmp);
+  if (!(d_one > 0.0))
+    error->all(FLERR, "pair_coeff hardcore/inelastic: d = " + num(d_one) + " must be > 0");
+  if (!(eta_one >= 0.0 && eta_one <= 1.0))
+    error->all(FLERR,
+               "pair_coeff hardcore/inelastic: eta = " + num(eta_one) + " must be in [0, 1]");
+
+  int count = 0;
+  for (int i = ilo; i <= ihi; i++) {
+    for (int j = (jlo > i ? jlo : i); j <= jhi; j++) {
+      d[i][j] = d_one;
+      eta[i][j] = eta_one;
+      setflag[i][j] = 1;
+      count++;
+    }
+  }
+  if (count == 0) error->all(FLERR, std::string("Incorrect args for pair coefficients"));
+}
+
+/* ----------------------------------------------------------------------
+   checks of the set-up: cores act on every pair, bonded or not; the
+   dashpot needs ghost velocities; the timestep must resolve a contact
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::init_style()
+{
+  if (force->special_lj[1] != 1.0 || force->special_lj[2] != 1.0 || force->special_lj[3] != 1.0)
+    error->all(FLERR,
+               std::string("pair_style hardcore/inelastic: hard cores act between bonded elements too; "
+               "use 'special_bonds lj/coul 1.0 1.0 1.0'"));
+  if (!comm->ghost_velocity)
+    error->all(FLERR,
+               std::string("pair_style hardcore/inelastic damps the normal relative velocity and needs "
+               "ghost velocities: add 'comm_modify vel yes'"));
+  neighbor->request(this, instance_me);
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairHardcoreInelastic::init_one(int i, int j)
+{
+  if (setflag[i][j] == 0) {
+    // mixed contact: d = r0_i + r0_j, restitution the mean of the two
+    d[i][j] = 0.5 * (d[i][i] + d[j][j]);
+    eta[i][j] = 0.5 * (eta[i][i] + eta[j][j]);
+  }
+  zeta[i][j] = damping_ratio(eta[i][j]);
+  omega[i][j] = vmax / (overlap * d[i][j]);
+
+  const double wdt = omega[i][j] * update->dt;
+  if (wdt > OMEGA_DT_STABLE)
+    error->all(FLERR,
+               "pair_style hardcore/inelastic: timestep " + num(update->dt) +
+                   " is unstable for the contact of types " + std::to_string(i) + "," +
+                   std::to_string(j) + " (omega*dt = " + num(wdt) + " > " +
+                   num(OMEGA_DT_STABLE) + "); use timestep <= " +
+                   num(OMEGA_DT_ACCURATE / omega[i][j]) + " or lower vmax");
+  else if (wdt > OMEGA_DT_ACCURATE && comm->me == 0)
+    error->warning(FLERR,
+                   "pair_style hardcore/inelastic: timestep " + num(update->dt) +
+                       " resolves the contact of types " + std::to_string(i) + "," +
+                       std::to_string(j) + " coarsely (omega*dt = " + num(wdt) +
+                       "); restitution and overlap errors grow: use timestep <= " +
+                       num(OMEGA_DT_ACCURATE / omega[i][j]));
+
+  d[j][i] = d[i][j];
+  eta[j][i] = eta[i][j];
+  zeta[j][i] = zeta[i][j];
+  omega[j][i] = omega[i][j];
+  return d[i][j];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::write_restart(FILE *fp)
+{
+  write_restart_settings(fp);
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      fwrite(&setflag[i][j], sizeof(int), 1, fp);
+      if (setflag[i][j]) {
+        fwrite(&d[i][j], sizeof(double), 1, fp);
+        fwrite(&eta[i][j], sizeof(double), 1, fp);
+      }
+    }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::read_restart(FILE *fp)
+{
+  read_restart_settings(fp);
+  allocate();
+  const int me = comm->me;
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      if (me == 0) utils::sfread(FLERR, &setflag[i][j], sizeof(int), 1, fp, nullptr, error);
+      MPI_Bcast(&setflag[i][j], 1, MPI_INT, 0, world);
+      if (setflag[i][j]) {
+        if (me == 0) {
+          utils::sfread(FLERR, &d[i][j], sizeof(double), 1, fp, nullptr, error);
+          utils::sfread(FLERR, &eta[i][j], sizeof(double), 1, fp, nullptr, error);
+        }
+        MPI_Bcast(&d[i][j], 1, MPI_DOUBLE, 0, world);
+        MPI_Bcast(&eta[i][j], 1, MPI_DOUBLE, 0, world);
+      }
+    }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::write_restart_settings(FILE *fp)
+{
+  fwrite(&vmax, sizeof(double), 1, fp);
+  fwrite(&overlap, sizeof(double), 1, fp);
+  fwrite(&maxoverlap, sizeof(double), 1, fp);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::read_restart_settings(FILE *fp)
+{
+  if (comm->me == 0) {
+    utils::sfread(FLERR, &vmax, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &overlap, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &maxoverlap, sizeof(double), 1, fp, nullptr, error);
+  }
+  MPI_Bcast(&vmax, 1, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&overlap, 1, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&maxoverlap, 1, MPI_DOUBLE, 0, world);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::write_data(FILE *fp)
+{
+  for (int i = 1; i <= atom->ntypes; i++) fprintf(fp, "%d %.15g %.15g\n", i, d[i][i], eta[i][i]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::write_data_all(FILE *fp)
+{
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++)
+      fprintf(fp, "%d %d %.15g %.15g\n", i, j, d[i][j], eta[i][j]);
+}
+
+/* ----------------------------------------------------------------------
+   force and elastic energy of one contact, the formula of compute()
+------------------------------------------------------------------------- */
+
+double PairHardcoreInelastic::single(int i, int j, int itype, int jtype, double rsq,
+                                     double /*factor_coul*/, double /*factor_lj*/,
+                                     double &fforce)
+{
+  fforce = 0.0;
+  if (rsq >= cutsq[itype][jtype]) return 0.0;
+  double **x = atom->x;
+  double **v = atom->v;
+  const double r = sqrt(rsq);
+  const double delta = d[itype][jtype] - r;
+  const double mi = atom->rmass ? atom->rmass[i] : atom->mass[itype];
+  const double mj = atom->rmass ? atom->rmass[j] : atom->mass[jtype];
+  const double mred = mi * mj / (mi + mj);
+  const double w = omega[itype][jtype];
+  double vn = 0.0;
+  for (int k = 0; k < 3; k++) vn += (v[i][k] - v[j][k]) * (x[i][k] - x[j][k]);
+  vn /= r;
+  fforce = mred * (w * w * delta - 2.0 * zeta[itype][jtype] * w * vn) / r;
+  return 0.5 * mred * w * w * delta * delta;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void *PairHardcoreInelastic::extract(const char *str, int &dim)
+{
+  dim = 2;
+  if (strcmp(str, "d") == 0) return (void *) d;
+  if (strcmp(str, "eta") == 0) return (void *) eta;
+  if (strcmp(str, "omega") == 0) return (void *) omega;
+  return nullptr;
+}

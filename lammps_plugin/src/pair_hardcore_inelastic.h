@@ -1,0 +1,49 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   Fragmentation styles for LAMMPS: pair_style hardcore/inelastic.
+   SPDX-License-Identifier: GPL-2.0-or-later
+------------------------------------------------------------------------- */
+
+#ifndef FRAGMENT_PAIR_HARDCORE_INELASTIC_H
+#define FRAGMENT_PAIR_HARDCORE_INELASTIC_H
+
+#include "pair.h"
+
+namespace LAMMPS_NS {
+
+class PairHardcoreInelastic : public Pair {
+ public:
+  PairHardcoreInelastic(class LAMMPS *);
+  ~PairHardcoreInelastic() override;
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double init_one(int, int) override;
+  void write_restart(FILE *) override;
+  void read_restart(FILE *) override;
+  void write_restart_settings(FILE *) override;
+  void read_restart_settings(FILE *) override;
+  void write_data(FILE *) override;
+  void write_data_all(FILE *) override;
+  double single(int, int, int, int, double, double, double, double &) override;
+  void *extract(const char *, int &) override;
+
+  // omega0 * dt above these is an error / a warning
+  static constexpr double OMEGA_DT_STABLE = 0.5;
+  static constexpr double OMEGA_DT_ACCURATE = 0.2;
+
+ protected:
+  double vmax;           // approach speed the core is sized for (velocity units)
+  double overlap;        // overlap allowed at vmax, fraction of d
+  double maxoverlap;     // overlap that stops the run, fraction of d
+  double **d, **eta;     // contact distance and restitution per type pair
+  double **zeta;         // damping ratio giving restitution eta
+  double **omega;        // contact angular frequency vmax / (overlap d)
+
+  void allocate();
+  void overlap_error(int i, int j, double ratio);
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
