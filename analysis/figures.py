@@ -12,7 +12,7 @@ import io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
 from .io import atomic_write_bytes
 
@@ -79,7 +79,8 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
     m = np.sort(catalog["mass_kg"].to_numpy())
     values, first = np.unique(m, return_index=True)
     n_ge = len(m) - first
-    ax.step(values, n_ge, where="post", color="C0", lw=1)
+    # N(>= m) is left-continuous: on (m_{k-1}, m_k] it equals N(>= m_k)
+    ax.step(values, n_ge, where="pre", color="C0", lw=1)
     ax.plot(values, n_ge, "o", ms=3, color="C0", label="fragments")
     if fit is not None and element_mass is not None:
         n = np.arange(fit.n_min, fit.n_max + 1)
@@ -92,6 +93,9 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
     ax.set_yscale("log")
     ax.set_xlabel("fragment mass m (kg)")
     ax.set_ylabel("number of fragments N(>= m)")
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize=8)
     ax.set_title("cumulative mass distribution")
 
