@@ -47,7 +47,8 @@ def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
     names = type_names or {}
     ids = np.arange(1, snap.N + 1)
     out = [f"LAMMPS data file: {title or 'lattice-spring system'} "
-           "(written by workflow.datafile)", "",
+           "(written by workflow.datafile; Bond Coeffs: k l0 lbar tau f, "
+           "PairIJ Coeffs: d eta)", "",
            f"{snap.N} atoms", f"{len(snap.bonds)} bonds",
            f"{snap.ntypes} atom types", f"{nbt} bond types", ""]
     out += [f"{lo[i]!r} {hi[i]!r} {a}lo {a}hi" for i, a in enumerate("xyz")]
@@ -55,11 +56,11 @@ def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
     out += [f"{t} {float(m)!r}" + (f"  # {names[t]}" if t in names else "")
             for t, m in masses.items()]
     if bond_coeffs is not None:
-        out += ["", "Bond Coeffs  # harmonic/break: k l0 lbar tau f", ""]
+        out += ["", "Bond Coeffs # harmonic/break", ""]
         out += [f"{t} " + " ".join(repr(float(c)) for c in bond_coeffs[t])
                 for t in sorted(bond_coeffs)]
     if pair_coeffs is not None:
-        out += ["", "PairIJ Coeffs  # hardcore/inelastic: d eta", ""]
+        out += ["", "PairIJ Coeffs # hardcore/inelastic", ""]
         out += [f"{i} {j} " + " ".join(repr(float(c)) for c in pair_coeffs[(i, j)])
                 for i, j in sorted(pair_coeffs)]
     text = "\n".join(out) + "\n"

@@ -23,8 +23,10 @@ warn_steps_per_period`` or the fastest element moves more than
 Neighbours: ``neighbor SKIN bin`` with ``SKIN = max(skin_over_l0 * l0,
 4 vmax dt)`` (lists are checked every step and rebuilt when an element moved
 SKIN/2, so an element moving up to vmax dt per step is never missed), and a ghost cut-off
-``max(lbar_max (1 + comm_margin), d_max) + SKIN`` so that every bond up to its
-breakup length and every contact is seen across ranks. Neighbour lists are
+``max(lbar_max (1 + comm_margin), d_max, 1.5 l0_max) + SKIN`` so that every
+bond up to its breakup length and every contact is seen across ranks (the
+1.5 l0 term is LAMMPS's own bond-length heuristic for newton_bond on; below it
+LAMMPS warns at every re-neighbouring and then suppresses all warnings). Neighbour lists are
 built by ``nsq`` for systems of at most ``nsq_max_atoms`` elements (the
 shrink-wrapped box grows to metres as fragments fly apart, and binning a
 nearly empty box that size costs memory), else by ``bin``.
@@ -163,10 +165,11 @@ def choose_numerics(scene, placed, snap):
     skin = max(nm.skin_over_l0 * l0_min, 4 * vmax * dt)
     lbar_max = max(m.lbar for m in mats.values())
     d_max = max(p["d"] for p in pair.values())
-    comm = max(lbar_max * (1 + nm.comm_margin), d_max) + skin
+    l0_max = max(m.l0 for m in mats.values())
+    comm = max(lbar_max * (1 + nm.comm_margin), d_max, 1.5 * l0_max) + skin
     steps.append(f"skin = max({nm.skin_over_l0:g} l0, 4 vmax dt) = {skin:.6g} m; "
-                 f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max) + skin"
-                 f" = {comm:.6g} m")
+                 f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max, "
+                 f"1.5 l0_max) + skin = {comm:.6g} m")
     style = nm.neighbor_style
     if style == "auto":
         style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
