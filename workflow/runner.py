@@ -18,7 +18,7 @@ def find_driver():
     try:
         from .lammps_styles import driver_path
         path = Path(driver_path())
-    except ImportError:
+    except (ImportError, OSError):
         path = REPO / "build" / "lmp"
     if not path.is_file() or not os.access(path, os.X_OK):
         raise FileNotFoundError(f"LAMMPS driver {path} not found: run `make build`")
@@ -72,14 +72,12 @@ class Progress:
         self.thermo, self.nsteps, self.dt = Path(thermo), nsteps, dt
         self.stream, self.every = stream, every
         self.t0 = time.monotonic()
-        self.first = None      # (wall, step) of the first line seen
+        self.first = (self.t0, 0)   # (wall, step) the rate is measured from
         self.last_print = -1e9
         self.last_step = None
 
     def line(self, now, row):
         step, t, broken = int(row[0]), row[1], int(row[6])
-        if self.first is None:
-            self.first = (now, step)
         wall0, step0 = self.first
         rate = (step - step0) / (now - wall0) if now > wall0 and step > step0 else 0.0
         eta = (self.nsteps - step) / rate if rate > 0 else float("nan")
@@ -95,8 +93,6 @@ class Progress:
         rows = read_thermo(self.thermo)
         if not rows:
             return
-        if self.first is None:
-            self.first = (now, int(rows[-1][0]))
         if force or int(rows[-1][0]) != self.last_step:
             print(self.line(now, rows[-1]), file=self.stream, flush=True)
             self.last_step = int(rows[-1][0])
