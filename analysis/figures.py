@@ -38,16 +38,24 @@ def save_figure(fig, path, dpi=DPI):
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _plain_log_ticks(axis):
+    """Log axis ticked at 1, 2, 5 x 10^k, labelled as plain numbers."""
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def plot_energy(ax, thermo, e0):
     """Kinetic (and total) energy over the initial total energy vs time.
 
     ``e0 = ke + pe`` at step 0 (MODEL.md section 4, Figure 1 of the source).
     """
-    t_ms = thermo["time_s"].to_numpy() * 1e3
-    ax.plot(t_ms, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / $E_0$")
+    t = thermo["time_s"].to_numpy()
+    scale, unit = (1e6, "\u00b5s") if t.max() < 1e-4 else (1e3, "ms")
+    ax.plot(t * scale, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / $E_0$")
     etot = thermo["ke_J"].to_numpy() + thermo["pe_J"].to_numpy()
-    ax.plot(t_ms, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / $E_0$")
-    ax.set_xlabel("time t (ms)")
+    ax.plot(t * scale, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / $E_0$")
+    ax.set_xlabel(f"time t ({unit})")
     ax.set_ylabel("energy / initial total energy $E_0$ (-)")
     ax.set_ylim(bottom=0)
     ax.set_xlim(left=0)
@@ -93,9 +101,7 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
     ax.set_yscale("log")
     ax.set_xlabel("fragment mass m (kg)")
     ax.set_ylabel("number of fragments N(>= m)")
-    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
-    ax.yaxis.set_minor_formatter(NullFormatter())
+    _plain_log_ticks(ax.yaxis)
     ax.legend(fontsize=8)
     ax.set_title("cumulative mass distribution")
 
@@ -132,6 +138,7 @@ def plot_speed_mass(ax, catalog):
     ax.set_yscale("log")
     ax.set_xlabel("fragment mass (kg)")
     ax.set_ylabel("fragment speed (m/s)")
+    _plain_log_ticks(ax.yaxis)
     ax.set_title("speed vs mass")
 
 
