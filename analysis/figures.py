@@ -1,5 +1,8 @@
 """Figures of one run (matplotlib, object-oriented API, Agg canvas, PNG).
 
+Labels use plain Unicode text, not mathtext (mathtext warns with the
+installed pyparsing).
+
 Each ``plot_*`` function draws on axes it is given, so the single figures
 and the one-page sheet share the drawing code. No pyplot state is used.
 PNG files carry no time stamp, so the same run gives the same bytes.
@@ -52,11 +55,11 @@ def plot_energy(ax, thermo, e0):
     """
     t = thermo["time_s"].to_numpy()
     scale, unit = (1e6, "\u00b5s") if t.max() < 1e-4 else (1e3, "ms")
-    ax.plot(t * scale, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / $E_0$")
+    ax.plot(t * scale, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / E₀")
     etot = thermo["ke_J"].to_numpy() + thermo["pe_J"].to_numpy()
-    ax.plot(t * scale, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / $E_0$")
+    ax.plot(t * scale, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / E₀")
     ax.set_xlabel(f"time t ({unit})")
-    ax.set_ylabel("energy / initial total energy $E_0$ (-)")
+    ax.set_ylabel("energy / initial total energy E₀ (-)")
     ax.set_ylim(bottom=0)
     ax.set_xlim(left=0)
     ax.legend(loc="upper right", fontsize=8)
@@ -96,7 +99,7 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
         above = int(np.sum(sizes > fit.n_max))
         model = above + fit.n_fit * fit.survival(n)
         ax.plot(n * element_mass, model, color="C3", lw=1.5,
-                label=f"fit $N(\\geq m) \\propto m^{{-{fit.exponent:.2f} \\pm {fit.exponent_err:.2f}}}$")
+                label=f"fit N(≥m) ∝ m^−b, b = {fit.exponent:.2f} ± {fit.exponent_err:.2f}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("fragment mass m (kg)")

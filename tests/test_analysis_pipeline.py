@@ -71,12 +71,12 @@ def test_outputs_of_the_tiny_run(run):
 
 def test_running_twice_gives_identical_outputs(run):
     d, _ = run
-    run_analysis(d)
+    run_analysis(d, pictures=True)
     first = {p.name: p.read_bytes() for p in sorted(d.iterdir())}
-    run_analysis(d)
+    run_analysis(d, pictures=True)
     second = {p.name: p.read_bytes() for p in sorted(d.iterdir())}
     assert first.keys() == second.keys()
-    for name in ["fragments.csv", "summary.json", "checks.json"] + FIGURES:
+    for name in ["fragments.csv", "summary.json", "checks.json"] + FIGURES + PICTURES:
         assert first[name] == second[name], name
 
 
