@@ -1,0 +1,84 @@
+"""Shared helpers for tests that drive the real LAMMPS styles."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from workflow.lammps_styles import driver_path, load_styles  # noqa: E402
+
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
+
+# Settings every test deck shares: SI units, non-periodic shrink-wrapped box,
+# hard cores between bonded elements too, ghost velocities for the dashpots.
+HEADER = """
+units si
+atom_style bond
+boundary s s s
+special_bonds lj/coul 1.0 1.0 1.0
+comm_modify vel yes cutoff 0.06
+"""
+
+
+def run_lmp(deck, workdir, np_ranks=1, check=True, timeout=300):
+    """Run ``deck`` with build/lmp (under mpirun for more than one rank).
+
+    Returns the completed process; its ``output`` attribute holds stdout and
+    stderr together. With ``check`` a non-zero exit fails the test with the
+    LAMMPS output.
+    """
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "in.test").write_text(deck)
+    cmd = [str(driver_path()), "-in", "in.test", "-log", "log.lammps"]
+    if np_ranks > 1:
+        cmd = ["mpirun", "-np", str(np_ranks), "--oversubscribe"] + cmd
+    env = dict(os.environ, **MPI_ENV)
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    proc.output = proc.stdout + proc.stderr
+    if check and proc.returncode != 0:
+        pytest.fail(f"LAMMPS failed ({proc.returncode}):\n{proc.output[-3000:]}")
+    return proc
+
+
+def new_lammps():
+    """A Python ``lammps`` instance with the project's styles registered."""
+    from lammps import lammps
+
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    load_styles(lmp)
+    return lmp
+
+
+def atoms_by_id(lmp, name):
+    """Per-atom array ``name`` of a one-rank instance, ordered by atom ID."""
+    nlocal = lmp.extract_global("nlocal")
+    ids = lmp.numpy.extract_atom("id")[:nlocal]
+    values = np.array(lmp.numpy.extract_atom(name)[:nlocal])
+    return values[np.argsort(ids)]
+
+
+def read_breaks(path):
+    """Break record as an (n, 8) array: step time id1 id2 x y z length."""
+    lines = Path(path).read_text().splitlines()
+    assert lines[0].startswith("#") and lines[1] == "# step time id1 id2 x y z length"
+    rows = [line.split() for line in lines[2:] if line.strip()]
+    return np.array(rows, dtype=float).reshape(-1, 8)
+
+
+def read_dump_by_id(path, columns):
+    """Last snapshot of a text ``dump custom`` file, rows ordered by ID."""
+    lines = Path(path).read_text().splitlines()
+    start = max(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    names = lines[start].split()[2:]
+    data = np.array([line.split() for line in lines[start + 1:]], dtype=float)
+    data = data[np.argsort(data[:, names.index("id")])]
+    return data[:, [names.index(c) for c in columns]]

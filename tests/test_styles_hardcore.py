@@ -1,0 +1,263 @@
+"""pair_style hardcore/inelastic on two elements, where the answer is known.
+
+A linear spring-dashpot contact of damping ratio zeta rebounds with
+restitution exp(-pi zeta / sqrt(1 - zeta^2)) at any speed; its finite
+duration makes the measured restitution depend on the time step
+(omega0 dt) and, in oblique collisions, on the overlap (the pair rotates
+while in contact). The bounds asserted here are the ones documented in
+lammps_plugin/doc/pair_hardcore_inelastic.md.
+"""
+
+import numpy as np
+import pytest
+
+from conftest import HEADER, atoms_by_id, new_lammps, run_lmp
+
+pytestmark = pytest.mark.lammps
+
+MASS = 0.0216
+D = 0.018
+
+
+def contact_point(rel_pos, rel_vel, d, entering):
+    """Free-flight point where |rel_pos + s rel_vel| = d (entry or exit)."""
+    a = rel_vel @ rel_vel
+    b = 2.0 * rel_pos @ rel_vel
+    c = rel_pos @ rel_pos - d * d
+    roots = np.roots([a, b, c]).real
+    s = roots.min() if entering else roots.max()
+    return (rel_pos + s * rel_vel) / d
+
+
+def collide(speed, eta, impact_parameter, omega_dt=0.05, overlap=0.01):
+    """Two elements meet at relative ``speed``; returns the measurements."""
+    lmp = new_lammps()
+    omega = speed / (overlap * D)
+    dt = omega_dt / omega
+    b = impact_parameter * D
+    gap = 0.05 * D
+    xc = np.sqrt(D * D - b * b)
+    lmp.commands_string(HEADER + f"""
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+create_atoms 1 single {-(xc / 2 + gap)} {-b / 2} 0
+create_atoms 1 single {xc / 2 + gap} {b / 2} 0
+set atom 1 vx {speed / 2}
+set atom 2 vx {-speed / 2}
+pair_style hardcore/inelastic vmax {speed} overlap {overlap}
+pair_coeff 1 1 {D} {eta}
+neighbor {D} nsq
+fix 1 all nve
+timestep {dt}
+run 0
+""")
+    x0, v0 = atoms_by_id(lmp, "x"), atoms_by_id(lmp, "v")
+    nsteps = int((2 * gap / speed + 60.0 / omega) / dt) + 1
+    lmp.command(f"run {nsteps}")
+    x1, v1 = atoms_by_id(lmp, "x"), atoms_by_id(lmp, "v")
+    lmp.close()
+
+    g0, g1 = v0[1] - v0[0], v1[1] - v1[0]
+    n_in = contact_point(x0[1] - x0[0], g0, D, entering=True)
+    n_out = contact_point(x1[1] - x1[0], g1, D, entering=False)
+    vn_in, vn_out = g0 @ n_in, g1 @ n_out
+    tangential_in = np.linalg.norm(g0 - vn_in * n_in)
+    tangential_out = np.linalg.norm(g1 - vn_out * n_out)
+    momentum = MASS * v1.sum(axis=0)
+    return {
+        "restitution": -vn_out / vn_in,
+        "tangential_ratio": tangential_out / tangential_in if b > 0 else 1.0,
+        "momentum_error": np.abs(momentum - MASS * v0.sum(axis=0)).max() / (MASS * speed),
+    }
+
+
+@pytest.mark.parametrize("speed", [10.0, 1.0e3, 1.0e4])
+@pytest.mark.parametrize("eta", [0.0, 0.2, 0.5, 1.0])
+@pytest.mark.parametrize("impact_parameter", [0.0, 0.5])
+def test_collision_restitution_momentum_tangential(speed, eta, impact_parameter):
+    result = collide(speed, eta, impact_parameter)
+    assert abs(result["restitution"] - eta) < 0.01
+    assert result["momentum_error"] < 1e-12
+    # central forces keep the angular momentum of the pair: the tangential
+    # relative velocity at separation equals the one at first contact
+    assert abs(result["tangential_ratio"] - 1.0) < 1e-9
+
+
+def test_coarse_time_step_restitution_error_is_bounded():
+    # the documented default (omega0 dt = 0.2, overlap 0.1): head-on within 0.03
+    for eta in (0.2, 0.5):
+        result = collide(1.0e3, eta, 0.0, omega_dt=0.2, overlap=0.1)
+        assert abs(result["restitution"] - eta) < 0.03
+
+
+def test_core_stays_hard_at_20_km_s():
+    """At vmax = 20 km/s the deepest overlap is below the 'overlap' fraction."""
+    lmp = new_lammps()
+    speed, overlap = 2.0e4, 0.1
+    omega = speed / (overlap * D)
+    dt = 0.2 / omega
+    lmp.commands_string(HEADER + f"""
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+create_atoms 1 single {-0.6 * D} 0 0
+create_atoms 1 single {0.6 * D} 0 0
+set atom 1 vx {speed / 2}
+set atom 2 vx {-speed / 2}
+pair_style hardcore/inelastic vmax {speed} overlap {overlap}
+pair_coeff 1 1 {D} 0.2
+neighbor {D} nsq
+fix 1 all nve
+timestep {dt}
+variable r equal sqrt((x[2]-x[1])^2)
+""")
+    closest = np.inf
+    for _ in range(200):
+        lmp.command("run 1 pre no post no")
+        closest = min(closest, lmp.extract_variable("r"))
+    lmp.close()
+    deepest = (D - closest) / D
+    assert 0.05 < deepest <= overlap
+
+
+def deck_two_atoms(extra_pair="", timestep=1e-8, comm="comm_modify vel yes",
+                   special="special_bonds lj/coul 1.0 1.0 1.0", speed=1000.0,
+                   steps=100):
+    return f"""
+units si
+atom_style bond
+boundary s s s
+{special}
+{comm}
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+create_atoms 1 single -0.01 0 0
+create_atoms 1 single 0.01 0 0
+set atom 1 vx {speed / 2}
+set atom 2 vx {-speed / 2}
+pair_style hardcore/inelastic {extra_pair}
+pair_coeff 1 1 {D} 0.2
+neighbor 0.01 nsq
+fix 1 all nve
+timestep {timestep}
+run {steps}
+"""
+
+
+def test_time_step_too_large_is_an_error_naming_the_stable_step(tmp_path):
+    # omega0 = 2e4 / (0.1 * 0.018) = 1.11e7 /s; dt = 1e-7 gives omega0 dt = 1.1
+    proc = run_lmp(deck_two_atoms(timestep=1e-7), tmp_path, check=False)
+    assert proc.returncode != 0
+    assert "is unstable for the contact" in proc.output
+    assert "use timestep <=" in proc.output
+
+
+def test_coarse_time_step_is_a_warning(tmp_path):
+    proc = run_lmp(deck_two_atoms(timestep=3e-8), tmp_path)
+    assert "resolves the contact of types 1,1 coarsely" in proc.output
+
+
+def test_needs_ghost_velocities(tmp_path):
+    proc = run_lmp(deck_two_atoms(comm=""), tmp_path, check=False)
+    assert proc.returncode != 0 and "comm_modify vel yes" in proc.output
+
+
+def test_needs_pairs_between_bonded_elements(tmp_path):
+    proc = run_lmp(deck_two_atoms(special="special_bonds lj/coul 0.0 1.0 1.0"), tmp_path,
+                   check=False)
+    assert proc.returncode != 0 and "special_bonds lj/coul 1.0 1.0 1.0" in proc.output
+
+
+def test_overlap_beyond_maxoverlap_stops_the_run(tmp_path):
+    # an approach 12x faster than vmax goes deeper than half the contact distance
+    proc = run_lmp(deck_two_atoms(extra_pair="vmax 1000", timestep=1e-8, speed=12000.0,
+                                  steps=1000),
+                   tmp_path, check=False)
+    assert proc.returncode != 0
+    assert "above maxoverlap = 0.5" in proc.output and "Raise vmax" in proc.output
+
+
+@pytest.mark.parametrize("settings, coeff, message", [
+    ("vmax -1", "1 1 0.018 0.2", "vmax = -1 must be > 0"),
+    ("overlap 1.5", "1 1 0.018 0.2", "overlap = 1.5 must be in (0, 1)"),
+    ("overlap 0.2 maxoverlap 0.1", "1 1 0.018 0.2", "maxoverlap = 0.1 must be in (overlap, 1]"),
+    ("speed 3", "1 1 0.018 0.2", "unknown keyword speed"),
+    ("", "1 1 0.018 1.5", "eta = 1.5 must be in [0, 1]"),
+    ("", "1 1 -0.018 0.2", "d = -0.018 must be > 0"),
+    ("", "1 1 0.018", "needs I J d eta"),
+])
+def test_bad_coefficients_name_the_parameter_and_range(tmp_path, settings, coeff, message):
+    deck = HEADER + f"""
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 1.0
+pair_style hardcore/inelastic {settings}
+pair_coeff {coeff}
+"""
+    proc = run_lmp(deck, tmp_path, check=False)
+    assert proc.returncode != 0
+    assert message in proc.output
+
+
+def test_single_matches_compute_and_restart_keeps_settings(tmp_path):
+    """pair/local (which calls single()) equals the force on the atoms; a
+    restart keeps vmax, overlap and the coefficients."""
+    deck = HEADER + f"""
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+create_atoms 1 single 0 0 0
+create_atoms 1 single 0.0171 0.001 0
+set atom 1 vx 30 vy 5
+pair_style hardcore/inelastic vmax 500 overlap 0.2
+pair_coeff 1 1 {D} 0.3
+neighbor 0.01 nsq
+timestep 1e-9
+compute pl all pair/local dist force
+compute fsum all reduce sum c_pl[2]
+variable fx1 equal fx[1]
+variable fy1 equal fy[1]
+variable fpl equal c_fsum
+variable ep equal pe
+thermo_style custom step pe v_fx1 v_fy1 v_fpl v_ep
+thermo_modify format float %.15g
+fix p all print 1 "FORCE ${{fx1}} ${{fy1}} ${{fpl}} ${{ep}}"
+run 0
+unfix p
+write_restart pair.restart
+"""
+    # a fresh process: `clear` would also drop the registered styles
+    deck_after = f"""
+read_restart pair.restart
+comm_modify vel yes cutoff 0.06
+neighbor 0.01 nsq
+compute pl all pair/local dist force
+compute fsum all reduce sum c_pl[2]
+variable fx1 equal fx[1]
+variable fy1 equal fy[1]
+variable fpl equal c_fsum
+variable ep equal pe
+fix p all print 1 "AFTER ${{fx1}} ${{fy1}} ${{fpl}} ${{ep}}"
+run 0
+"""
+    proc = run_lmp(deck, tmp_path)
+    proc_after = run_lmp(deck_after, tmp_path)
+    proc.output += proc_after.output
+    before = [line for line in proc.output.splitlines() if line.startswith("FORCE")][-1]
+    after = [line for line in proc.output.splitlines() if line.startswith("AFTER")][-1]
+    fx, fy, fpl, energy = map(float, before.split()[1:])
+    assert np.hypot(fx, fy) == pytest.approx(abs(fpl), rel=1e-9)
+    # hand computation of the same contact
+    r_vec = np.array([0.0 - 0.0171, 0.0 - 0.001])
+    r = np.linalg.norm(r_vec)
+    omega = 500 / (0.2 * D)
+    zeta = -np.log(0.3) / np.sqrt(np.pi ** 2 + np.log(0.3) ** 2)
+    vn = np.array([30.0, 5.0]) @ r_vec / r
+    mred = MASS / 2
+    fmag = mred * (omega ** 2 * (D - r) - 2 * zeta * omega * vn)
+    assert fx == pytest.approx(fmag * r_vec[0] / r, rel=1e-9)
+    assert energy == pytest.approx(0.5 * mred * omega ** 2 * (D - r) ** 2, rel=1e-9)
+    assert [float(v) for v in after.split()[1:]] == pytest.approx([fx, fy, fpl, energy],
+                                                                  rel=1e-12)
