@@ -182,14 +182,17 @@ def _summary_text(summary):
                    f"({pl['n_fragments_fit']} fragments)")
     else:
         pl_text = f"no fit ({pl.get('reason', '')})"
-    sizes = summary["n_by_size"]
-    small = ", ".join(f"{k}:{v}" for k, v in list(sizes.items())[:8])
+    items = [f"{k}:{v}" for k, v in summary["n_by_size"].items()]
+    by_size = "\n".join(f"{'by size (n:count)' if i == 0 else '':20}{', '.join(items[i:i + 5])}"
+                        for i in range(0, min(len(items), 15), 5))
+    if len(items) > 15:
+        by_size += " ..."
     lines = [
         f"elements            {summary['n_elements']}",
         f"fragments           {summary['n_fragments']}",
         f"largest / total     {summary['largest_fraction']:.3f}",
         f"second / total      {summary['second_fraction']:.3f}",
-        f"by size (n:count)   {small}{' ...' if len(sizes) > 8 else ''}",
+        by_size,
         f"median speed        {summary['median_speed_m_s']:.3g} m/s",
         f"90th pct speed      {summary['speed_p90_m_s']:.3g} m/s",
         f"final KE / E0       {summary['kinetic_energy_ratio_final']:.3f}",

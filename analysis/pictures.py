@@ -50,11 +50,12 @@ def _colours(labels, sizes_of_label):
 
 
 def _limits(positions):
-    """Half-width of a cube around the origin holding most elements at all
-    times (98th percentile of |coordinate|, so a few fast ejecta do not
-    shrink the bodies to dots)."""
-    per_frame = np.percentile(np.abs(positions).reshape(len(positions), -1), 98, axis=1)
-    return float(per_frame.max()) * 1.05 + 1e-12
+    """Half-width of a cube around the origin holding most elements
+    (98th percentile of |coordinate|, so a few fast ejecta do not shrink the
+    bodies to dots). ``positions``: shape (N, 3) for one snapshot, or
+    (F, N, 3) for the largest over all snapshots."""
+    flat = np.abs(positions).reshape(-1, positions.shape[-2] * 3)
+    return float(np.percentile(flat, 98, axis=1).max()) * 1.05 + 1e-12
 
 
 def _draw(ax, x, rgba, size, half, title):
@@ -77,7 +78,8 @@ def _time_label(step, times):
 
 
 def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6):
-    """A grid of 3D snapshots at ``n_panels`` times spread over the run.
+    """A grid of 3D snapshots at ``n_panels`` times spread over the run,
+    each panel scaled to hold most elements at that time.
 
     Parameters
     ----------
@@ -91,15 +93,15 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
         ``{step: time_s}``.
     """
     rgba, size = _colours(labels, sizes_of_label)
-    half = _limits(positions)
     idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(n_panels, traj.n_frames))).astype(int))
     ncol = 3
     nrow = int(np.ceil(len(idx) / ncol))
     fig = new_figure((4.2 * ncol, 4.0 * nrow))
     for p, i in enumerate(idx):
         ax = fig.add_subplot(nrow, ncol, p + 1, projection="3d")
-        _draw(ax, positions[i], rgba, size, half, _time_label(traj.steps[i], times))
-    fig.suptitle("impact snapshots, centre-of-mass frame; colour = fragment at the end of the run (black: single elements)",
+        _draw(ax, positions[i], rgba, size, _limits(positions[i]), _time_label(traj.steps[i], times))
+    fig.suptitle("impact snapshots, centre-of-mass frame, each panel at its own scale; "
+                 "colour = fragment at the end of the run (black: single elements)",
                  fontsize=10)
     fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, wspace=0.1, hspace=0.15)
     save_figure(fig, path, dpi=90)
@@ -108,7 +110,8 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
 def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames=120, fps=10):
     """Animated GIF of the whole run (matplotlib animation, Pillow writer).
 
-    At most ``max_frames`` snapshots, evenly spread; written to a temporary
+    At most ``max_frames`` snapshots, evenly spread, all at one scale (that
+    of the most spread-out snapshot); written to a temporary
     file in the same directory, then renamed.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
