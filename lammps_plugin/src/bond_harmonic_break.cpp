@@ -510,6 +510,10 @@ void BondHarmonicBreak::write_restart(FILE *fp)
   fwrite(&tau[1], sizeof(double), n, fp);
   fwrite(&weaken[1], sizeof(double), n, fp);
   fwrite(&nbroken_total, sizeof(bigint), 1, fp);
+  // the record continues in the same file after read_restart
+  const int length = record_path.size();
+  fwrite(&length, sizeof(int), 1, fp);
+  if (length) fwrite(record_path.data(), sizeof(char), length, fp);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -526,6 +530,18 @@ void BondHarmonicBreak::read_restart(FILE *fp)
     utils::sfread(FLERR, &weaken[1], sizeof(double), n, fp, nullptr, error);
     utils::sfread(FLERR, &nbroken_total, sizeof(bigint), 1, fp, nullptr, error);
   }
+  int length = 0;
+  if (comm->me == 0) utils::sfread(FLERR, &length, sizeof(int), 1, fp, nullptr, error);
+  MPI_Bcast(&length, 1, MPI_INT, 0, world);
+  std::vector<char> path(length + 1, '\0');
+  if (comm->me == 0 && length)
+    utils::sfread(FLERR, path.data(), sizeof(char), length, fp, nullptr, error);
+  MPI_Bcast(path.data(), length, MPI_CHAR, 0, world);
+  if (record_fp) fclose(record_fp);
+  record_fp = nullptr;
+  record_path = path.data();
+  record_append = true;
+  open_record();
   MPI_Bcast(&k[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&r0[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&rbreak[1], n, MPI_DOUBLE, 0, world);
