@@ -228,7 +228,8 @@ def test_weakening_survives_write_data_and_read_data(tmp_path):
     steps = int(1.1 * (LBAR - L0) / (SPEED * DT))
     run_lmp(star_deck(f, [(1, steps)]) + "write_data star.data\n", tmp_path)
     deck = HEADER + f"""
-fix HARMONIC_BREAK_COUNT all property/atom i_harmonic_break_count ghost yes
+fix HARMONIC_BREAK_COUNT all property/atom i_harmonic_break_count i_harmonic_break_fresh &
+    ghost yes
 bond_style harmonic/break file breaks2.txt
 pair_style hardcore/inelastic vmax 1000 overlap 0.1
 read_data star.data fix HARMONIC_BREAK_COUNT NULL HARMONIC_BREAK_COUNT

@@ -166,3 +166,11 @@ def test_restart_breaks_the_same_bonds_at_the_same_steps(tmp_path):
     assert (reference[:, 0] <= split_at).any() and (reference[:, 0] > split_at).any()
     np.testing.assert_array_equal(split[:, [0, 2, 3]], reference[:, [0, 2, 3]])
     np.testing.assert_allclose(split[:, 4:], reference[:, 4:], rtol=1e-9)
+
+
+def test_ghost_cutoff_shorter_than_lbar_is_an_error(tmp_path):
+    deck = block_deck(speed=5.0, lbar=1.5 * L0, weaken=1.0, tau=0, steps=10)
+    deck = deck.replace("comm_modify vel yes cutoff 0.05", "comm_modify vel yes cutoff 0.025")
+    proc = run_lmp(deck, tmp_path, np_ranks=2, check=False)
+    assert proc.returncode != 0
+    assert "shorter than the longest breakup length 0.03" in proc.output

@@ -31,6 +31,7 @@ using namespace LAMMPS_NS;
 
 const char *const BondHarmonicBreak::COUNT_FIX_ID = "HARMONIC_BREAK_COUNT";
 const char *const BondHarmonicBreak::COUNT_NAME = "harmonic_break_count";
+const char *const BondHarmonicBreak::FRESH_NAME = "harmonic_break_fresh";
 const char *const BondHarmonicBreak::STATE_FIX_ID = "HARMONIC_BREAK";
 
 namespace {
@@ -53,7 +54,8 @@ BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
     Bond(lmp), k(nullptr), r0(nullptr), rbreak(nullptr), tau(nullptr), weaken(nullptr),
     damp_rate(nullptr), weaken_power(nullptr), damping_any(0), weakening_any(0),
     record_append(false), record_fp(nullptr), fix_state(nullptr), count_index(-1),
-    count(nullptr), count_delta(nullptr), nmax_delta(0), nbroken_total(0)
+    fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), count_delta(nullptr),
+    nmax_delta(0), nbroken_total(0)
 {
   writedata = 1;
 }
@@ -85,7 +87,10 @@ void BondHarmonicBreak::compute(int eflag, int vflag)
   ev_init(eflag, vflag);
   breaks.clear();
   break_atoms.clear();
-  if (weakening_any) count = atom->ivector[count_index];
+  if (weakening_any) {
+    count = atom->ivector[count_index];
+    fresh = atom->ivector[fresh_index];
+  }
 
   if (evflag) {
     if (damping_any) {
@@ -121,6 +126,9 @@ template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
   const int nbondlist = neighbor->nbondlist;
   const int nlocal = atom->nlocal;
   const int newton_bond = force->newton_bond;
+  // breaks of this very step weaken from the next step on, also when the
+  // step is evaluated again (setup after a restart)
+  const int *fresh_now = (WEAKEN && update->ntimestep == fresh_step) ? fresh : nullptr;
   double ebond = 0.0;
 
   for (int n = 0; n < nbondlist; n++) {
@@ -135,7 +143,11 @@ template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
     const double rsq = delx * delx + dely * dely + delz * delz;
 
     double rb = rbreak[btype];
-    if (WEAKEN) rb *= breakup_length(btype, count[i1] + count[i2]);
+    if (WEAKEN) {
+      int nweak = count[i1] + count[i2];
+      if (fresh_now) nweak -= fresh_now[i1] + fresh_now[i2];
+      rb *= breakup_length(btype, nweak);
+    }
     if (rsq > rb * rb) {
       break_bond(n, i1, i2, sqrt(rsq));
       continue;
@@ -281,9 +293,18 @@ void BondHarmonicBreak::finish_breaks()
     fix_state->reverse_values = count_delta;
     comm->reverse_comm_fix(fix_state, 1);
     count = atom->ivector[count_index];
-    for (int i = 0; i < atom->nlocal; i++) count[i] += count_delta[i];
-    fix_state->forward_values = count;
-    comm->forward_comm_fix(fix_state, 1);
+    fresh = atom->ivector[fresh_index];
+    if (update->ntimestep != fresh_step) {
+      std::fill(fresh, fresh + nall, 0);
+      fresh_step = update->ntimestep;
+    }
+    for (int i = 0; i < atom->nlocal; i++) {
+      count[i] += count_delta[i];
+      fresh[i] += count_delta[i];
+    }
+    fix_state->forward_count = count;
+    fix_state->forward_fresh = fresh;
+    comm->forward_comm_fix(fix_state, 2);
   }
 }
 
@@ -456,20 +477,32 @@ void BondHarmonicBreak::init_style()
 
   ensure_state_fix();
 
-  if (weakening_any) {
-    int flag = -1, cols = -1;
+  if (weakening_any) find_count_vectors();
+}
+
+/* ----------------------------------------------------------------------
+   per-atom counts of broken bonds, in a fix property/atom so that they
+   migrate with their atoms and go into restart and data files; created
+   here unless the input defined it (as it must to read them from a data
+   file)
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::find_count_vectors()
+{
+  int flag = -1, cols = -1, flag2 = -1, cols2 = -1;
+  count_index = atom->find_custom(COUNT_NAME, flag, cols);
+  fresh_index = atom->find_custom(FRESH_NAME, flag2, cols2);
+  if (count_index < 0 && fresh_index < 0) {
+    modify->add_fix(std::string(COUNT_FIX_ID) + " all property/atom i_" + COUNT_NAME + " i_" +
+                    FRESH_NAME + " ghost yes");
     count_index = atom->find_custom(COUNT_NAME, flag, cols);
-    if (count_index < 0) {
-      modify->add_fix(std::string(COUNT_FIX_ID) + " all property/atom i_" + COUNT_NAME +
-                      " ghost yes");
-      count_index = atom->find_custom(COUNT_NAME, flag, cols);
-    }
-    if (count_index < 0 || flag != 0 || cols != 0)
-      error->all(FLERR,
-                 std::string("bond_style harmonic/break: per-atom property i_") + COUNT_NAME +
-                     " must be an integer vector (fix property/atom i_" + COUNT_NAME +
-                     " ghost yes)");
+    fresh_index = atom->find_custom(FRESH_NAME, flag2, cols2);
   }
+  if (count_index < 0 || fresh_index < 0 || flag != 0 || cols != 0 || flag2 != 0 || cols2 != 0)
+    error->all(FLERR,
+               std::string("bond_style harmonic/break with f < 1 keeps per-atom counts in "
+                           "'fix ") + COUNT_FIX_ID + " all property/atom i_" + COUNT_NAME +
+                   " i_" + FRESH_NAME + " ghost yes'; an existing definition differs");
 }
 
 /* ----------------------------------------------------------------------
@@ -492,6 +525,15 @@ void BondHarmonicBreak::ensure_state_fix()
 
 /* ---------------------------------------------------------------------- */
 
+double BondHarmonicBreak::max_breakup_length() const
+{
+  double longest = 0.0;
+  for (int i = 1; i <= atom->nbondtypes; i++) longest = std::max(longest, rbreak[i]);
+  return longest;
+}
+
+/* ---------------------------------------------------------------------- */
+
 double BondHarmonicBreak::equilibrium_distance(int i)
 {
   return r0[i];
@@ -510,6 +552,7 @@ void BondHarmonicBreak::write_restart(FILE *fp)
   fwrite(&tau[1], sizeof(double), n, fp);
   fwrite(&weaken[1], sizeof(double), n, fp);
   fwrite(&nbroken_total, sizeof(bigint), 1, fp);
+  fwrite(&fresh_step, sizeof(bigint), 1, fp);
   // the record continues in the same file after read_restart
   const int length = record_path.size();
   fwrite(&length, sizeof(int), 1, fp);
@@ -529,7 +572,9 @@ void BondHarmonicBreak::read_restart(FILE *fp)
     utils::sfread(FLERR, &tau[1], sizeof(double), n, fp, nullptr, error);
     utils::sfread(FLERR, &weaken[1], sizeof(double), n, fp, nullptr, error);
     utils::sfread(FLERR, &nbroken_total, sizeof(bigint), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &fresh_step, sizeof(bigint), 1, fp, nullptr, error);
   }
+  MPI_Bcast(&fresh_step, 1, MPI_LMP_BIGINT, 0, world);
   int length = 0;
   if (comm->me == 0) utils::sfread(FLERR, &length, sizeof(int), 1, fp, nullptr, error);
   MPI_Bcast(&length, 1, MPI_INT, 0, world);
@@ -572,8 +617,14 @@ double BondHarmonicBreak::single(int btype, double rsq, int i, int j, double &ff
   double rb = rbreak[btype];
   int flag, cols;
   const int index = atom->find_custom(COUNT_NAME, flag, cols);
-  if (weaken[btype] < 1.0 && index >= 0)
-    rb *= breakup_length(btype, atom->ivector[index][i] + atom->ivector[index][j]);
+  const int index_fresh = atom->find_custom(FRESH_NAME, flag, cols);
+  if (weaken[btype] < 1.0 && index >= 0 && index_fresh >= 0) {
+    const int *n = atom->ivector[index];
+    const int *nf = atom->ivector[index_fresh];
+    int nweak = n[i] + n[j];
+    if (update->ntimestep == fresh_step) nweak -= nf[i] + nf[j];
+    rb *= breakup_length(btype, nweak);
+  }
   if (rsq > rb * rb) return 0.0;
 
   const double r = sqrt(rsq);

@@ -35,10 +35,12 @@ class BondHarmonicBreak : public Bond {
   double memory_usage() override;
 
   bigint bonds_broken() const { return nbroken_total; }
+  double max_breakup_length() const;
 
   // ID and property name of the per-atom count of broken bonds
   static const char *const COUNT_FIX_ID;
   static const char *const COUNT_NAME;
+  static const char *const FRESH_NAME;
   // ID of the internal fix that communicates counts and reports totals
   static const char *const STATE_FIX_ID;
 
@@ -54,7 +56,10 @@ class BondHarmonicBreak : public Bond {
 
   FixHarmonicBreak *fix_state;
   int count_index;      // index of the count vector in atom->ivector
+  int fresh_index;      // index of the vector of breaks at step fresh_step
   int *count;           // per-atom broken-bond count (owned + ghost)
+  int *fresh;           // the part of count that broke at step fresh_step
+  bigint fresh_step;    // last step with breaks
   int *count_delta;     // increments of this step, owned + ghost
   int nmax_delta;
 
@@ -71,6 +76,7 @@ class BondHarmonicBreak : public Bond {
   void write_record(const std::vector<double> &all);
   void open_record();
   void ensure_state_fix();
+  void find_count_vectors();
 };
 
 }    // namespace LAMMPS_NS

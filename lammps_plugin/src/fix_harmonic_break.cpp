@@ -7,8 +7,13 @@
 
 #include "atom.h"
 #include "bond_harmonic_break.h"
+#include "comm.h"
+#include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "neighbor.h"
+
+#include <string>
 
 #include <cstring>
 
@@ -18,14 +23,14 @@ using namespace FixConst;
 /* ---------------------------------------------------------------------- */
 
 FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), forward_values(nullptr), reverse_values(nullptr)
+    Fix(lmp, narg, arg), forward_count(nullptr), forward_fresh(nullptr), reverse_values(nullptr)
 {
   if (narg != 3) error->all(FLERR, std::string("Illegal fix HARMONIC/BREAK command: takes no arguments"));
   vector_flag = 1;
   size_vector = 2;
   global_freq = 1;
   extvector = 0;
-  comm_forward = 1;
+  comm_forward = 2;
   comm_reverse = 1;
 }
 
@@ -34,6 +39,30 @@ FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
 int FixHarmonicBreak::setmask()
 {
   return 0;
+}
+
+/* ----------------------------------------------------------------------
+   both elements of a bond up to its breakup length must be known to the
+   rank that computes it: the ghost cut-off must reach that far
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::setup(int /*vflag*/)
+{
+  auto bond = dynamic_cast<BondHarmonicBreak *>(force->bond);
+  if (!bond) return;
+  const bool ghosts = comm->nprocs > 1 || domain->xperiodic || domain->yperiodic ||
+      domain->zperiodic;
+  const double cutghost = neighbor->cutneighmax > comm->cutghostuser ? neighbor->cutneighmax
+                                                                      : comm->cutghostuser;
+  const double need = bond->max_breakup_length();
+  if (ghosts && cutghost < need) {
+    char buf[256];
+    snprintf(buf, sizeof(buf),
+             "bond_style harmonic/break: the ghost cut-off %g is shorter than the longest "
+             "breakup length %g; use 'comm_modify cutoff %g' or more",
+             cutghost, need, need);
+    error->all(FLERR, std::string(buf));
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -53,15 +82,23 @@ double FixHarmonicBreak::compute_vector(int n)
 int FixHarmonicBreak::pack_forward_comm(int n, int *list, double *buf, int /*pbc_flag*/,
                                         int * /*pbc*/)
 {
-  for (int i = 0; i < n; i++) buf[i] = forward_values[list[i]];
-  return n;
+  int m = 0;
+  for (int i = 0; i < n; i++) {
+    buf[m++] = forward_count[list[i]];
+    buf[m++] = forward_fresh[list[i]];
+  }
+  return m;
 }
 
 /* ---------------------------------------------------------------------- */
 
 void FixHarmonicBreak::unpack_forward_comm(int n, int first, double *buf)
 {
-  for (int i = 0; i < n; i++) forward_values[first + i] = static_cast<int>(buf[i]);
+  int m = 0;
+  for (int i = first; i < first + n; i++) {
+    forward_count[i] = static_cast<int>(buf[m++]);
+    forward_fresh[i] = static_cast<int>(buf[m++]);
+  }
 }
 
 /* ---------------------------------------------------------------------- */

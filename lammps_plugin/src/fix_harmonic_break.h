@@ -16,6 +16,7 @@ class FixHarmonicBreak : public Fix {
  public:
   FixHarmonicBreak(class LAMMPS *, int, char **);
   int setmask() override;
+  void setup(int) override;
   double compute_vector(int) override;
 
   int pack_forward_comm(int, int *, double *, int, int *) override;
@@ -24,8 +25,8 @@ class FixHarmonicBreak : public Fix {
   void unpack_reverse_comm(int, int *, double *) override;
 
   // arrays the next communication reads and writes; set by the bond style
-  int *forward_values;
-  int *reverse_values;
+  int *forward_count, *forward_fresh;    // forward: two values per atom
+  int *reverse_values;                   // reverse: one value per atom
 };
 
 }    // namespace LAMMPS_NS
