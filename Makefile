@@ -4,7 +4,7 @@ NP      ?= 2
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test paper bench bench-styles stress clean
+.PHONY: all deps build test paper bench bench-styles bench-scaling bench-accuracy stress clean
 all: build
 
 deps:
@@ -20,15 +20,21 @@ test: build
 	$(PY) -m pytest -q tests
 
 paper: build
-	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force
+	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force --pictures
 
-bench: bench-styles
+bench: bench-styles bench-scaling bench-accuracy
 
 bench-styles: build
 	$(PY) -m benchmarks.styles --out docs/benchmarks.md
 
+bench-scaling: build
+	$(PY) -m benchmarks.scaling --out docs/benchmarks.md
+
+bench-accuracy: build
+	$(PY) -m benchmarks.accuracy --out docs/benchmarks.md
+
 stress: build
-	$(PY) -m pytest -q -m stress tests
+	$(PY) -m benchmarks.stress --out docs/benchmarks.md
 
 clean:
 	rm -rf $(BUILD) results .pytest_cache

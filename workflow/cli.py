@@ -6,9 +6,9 @@ import sys
 from .errors import SceneError
 
 
-def _analyse(run_dir, stream=sys.stdout):
-    """Call ``analysis.run_analysis(run_dir)`` if the analysis package has it
-    (issue 4); return 0 on success or absence, 1 if it failed."""
+def _analyse(run_dir, pictures=False, stream=sys.stdout):
+    """Call ``analysis.run_analysis(run_dir, pictures)`` if the analysis
+    package has it; return 0 on success or absence, 1 if it failed."""
     try:
         analysis = importlib.import_module("analysis")
         run_analysis = analysis.run_analysis
@@ -16,9 +16,10 @@ def _analyse(run_dir, stream=sys.stdout):
         print(f"analysis skipped: analysis.run_analysis is not available ({exc})",
               file=stream)
         return 0
-    print(f"analysis: analysis.run_analysis({str(run_dir)!r})", file=stream, flush=True)
+    print(f"analysis: analysis.run_analysis({str(run_dir)!r}, pictures={pictures})",
+          file=stream, flush=True)
     try:
-        run_analysis(run_dir)
+        run_analysis(run_dir, pictures=pictures)
     except Exception as exc:  # report, keep the run's files
         print(f"analysis failed: {type(exc).__name__}: {exc}", file=stream)
         return 1
@@ -43,6 +44,8 @@ def main(argv=None):
                            help="seconds between progress lines (default 10)")
             p.add_argument("--no-analysis", action="store_true",
                            help="do not call analysis.run_analysis afterwards")
+            p.add_argument("--pictures", action="store_true",
+                           help="also render snapshots and the movie of the impact")
     args = parser.parse_args(argv)
 
     from .rundir import generate
@@ -71,5 +74,5 @@ def main(argv=None):
     if status != 0:
         return status
     if not args.no_analysis:
-        return _analyse(gen.out)
+        return _analyse(gen.out, pictures=args.pictures)
     return 0
