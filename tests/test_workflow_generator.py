@@ -186,3 +186,13 @@ def test_data_file_read_by_project_lammps(tmp_path):
                                "pair_style hardcore/inelastic vmax 4743 overlap 0.1\n"
                                "read_data system.data\n")
     assert extra["bond_coeffs"][1] == pytest.approx([3.375e8, 0.02, 0.02032, 1.6e-4, 1.0])
+
+
+def test_perturbation_seeded_and_small():
+    from workflow.lattice import perturbation_displacements
+    a = perturbation_displacements(500, 1e-6, 0.02, seed=3, stream=1)
+    assert a.shape == (500, 3)
+    assert np.array_equal(a, perturbation_displacements(500, 1e-6, 0.02, seed=3, stream=1))
+    assert not np.array_equal(a, perturbation_displacements(500, 1e-6, 0.02, seed=4, stream=1))
+    assert abs(a.std() / (1e-6 * 0.02) - 1) < 0.1
+    assert not perturbation_displacements(10, 0.0, 0.02, seed=3).any()

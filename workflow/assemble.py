@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from .errors import SceneError, bad
 from .lattice import (block_bonds, block_positions, flaw_mask, inside_block,
-                      rotation_matrix)
+                      perturbation_displacements, rotation_matrix)
 from .snapshot import Snapshot
 
 
@@ -111,6 +111,8 @@ def place_bodies(scene, materials):
                               f" i.e. {nx * mat.l0:g} m")
         rot = rotation_matrix(spec.orientation)
         local = block_positions(spec.elements, mat.l0) @ rot.T
+        local = local + perturbation_displacements(
+            len(local), scene.numerics.perturbation, mat.l0, seed, stream=index)
         bonds = block_bonds(spec.elements)
         broken = flaw_mask(len(bonds), spec.flaws, seed, stream=index)
         placed.append(PlacedBody(

@@ -49,6 +49,17 @@ def flaw_mask(nbonds, fraction, seed, stream=0):
     return rng.random(nbonds) < fraction
 
 
+def perturbation_displacements(npoints, fraction, l0, seed, stream=0):
+    """Random displacements (N, 3) of an ensemble member: every coordinate
+    an independent normal number of standard deviation ``fraction * l0``,
+    from ``numpy.random.default_rng([seed, 1000 + stream])`` (a stream
+    separate from the flaws'). Zeros when ``fraction`` is 0."""
+    if fraction <= 0:
+        return np.zeros((npoints, 3))
+    rng = np.random.default_rng([seed, 1000 + stream])
+    return fraction * l0 * rng.standard_normal((npoints, 3))
+
+
 def inside_block(points, n, l0, center, rotation, pad):
     """True for each point lying inside the block (``n``, ``l0``, centred at
     ``center``, rotated by ``rotation``) grown by ``pad`` on every side."""

@@ -71,6 +71,7 @@ class NumericsSpec:
     warn_steps_per_period: float = 10.0
     warn_move_fraction: float = 0.1
     seed: int = 12345
+    perturbation: float = 0.0
     neighbor_style: str = "auto"
     nsq_max_atoms: int = 5000
 
@@ -264,6 +265,7 @@ _NUMERICS = {
     "warn_steps_per_period": (positive, 10.0),
     "warn_move_fraction": (interval(0, 1, lo_open=True), 0.1),
     "seed": (seed_int, 12345),
+    "perturbation": (interval(0, 0.01), 0.0),
     "neighbor_style": (one_of("auto", "bin", "nsq"), "auto"),
     "nsq_max_atoms": (seed_int, 5000),
 }
