@@ -11,16 +11,67 @@
 
 #include <mpi.h>
 
+#include <cstring>
+#include <string>
+#include <vector>
+
 using namespace LAMMPS_NS;
+
+namespace {
+// -restart2data / -restart2dump read a restart file inside LAMMPS's
+// constructor, before the styles could be registered: the driver takes
+// them out of the command line and runs the same two commands afterwards.
+struct Conversion {
+  std::string read;     // read_restart command
+  std::string write;    // write_data or write_dump command
+};
+
+bool is_switch(const char *arg)
+{
+  return arg[0] == '-' && arg[1] != '\0';
+}
+
+std::vector<char *> take_conversion(int argc, char **argv, Conversion &conversion)
+{
+  std::vector<char *> kept;
+  for (int i = 0; i < argc; i++) {
+    const bool to_data = !strcmp(argv[i], "-restart2data") || !strcmp(argv[i], "-r2data");
+    const bool to_dump = !strcmp(argv[i], "-restart2dump") || !strcmp(argv[i], "-r2dump");
+    if (!to_data && !to_dump) {
+      kept.push_back(argv[i]);
+      continue;
+    }
+    std::vector<std::string> values;
+    while (i + 1 < argc && !is_switch(argv[i + 1])) values.push_back(argv[++i]);
+    if (values.size() < (to_data ? 2u : 4u)) {
+      kept.push_back(argv[i]);    // let LAMMPS report the bad switch
+      continue;
+    }
+    conversion.read = "read_restart " + values[0];
+    conversion.write = to_data ? "write_data" : "write_dump";
+    for (std::size_t v = 1; v < values.size(); v++) conversion.write += " " + values[v];
+  }
+  kept.push_back(nullptr);
+  return kept;
+}
+}    // namespace
 
 int main(int argc, char **argv)
 {
   MPI_Init(&argc, &argv);
   MPI_Comm world = MPI_COMM_WORLD;
 
-  auto lmp = new LAMMPS(argc, argv, world);
+  Conversion conversion;
+  std::vector<char *> args = take_conversion(argc, argv, conversion);
+
+  auto lmp = new LAMMPS(static_cast<int>(args.size()) - 1, args.data(), world);
   fragment_register_styles(lmp);
-  lmp->input->file();
+  if (conversion.read.empty()) {
+    lmp->input->file();
+  } else {
+    lmp->input->one(conversion.read);
+    lmp->input->one(conversion.write);
+  }
   delete lmp;
 
   MPI_Barrier(world);
