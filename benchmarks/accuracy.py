@@ -1,0 +1,622 @@
+"""Run time against error (``make bench-accuracy``; issue 5, item 1).
+
+Fragmentation is chaotic, so settings are compared as *ensembles*: members
+of one setting differ only by ``[numerics] perturbation`` (every coordinate
+displaced by ~1e-6 l0, seeded by ``seed``). For each setting the ensemble
+means of ``largest_fraction``, ``n_fragments`` and the final kinetic-energy
+ratio are compared with those of a reference ensemble at the finest
+setting (difference of means with its standard error), and the pooled
+fragment-size distributions by a two-sample Kolmogorov-Smirnov distance.
+The spread of the reference ensemble is the floor no setting can beat.
+
+Deterministic errors, measured alongside: energy drift of an undamped,
+unbreaking block vibrating for 1e5 steps; restitution and deepest overlap
+of two-element collisions up to 20 km/s; the speed of a longitudinal wave
+along a bar against ``l0 sqrt(k/m)``.
+
+Timings: each member runs on one rank, two members at a time (the machine
+has two cores); the cost of a setting is the mean LAMMPS loop time of its
+members. Cases are interleaved (member i of every setting before member
+i + 1 of any), so machine noise spreads over all settings alike.
+
+    python -m benchmarks.accuracy --out docs/benchmarks.md          # reduced
+    python -m benchmarks.accuracy --out docs/benchmarks.md --full   # ~40 min+
+"""
+import argparse
+from concurrent.futures import ThreadPoolExecutor
+import copy
+import json
+import math
+from pathlib import Path
+import shutil
+import sys
+import time
+import tomllib
+
+import numpy as np
+
+from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section,
+                               run_lammps, stamp_line)
+
+SECTION = "accuracy"
+PAPER = REPO / "inputs" / "paper_test_case.toml"
+PERTURBATION = 1e-6
+
+
+# ---------------------------------------------------------------- scenes
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def to_toml(data):
+    """A scene dict (tables nested at most two deep, as scenes are) as TOML."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if not isinstance(v, dict):
+            continue
+        flat = {a: b for a, b in v.items() if not isinstance(b, dict)}
+        if flat or not v:
+            lines += ["", f"[{k}]"] + [f"{a} = {_toml_value(b)}" for a, b in flat.items()]
+        for a, b in v.items():
+            if isinstance(b, dict):
+                lines += ["", f"[{k}.{a}]"] + [f"{c} = {_toml_value(e)}" for c, e in b.items()]
+    return "\n".join(lines) + "\n"
+
+
+def impact_scene(refine=1):
+    """The reference case (refine = 1), or the same bodies and materials on
+    a lattice ``refine`` times finer: l0 / refine, elements * refine, m and
+    k from eqs. (2), (3) (density, vs given), tau = 20 l0/vs as in the
+    source (a damping time per lattice spacing, decision)."""
+    data = tomllib.loads(PAPER.read_text())
+    if refine != 1:
+        data["title"] = f"reference case on a {refine}x finer lattice"
+        data["materials"]["aluminium"]["l0"] /= refine
+        for body in data["bodies"].values():
+            body["elements"] = [n * refine for n in body["elements"]]
+    # only the catalog at the end and the energy are used: two snapshots
+    data["output"] = {"thermo_interval": 2e-5, "snapshot_interval": data["numerics"]["duration"]}
+    return data
+
+
+def with_numerics(data, **kw):
+    data = copy.deepcopy(data)
+    data["numerics"].update(kw)
+    return data
+
+
+# ---------------------------------------------------------------- one run
+
+def generate_run(data, out):
+    """Write the scene and its run directory; returns the generator result."""
+    from workflow.rundir import generate
+    out = Path(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scene = out.parent / f"{out.name}.toml"
+    scene.write_text(to_toml(data))
+    return generate(scene, out, force=True)
+
+
+def run_dir_lammps(out, np_=1):
+    out = Path(out).resolve()
+    res = run_lammps(out / "impact.in", out, np_=np_, variables={"run_dir": out},
+                     timeout=3600)
+    return res
+
+
+def measure_impact(out):
+    """Catalog measures of a finished run directory: fragments are the
+    connected components of the initial bonds minus the broken ones."""
+    from analysis.fragments import find_fragments
+    from analysis.io import read_breaks, read_data_file, read_thermo
+    out = Path(out)
+    data = read_data_file(out / "system.data")
+    breaks = read_breaks(out / "breaks.txt")
+    thermo = read_thermo(out / "thermo.txt")
+    masses = data.masses
+    n = len(masses)
+    bonds = np.sort(np.asarray(data.bonds, dtype=np.int64).reshape(-1, 2), axis=1)
+    broken = np.sort(breaks[["id1", "id2"]].to_numpy(np.int64).reshape(-1, 2), axis=1)
+    key = bonds[:, 0] * (n + 1) + bonds[:, 1]
+    left = bonds[~np.isin(key, broken[:, 0] * (n + 1) + broken[:, 1])]
+    labels, sizes = find_fragments(n, left - 1, masses)
+    frag_mass = np.bincount(labels, weights=masses)
+    e0 = float(thermo["ke_J"].iloc[0] + thermo["pe_J"].iloc[0])
+    return dict(largest_fraction=float(frag_mass.max() / masses.sum()),
+                n_fragments=int(len(sizes)),
+                ke_ratio=float(thermo["ke_J"].iloc[-1] / e0),
+                sizes=[int(s) for s in sizes], bonds_broken=int(len(broken)))
+
+
+# ---------------------------------------------------------------- ensembles
+
+def ensemble_runs(cases, members, work, progress=print, workers=2):
+    """Run every ``(name, scene dict)`` of ``cases`` for ``members`` seeds,
+    two one-rank runs at a time, interleaved by member. Returns
+    ``{name: [record, ...]}``."""
+    jobs = []
+    for i in range(members):
+        order = cases if i % 2 == 0 else cases[::-1]
+        for name, data in order:
+            jobs.append((name, i, with_numerics(data, seed=1000 + i,
+                                                perturbation=PERTURBATION)))
+    results = {name: [] for name, _ in cases}
+    t0 = time.perf_counter()
+    done = [0]
+
+    def one(job):
+        name, i, data = job
+        out = Path(work) / f"{name}-m{i}"
+        gen = generate_run(data, out)
+        res = run_dir_lammps(out)
+        rec = measure_impact(out)
+        rec.update(member=i, loop_time=res["runs"][-1].loop_time, wall_s=res["wall_s"],
+                   nsteps=gen.numerics.nsteps, dt=gen.numerics.dt,
+                   natoms=gen.snapshot.N, version=res["version"])
+        results[name].append(rec)
+        done[0] += 1
+        if progress:
+            progress(f"[{done[0]}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {name} m{i}: "
+                     f"loop {rec['loop_time']:.1f} s, largest {rec['largest_fraction']:.3f}, "
+                     f"{rec['n_fragments']} fragments, KE {rec['ke_ratio']:.3f}")
+        shutil.rmtree(out, ignore_errors=True)
+        return rec
+
+    with ThreadPoolExecutor(workers) as pool:
+        list(pool.map(one, jobs))
+    return results
+
+
+def ks_distance(a, b):
+    """Two-sample Kolmogorov-Smirnov distance of samples ``a``, ``b``."""
+    a, b = np.sort(a), np.sort(b)
+    grid = np.union1d(a, b)
+    fa = np.searchsorted(a, grid, side="right") / len(a)
+    fb = np.searchsorted(b, grid, side="right") / len(b)
+    return float(np.abs(fa - fb).max())
+
+
+def mass_samples(recs):
+    """Pooled sample of fragment sizes weighted by mass: each element is one
+    draw of the size of the fragment it belongs to (the cumulative mass
+    distribution, which the large fragments dominate)."""
+    return np.concatenate([np.repeat(r["sizes"], r["sizes"]) for r in recs])
+
+
+OBS = ("largest_fraction", "n_fragments", "ke_ratio")
+
+
+def compare(recs, ref, rng=None):
+    """Errors of ensemble ``recs`` against ``ref``: per observable the
+    difference of means, its standard error, the reference spread; the KS
+    distance of the mass-weighted size distributions with a bootstrap
+    (over members) standard error."""
+    rng = rng or np.random.default_rng(0)
+    out = {}
+    for k in OBS:
+        a = np.array([r[k] for r in recs], float)
+        b = np.array([r[k] for r in ref], float)
+        se = math.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
+        out[k] = dict(mean=float(a.mean()), std=float(a.std(ddof=1)),
+                      diff=float(a.mean() - b.mean()), se=se,
+                      ref_mean=float(b.mean()), ref_std=float(b.std(ddof=1)))
+    ks = ks_distance(mass_samples(recs), mass_samples(ref))
+    boot = []
+    for _ in range(200):
+        ia = rng.integers(0, len(recs), len(recs))
+        ib = rng.integers(0, len(ref), len(ref))
+        boot.append(ks_distance(mass_samples([recs[i] for i in ia]),
+                                mass_samples([ref[i] for i in ib])))
+    out["ks_mass"] = dict(value=ks, se=float(np.std(boot)))
+    out["cost_s"] = float(np.mean([r["loop_time"] for r in recs]))
+    out["cost_se"] = float(np.std([r["loop_time"] for r in recs], ddof=1) / math.sqrt(len(recs)))
+    out["nsteps"] = recs[0]["nsteps"]
+    out["natoms"] = recs[0]["natoms"]
+    out["members"] = len(recs)
+    return out
+
+
+def ks_floor(ref):
+    """KS distance between the two halves of the reference ensemble."""
+    h = len(ref) // 2
+    return ks_distance(mass_samples(ref[:h]), mass_samples(ref[h:]))
+
+
+# ---------------------------------------------------------------- deterministic
+
+def block_scene(steps_per_period, nsteps=100_000, eta=1.0):
+    """An undamped 10 x 10 x 10 aluminium block (reference-case lattice) set
+    vibrating by displacements of 1e-3 l0 (strain far below lbar/l0 - 1);
+    dt = T_spring / steps_per_period given, nsteps steps."""
+    data = tomllib.loads(PAPER.read_text())
+    mat = data["materials"]["aluminium"]
+    mat.pop("tau_over_l0_vs")
+    mat["tau"] = 0.0
+    mat["eta"] = eta
+    m = mat["density"] * mat["l0"] ** 3
+    k = m * (mat["vs"] / mat["l0"]) ** 2
+    t_spring = 2 * math.pi * math.sqrt(0.5 * m / k)
+    dt = t_spring / steps_per_period
+    return dict(title="undamped vibrating block", materials=data["materials"],
+                bodies={"block": {"material": "aluminium", "elements": [10, 10, 10]}},
+                numerics={"duration": nsteps * dt, "dt": dt, "seed": 7,
+                          "perturbation": 1e-3},
+                output={"thermo_interval": 200 * dt, "snapshot_interval": nsteps * dt})
+
+
+def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 0.2)),
+                 nsteps=100_000):
+    """Relative energy error of the vibrating block against steps per spring
+    period: the largest |E - E0| / E_vib over the run (E_vib = E0 - the
+    lattice's zero energy, i.e. the whole initial energy) and the drift
+    (E_end - E0) / E0."""
+    from analysis.io import read_thermo
+    rows = []
+    for p, eta in cases:
+        out = Path(work) / f"drift-{p}-{eta}"
+        gen = generate_run(block_scene(p, nsteps, eta), out)
+        res = run_dir_lammps(out)
+        th = read_thermo(out / "thermo.txt")
+        e = (th["ke_J"] + th["pe_J"]).to_numpy()
+        rows.append(dict(steps_per_period=p, eta=eta, dt=gen.numerics.dt,
+                         nsteps=gen.numerics.nsteps,
+                         max_rel=float(np.abs(e - e[0]).max() / e[0]),
+                         drift_rel=float((e[-1] - e[0]) / e[0]),
+                         bonds_broken=int(th["bonds_broken"].iloc[-1]),
+                         loop_time=res["runs"][-1].loop_time))
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+def bar_scene(steps_per_period, n=120, speed=10.0):
+    """A 1-element-wide bar of n reference-case elements along x, struck end
+    on by one element at ``speed`` (strain ~ speed / 2 vs, far below lbar)."""
+    data = tomllib.loads(PAPER.read_text())
+    dur = 0.1 * 0.02 / speed + 1.2 * n * 0.02 / 2500.0
+    return dict(title="wave along a bar", materials=data["materials"],
+                bodies={"bar": {"material": "aluminium", "elements": [n, 1, 1]},
+                        "striker": {"material": "aluminium", "elements": [1, 1, 1]}},
+                impact={"projectile": "striker", "target": "bar", "speed": speed,
+                        "azimuth_deg": 0.0, "gap": 1.0},
+                numerics={"duration": dur, "seed": 7,
+                          "steps_per_spring_period": float(steps_per_period)},
+                output={"thermo_interval": dur / 2000, "snapshot_interval": dur / 2000})
+
+
+def wave_speed(work, periods=(10, 20, 50, 100), n=120):
+    """Front speed along the bar: the times at which elements 20 and n - 20
+    (counted from the struck end) first reach half the particle speed of the
+    front's plateau; speed = distance / time difference, against
+    c = l0 sqrt(k/m)."""
+    from analysis.io import read_atom_dump
+    rows = []
+    for p in periods:
+        out = Path(work) / f"bar-{p}"
+        gen = generate_run(bar_scene(p, n), out)
+        run_dir_lammps(out)
+        traj = read_atom_dump(out / "dump.atoms")
+        mat = gen.placed[0].material
+        c = mat.l0 * math.sqrt(mat.k / mat.m)
+        vx = np.array([traj.frame(i)[1][:, 0] for i in range(traj.n_frames)])
+        t = np.asarray(traj.steps, float) * gen.numerics.dt
+        # bar elements are ids 1..n along x (element 0 is the struck end
+        # nearest the striker, which comes from -x); the striker is id n + 1
+        xs = traj.frame(0)[0][:n, 0]
+        order = np.argsort(xs)
+        i1, i2 = order[20], order[n - 20]
+        plateau = np.median(np.abs(vx[:, order[5:15]]).max(axis=0))
+        times = []
+        for i in (i1, i2):
+            j = np.nonzero(np.abs(vx[:, i]) >= 0.5 * plateau)[0][0]
+            # linear interpolation of the crossing
+            f = (0.5 * plateau - abs(vx[j - 1, i])) / (abs(vx[j, i]) - abs(vx[j - 1, i]))
+            times.append(t[j - 1] + f * (t[j] - t[j - 1]))
+        speed = (xs[i2] - xs[i1]) / (times[1] - times[0])
+        rows.append(dict(steps_per_period=p, dt=gen.numerics.dt, c_model=c,
+                         c_measured=float(speed), rel_error=float(speed / c - 1)))
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+def collisions(contact_w0_dt=(0.05, 0.1, 0.2), overlaps=(0.05, 0.1, 0.2),
+               speeds=(100.0, 1e3, 3162.0, 1e4, 2e4), vmax=1.5 * 3162.0, eta=0.2):
+    """Two reference-case elements head on at each speed, contact stiffness
+    set as the workflow sets it for the reference case (vmax = 1.5 x 3162
+    m/s, overlap), dt = contact_w0_dt / w0: measured restitution and
+    deepest overlap / d."""
+    from workflow.lammps_styles import load_styles
+    from lammps import lammps
+    mass, d = 0.0216, 0.018
+    rows = []
+    for wdt in contact_w0_dt:
+        for ov in overlaps:
+            w0 = vmax / (ov * d)
+            dt = wdt / w0
+            for v in speeds:
+                lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+                load_styles(lmp)
+                gap = 0.02 * d
+                lmp.commands_string(f"""
+units si
+atom_style bond
+boundary s s s
+special_bonds lj/coul 1.0 1.0 1.0
+comm_modify vel yes cutoff 0.06
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {mass}
+create_atoms 1 single {-(d / 2 + gap)} 0 0
+create_atoms 1 single {d / 2 + gap} 0 0
+set atom 1 vx {v / 2}
+set atom 2 vx {-v / 2}
+pair_style hardcore/inelastic vmax {vmax} overlap {ov} maxoverlap 0.99
+pair_coeff 1 1 {d} {eta}
+neighbor {d} nsq
+fix 1 all nve
+timestep {dt}
+variable r equal abs(x[2]-x[1])
+variable g equal vx[2]-vx[1]
+""")
+                closest, steps = np.inf, 0
+                nmax = int((2 * gap / v + 40 / w0) / dt) + 10
+                while steps < nmax:
+                    lmp.command("run 1 pre no post no")
+                    steps += 1
+                    closest = min(closest, lmp.extract_variable("r"))
+                g = lmp.extract_variable("g")
+                lmp.close()
+                rows.append(dict(contact_w0_dt=wdt, overlap=ov, speed=v,
+                                 restitution=float(g / v), eta=eta,
+                                 deepest=float((d - closest) / d)))
+    return rows
+
+
+# ---------------------------------------------------------------- sweeps
+
+def sweep_cases(full):
+    """``(scene label, refine, [(case name, numerics overrides)], reference name)``."""
+    ref = dict(contact_w0_dt=0.05, contact_overlap=0.05)
+    paper = [("ref", ref), ("default", {}),
+             ("w0dt0.2", dict(contact_w0_dt=0.2)),
+             ("w0dt0.3", dict(contact_w0_dt=0.3)),
+             ("overlap0.2", dict(contact_overlap=0.2)),
+             ("overlap0.2-w0dt0.2", dict(contact_overlap=0.2, contact_w0_dt=0.2)),
+             ("vmax1.0", dict(vmax_safety=1.0)),
+             ("skin0.1", dict(skin_over_l0=0.1)),
+             ("skin0.5", dict(skin_over_l0=0.5))]
+    paper += [("w0dt0.05", dict(contact_w0_dt=0.05)),
+              ("overlap0.05", dict(contact_overlap=0.05)),
+              ("vmax3.0", dict(vmax_safety=3.0))]
+    fine = [("ref", dict(contact_w0_dt=0.05)), ("default", {}),
+            ("w0dt0.2", dict(contact_w0_dt=0.2)),
+            ("overlap0.2-w0dt0.2", dict(contact_overlap=0.2, contact_w0_dt=0.2))]
+    if full:
+        fine[0] = ("ref", ref)
+        fine += [("w0dt0.05", dict(contact_w0_dt=0.05)),
+                 ("vmax1.0", dict(vmax_safety=1.0)),
+                 ("skin0.1", dict(skin_over_l0=0.1)), ("skin0.5", dict(skin_over_l0=0.5))]
+    return [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+
+
+def physics_cases(full):
+    """Settings of the disruption study (item 4): physical parameters."""
+    cases = [("tau2", dict(materials={"tau_over_l0_vs": 2.0})),
+             ("tau200", dict(materials={"tau_over_l0_vs": 200.0})),
+             ("b0.06", dict(impact={"impact_parameter": 0.06})),
+             ("b0.10", dict(impact={"impact_parameter": 0.10})),
+             ("eta0.8", dict(materials={"eta": 0.8}))]
+    return cases
+
+
+def physics_scene(over):
+    data = impact_scene(1)
+    for k, v in over.get("materials", {}).items():
+        data["materials"]["aluminium"][k] = v
+    data["impact"].update(over.get("impact", {}))
+    return data
+
+
+# ---------------------------------------------------------------- report
+
+def fmt(x, se=None, digits=3):
+    if se is None:
+        return f"{x:.{digits}g}"
+    return f"{x:+.{digits}g} ± {se:.2g}"
+
+
+def plot(results, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4.2))
+    labels = [("largest_fraction", "|Δ largest_fraction|"),
+              ("n_fragments", "|Δ n_fragments|"),
+              ("ke_ratio", "|Δ KE ratio|"), ("ks_mass", "KS distance, mass distribution")]
+    markers = {"paper": "o", "fine": "s"}
+    for ax, (key, lab) in zip(axes, labels):
+        for scene, res in results.items():
+            cmp_, ref = res["compare"], res["reference"]
+            for name, c in cmp_.items():
+                if name == ref:
+                    continue
+                if key == "ks_mass":
+                    y, e = c[key]["value"], c[key]["se"]
+                else:
+                    y, e = abs(c[key]["diff"]), c[key]["se"]
+                ax.errorbar(c["cost_s"], y, yerr=e, fmt=markers[scene], capsize=2,
+                            color="C0" if scene == "paper" else "C1")
+                ax.annotate(name, (c["cost_s"], y), fontsize=7, xytext=(3, 3),
+                            textcoords="offset points")
+            c = cmp_[ref]
+            floor = res["ks_floor"] if key == "ks_mass" else c[key]["ref_std"]
+            ax.axhline(floor, ls="--", lw=0.8, color="C0" if scene == "paper" else "C1")
+            ax.axvline(c["cost_s"], ls=":", lw=0.8, color="C0" if scene == "paper" else "C1")
+        ax.set_xscale("log")
+        ax.set_xlabel("loop time per member, 1 rank (s)")
+        ax.set_ylabel(lab)
+    axes[0].set_title("blue: reference case (1027), orange: 2x finer (8216)\n"
+                      "dashed: spread of one run (std; KS: half vs half), dotted: reference cost",
+                      fontsize=8, loc="left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
+    L = ["## Run time against error (`make bench-accuracy`)", "",
+         stamp_line(stamp), "",
+         ("Full sweep (`--full`, 16 members)." if full else
+          "**Reduced sweep** (what `make bench-accuracy` runs by default: 8 "
+          "members; on the finer scene four settings, its reference only "
+          "halving w0 dt. `--full`: 16 members, the finer scene's reference "
+          "at the finest setting and skin/vmax settings there too)."),
+         f"Total time {t_total / 60:.0f} min.", "",
+         "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
+         "(seeded random displacements of 1e-6 l0) and `seed`. Each member runs "
+         "on one rank, two at a time on the two cores, interleaved across "
+         "settings; cost = mean LAMMPS loop time per member. Errors are "
+         "differences of ensemble means from the reference ensemble (the "
+         "finest setting) ± their standard error; *spread* is the standard "
+         "deviation of one run in the reference ensemble, the floor no "
+         "setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
+         "distance between the pooled mass-weighted fragment-size "
+         "distributions (the cumulative mass distribution), ± bootstrap "
+         "over members; its floor is the KS distance between the two halves "
+         "of the reference ensemble.", ""]
+    for scene, res in results.items():
+        c0 = res["compare"][res["reference"]]
+        L += [f"### {scene}: {c0['natoms']} elements, reference `{res['reference']}` "
+              f"({res['overrides'][res['reference']] or 'defaults'})", "",
+              "| setting | numerics | steps | cost (s) | speed-up | largest_fraction | "
+              "n_fragments | KE ratio | KS mass |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for name, c in res["compare"].items():
+            o = ", ".join(f"{k}={v}" for k, v in res["overrides"][name].items()) or "defaults"
+            if name == res["reference"]:
+                cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
+                ks = f"floor {res['ks_floor']:.3f}"
+            else:
+                cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
+                ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
+            L.append(f"| {name} | {o} | {c['nsteps']} | {c['cost_s']:.1f} | "
+                     f"{c0['cost_s'] / c['cost_s']:.2f} | " + " | ".join(cells) + f" | {ks} |")
+        L += [f"({c0['members']} members per setting.)", ""]
+    L += [f"![work-precision]({png_rel})", ""]
+    if physics:
+        res = results["paper"]
+        c0 = res["compare"][res["reference"]]
+        L += ["### Disruption of the reference case: numerics or model?", "",
+              "| setting | largest_fraction | n_fragments | KE ratio | members |",
+              "|---|---|---|---|---|"]
+        for name, c in list(res["compare"].items()) + list(physics.items()):
+            L.append(f"| {name} | {c['largest_fraction']['mean']:.3f} ± "
+                     f"{c['largest_fraction']['std'] / math.sqrt(c['members']):.3f} "
+                     f"(spread {c['largest_fraction']['std']:.3f}) | "
+                     f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
+                     f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
+        L.append("")
+    L += ["### Deterministic errors", "",
+          "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
+          "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
+          "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
+          "|---|---|---|---|---|---|"]
+    for r in drift:
+        L.append(f"| {r['steps_per_period']} | {r.get('eta', 0.2)} | {r['dt']:.3g} | {r['max_rel']:.2e} | "
+                 f"{r['drift_rel']:+.2e} | {r['bonds_broken']} |")
+    L += ["", "Longitudinal wave along a 1-element-wide bar of 120 elements "
+          "(front at half its plateau particle speed, elements 20 to 100), "
+          "against c = l0 sqrt(k/m):", "",
+          "| steps per spring period | dt (s) | c model (m/s) | measured (m/s) | rel. error |",
+          "|---|---|---|---|---|"]
+    for r in waves:
+        L.append(f"| {r['steps_per_period']} | {r['dt']:.3g} | {r['c_model']:.1f} | "
+                 f"{r['c_measured']:.1f} | {r['rel_error']:+.2e} |")
+    L += ["", "Two elements head on (eta = 0.2), contact stiffness as the workflow "
+          "sets it for the reference case (vmax = 1.5 x 3162 m/s): measured "
+          "restitution / deepest overlap as a fraction of d:", ""]
+    speeds = sorted({r["speed"] for r in coll})
+    L += ["| w0 dt | overlap | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
+          "|---|---|" + "---|" * len(speeds)]
+    keys = sorted({(r["contact_w0_dt"], r["overlap"]) for r in coll})
+    for kk in keys:
+        cells = [next(f"{r['restitution']:.3f} / {r['deepest']:.3f}" for r in coll
+                      if (r["contact_w0_dt"], r["overlap"]) == kk and r["speed"] == v)
+                 for v in speeds]
+        L.append(f"| {kk[0]} | {kk[1]} | " + " | ".join(cells) + " |")
+    L.append("")
+    return "\n".join(L)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/benchmarks.md")
+    ap.add_argument("--full", action="store_true",
+                    help="16 members, finest reference and more settings on the finer scene")
+    ap.add_argument("--members", type=int, default=None)
+    ap.add_argument("--work", default=str(REPO / "results" / "bench-accuracy"))
+    ap.add_argument("--json", default=str(REPO / "docs" / "accuracy.json"))
+    ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--report-only", action="store_true",
+                    help="rewrite the section from the saved JSON")
+    args = ap.parse_args(argv)
+    members = args.members or (16 if args.full else 8)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if args.report_only:
+        saved = json.loads(Path(args.json).read_text())
+    else:
+        saved = dict(results={}, physics={})
+        saved["collisions"] = collisions()
+        print("collisions done", flush=True)
+        saved["drift"] = energy_drift(work)
+        print("drift:", saved["drift"], flush=True)
+        saved["waves"] = wave_speed(work)
+        print("waves:", saved["waves"], flush=True)
+        for scene, refine, cases, ref in sweep_cases(args.full):
+            base = impact_scene(refine)
+            runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o in cases],
+                                 members, work / scene)
+            saved["results"][scene] = dict(
+                reference=ref, overrides={n: o for n, o in cases},
+                runs=runs, compare={n: compare(runs[n], runs[ref]) for n, _ in cases},
+                ks_floor=ks_floor(runs[ref]))
+            Path(args.json).write_text(json.dumps(saved, indent=1))
+        if not args.no_physics:
+            pm = max(4, members // 2)
+            runs = ensemble_runs([(n, physics_scene(o)) for n, o in physics_cases(args.full)],
+                                 pm, work / "physics")
+            ref = saved["results"]["paper"]["runs"]["ref"]
+            saved["physics"] = {n: compare(r, ref) for n, r in runs.items()}
+            saved["physics_runs"] = runs
+        version = next(iter(saved["results"]["paper"]["runs"]["ref"]))["version"]
+        saved["stamp"] = machine_stamp(version)
+        saved["full"] = args.full
+        saved["total_s"] = time.perf_counter() - t0
+        Path(args.json).write_text(json.dumps(saved, indent=1))
+    out = Path(args.out)
+    png = out.parent / "accuracy_work_precision.png"
+    plot(saved["results"], png)
+    text = report(saved["results"], saved["physics"], saved["drift"], saved["waves"],
+                  saved["collisions"], saved["stamp"], saved["full"], png.name,
+                  saved["total_s"])
+    extra = out.parent / "accuracy_findings.md"
+    if extra.exists():
+        text += "\n" + extra.read_text()
+    replace_section(out, SECTION, text)
+    print(f"wrote {out} ({SECTION}) and {png}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
