@@ -201,6 +201,21 @@ pair_coeff {coeff}
     assert message in proc.output
 
 
+def probe(label):
+    """Deck lines printing: force on atom 1, the sum of the pair/local
+    forces (single()), and the potential energy."""
+    return f"""
+compute pl all pair/local dist force
+compute fsum all reduce sum c_pl[2]
+variable fx1 equal fx[1]
+variable fy1 equal fy[1]
+variable fpl equal c_fsum
+variable ep equal pe
+fix p all print 1 "{label} ${{fx1}} ${{fy1}} ${{fpl}} ${{ep}}"
+run 0
+"""
+
+
 def test_single_matches_compute_and_restart_keeps_settings(tmp_path):
     """pair/local (which calls single()) equals the force on the atoms; a
     restart keeps vmax, overlap and the coefficients."""
@@ -215,16 +230,8 @@ pair_style hardcore/inelastic vmax 500 overlap 0.2
 pair_coeff 1 1 {D} 0.3
 neighbor 0.01 nsq
 timestep 1e-9
-compute pl all pair/local dist force
-compute fsum all reduce sum c_pl[2]
-variable fx1 equal fx[1]
-variable fy1 equal fy[1]
-variable fpl equal c_fsum
-variable ep equal pe
-thermo_style custom step pe v_fx1 v_fy1 v_fpl v_ep
-thermo_modify format float %.15g
-fix p all print 1 "FORCE ${{fx1}} ${{fy1}} ${{fpl}} ${{ep}}"
-run 0
+thermo_style custom step pe
+{probe("FORCE")}
 unfix p
 write_restart pair.restart
 """
@@ -233,14 +240,7 @@ write_restart pair.restart
 read_restart pair.restart
 comm_modify vel yes cutoff 0.06
 neighbor 0.01 nsq
-compute pl all pair/local dist force
-compute fsum all reduce sum c_pl[2]
-variable fx1 equal fx[1]
-variable fy1 equal fy[1]
-variable fpl equal c_fsum
-variable ep equal pe
-fix p all print 1 "AFTER ${{fx1}} ${{fy1}} ${{fpl}} ${{ep}}"
-run 0
+{probe("AFTER")}
 """
     proc = run_lmp(deck, tmp_path)
     proc_after = run_lmp(deck_after, tmp_path)

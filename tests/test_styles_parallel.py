@@ -11,8 +11,9 @@ pytestmark = [pytest.mark.lammps, pytest.mark.mpi]
 L0 = 0.02
 
 
-def block_deck(speed, lbar, weaken, tau, newton="on", steps=1000):
-    """A 10 x 10 x 10 simple-cubic block with seeded random velocities."""
+def lattice_setup(size, lbar, weaken, tau, newton="on"):
+    """A simple-cubic block of ``size`` elements, nearest neighbours bonded."""
+    nx, ny, nz = size
     return f"""
 units si
 atom_style bond
@@ -21,7 +22,7 @@ newton on {newton}
 special_bonds lj/coul 0.0 1.0 1.0
 comm_modify vel yes cutoff 0.05
 lattice sc {L0}
-region box block -0.25 9.25 -0.25 9.25 -0.25 9.25
+region box block -0.25 {nx - 0.75} -0.25 {ny - 0.75} -0.25 {nz - 0.75}
 create_box 1 box bond/types 1 extra/bond/per/atom 6 extra/special/per/atom 6
 create_atoms 1 box
 mass 1 0.0216
@@ -37,6 +38,12 @@ create_bonds many all all 1 0.019 0.021
 special_bonds lj/coul 1.0 1.0 1.0
 pair_style hardcore/inelastic vmax 2000 overlap 0.1
 pair_coeff 1 1 0.018 0.2
+"""
+
+
+def block_deck(speed, lbar, weaken, tau, newton="on", steps=1000):
+    """A 10 x 10 x 10 block with seeded random velocities."""
+    return lattice_setup((10, 10, 10), lbar, weaken, tau, newton) + f"""
 velocity all create {0.0216 * speed ** 2 / (3 * 1.380649e-23)} 4928459 loop geom
 fix 1 all nve
 timestep 1.0e-7
@@ -49,7 +56,6 @@ compute bl all property/local batom1 batom2
 dump bonds all local {steps} bonds.txt c_bl[1] c_bl[2]
 dump atoms all custom {steps} atoms.txt id x y z vx vy vz
 dump_modify atoms format float %.17g
-print "INITIAL $(count(all)) BONDS {3 * 10 * 10 * 9}"
 print "COUNTS ${{broken}} ${{left}}"
 run 0
 """
@@ -98,29 +104,7 @@ def test_every_break_is_recorded_once_and_bonds_add_up(tmp_path, ranks, newton):
 
 def bar_deck(first_steps, restart_steps=None):
     """A 20 x 2 x 2 bar pulled at both ends; optionally split by a restart."""
-    setup = f"""
-units si
-atom_style bond
-boundary s s s
-special_bonds lj/coul 0.0 1.0 1.0
-comm_modify vel yes cutoff 0.05
-lattice sc {L0}
-region box block -0.25 19.25 -0.25 1.25 -0.25 1.25
-create_box 1 box bond/types 1 extra/bond/per/atom 6 extra/special/per/atom 6
-create_atoms 1 box
-mass 1 0.0216
-bond_style harmonic/break file breaks.txt
-bond_coeff 1 3.375e8 {L0} {1.016 * L0} 1.6e-4 0.995
-neighbor 0.005 bin
-neigh_modify every 1 delay 0 check yes
-# bonds between nearest neighbours (create_bonds wants 1-2 weights of 0)
-pair_style zero 0.021
-pair_coeff * *
-create_bonds many all all 1 0.019 0.021
-# hard cores act between bonded elements too
-special_bonds lj/coul 1.0 1.0 1.0
-pair_style hardcore/inelastic vmax 2000 overlap 0.1
-pair_coeff 1 1 0.018 0.2
+    setup = lattice_setup((20, 2, 2), 1.016 * L0, 0.995, 1.6e-4) + """
 region left block INF 0.5 INF INF INF INF
 region right block 18.5 INF INF INF INF INF
 group left region left

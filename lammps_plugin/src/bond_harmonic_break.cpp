@@ -15,6 +15,7 @@
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "fragment_format.h"
 #include "fix_harmonic_break.h"
 #include "force.h"
 #include "memory.h"
@@ -28,6 +29,7 @@
 #include <cstring>
 
 using namespace LAMMPS_NS;
+using fragment::num;
 
 const char *const BondHarmonicBreak::COUNT_FIX_ID = "HARMONIC_BREAK_COUNT";
 const char *const BondHarmonicBreak::COUNT_NAME = "harmonic_break_count";
@@ -39,13 +41,6 @@ namespace {
 constexpr int RECORD_SIZE = 8;
 // weaken^n is tabulated up to this n
 constexpr int MAXPOWER = 32;
-
-std::string num(double value)
-{
-  char buf[32];
-  snprintf(buf, sizeof(buf), "%.10g", value);
-  return buf;
-}
 }    // namespace
 
 /* ---------------------------------------------------------------------- */

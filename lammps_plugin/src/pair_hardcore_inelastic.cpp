@@ -14,6 +14,7 @@
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
+#include "fragment_format.h"
 #include "force.h"
 #include "memory.h"
 #include "neigh_list.h"
@@ -25,16 +26,10 @@
 #include <cstring>
 
 using namespace LAMMPS_NS;
+using fragment::num;
 
 namespace {
 constexpr double PI = 3.14159265358979323846;
-
-std::string num(double value)
-{
-  char buf[32];
-  snprintf(buf, sizeof(buf), "%.6g", value);
-  return buf;
-}
 
 // damping ratio of a linear spring-dashpot whose restitution is eta
 double damping_ratio(double restitution)
