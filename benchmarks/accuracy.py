@@ -398,12 +398,12 @@ def sweep_cases(full):
     paper += [("w0dt0.05", dict(contact_w0_dt=0.05)),
               ("overlap0.05", dict(contact_overlap=0.05)),
               ("vmax3.0", dict(vmax_safety=3.0))]
-    fine = [("ref", dict(contact_w0_dt=0.05)), ("default", {}),
-            ("w0dt0.2", dict(contact_w0_dt=0.2)),
+    # reduced: the finer scene's reference is the default setting itself
+    fine = [("ref", {}), ("w0dt0.2", dict(contact_w0_dt=0.2)),
             ("overlap0.2-w0dt0.2", dict(contact_overlap=0.2, contact_w0_dt=0.2))]
     if full:
         fine[0] = ("ref", ref)
-        fine += [("w0dt0.05", dict(contact_w0_dt=0.05)),
+        fine += [("default", {}), ("w0dt0.05", dict(contact_w0_dt=0.05)),
                  ("vmax1.0", dict(vmax_safety=1.0)),
                  ("skin0.1", dict(skin_over_l0=0.1)), ("skin0.5", dict(skin_over_l0=0.5))]
     return [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
@@ -478,8 +478,8 @@ def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
          stamp_line(stamp), "",
          ("Full sweep (`--full`, 16 members)." if full else
           "**Reduced sweep** (what `make bench-accuracy` runs by default: 8 "
-          "members; on the finer scene four settings, its reference only "
-          "halving w0 dt. `--full`: 16 members, the finer scene's reference "
+          "members; on the finer scene three settings, its reference being the "
+          "default setting, so its rows measure coarsening only. `--full`: 16 members, the finer scene's reference "
           "at the finest setting and skin/vmax settings there too)."),
          f"Total time {t_total / 60:.0f} min.", "",
          "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
@@ -594,7 +594,7 @@ def main(argv=None):
                 ks_floor=ks_floor(runs[ref]))
             Path(args.json).write_text(json.dumps(saved, indent=1))
         if not args.no_physics:
-            pm = max(4, members // 2)
+            pm = members
             runs = ensemble_runs([(n, physics_scene(o)) for n, o in physics_cases(args.full)],
                                  pm, work / "physics")
             ref = saved["results"]["paper"]["runs"]["ref"]
