@@ -64,7 +64,10 @@ def test_settings_file(paper):
     values = {ln.split()[1]: ln.split()[3] for ln in text.splitlines()
               if ln.startswith("variable")}
     assert set(values) == {"dt", "nsteps", "thermo_every", "snapshot_every", "skin",
-                           "neighbor_style", "comm_cutoff", "vmax", "overlap", "seed"}
+                           "neighbor_style", "comm_cutoff", "vmax", "overlap", "seed",
+                           "check_every", "l0_min", "halt_move_fraction",
+                           "stable_step_length", "dt_rule", "energy_tolerance",
+                           "auto_stop", "settle_samples", "settle_epair"}
     assert float(values["dt"]) == num.dt
     assert int(values["nsteps"]) == num.nsteps
     assert all(ln.split()[2] == "index" for ln in text.splitlines()

@@ -10,7 +10,11 @@ of the scene's ``[numerics]`` table):
   impact's relative speed (without ``[impact]``: twice the fastest element's
   speed, at least a tenth of the slowest sound speed);
 * motion: the fastest element moves less than ``max_move_fraction * l0``
-  per step.
+  per step;
+* damping: ``dt <= damping_dt_fraction * tau_min`` (the explicit dashpot
+  along a bond multiplies the relative velocity by ``1 - 2 dt/tau`` per step:
+  unstable beyond ``dt = tau``, decay rate off by about ``dt/tau``); no limit
+  when no material is damped (``tau = 0``).
 
 ``dt`` is the smallest of the three, then shortened so that the run length
 is a whole number of snapshot intervals (the last step is in the dumps) and
@@ -19,6 +23,25 @@ replaces the rule; it is an error if ``w0 dt > 0.5`` (the pair style refuses
 it) and a warning if ``w0 dt > warn_w0_dt``, ``dt > T_spring /
 warn_steps_per_period`` or the fastest element moves more than
 ``warn_move_fraction * l0`` per step.
+
+Run-time checks (``fix halt`` in inputs/impact.in, every thermo interval,
+i.e. only on the steps that compute energies anyway): the fastest element
+moving more than ``halt_move_fraction * l0`` in one step, the total energy
+above its initial value by more than ``energy_tolerance`` of it, or NaN
+energy stop the run with a message naming the limit and a stable time step
+(the fastest element's speed ``v`` needs ``dt <= stable_step_length / v``,
+``stable_step_length = min(max_move_fraction l0, contact_w0_dt overlap d_min
+/ vmax_safety)``). Auto-stop (``auto_stop``): the run ends on the first
+thermo step at which no bond has broken and no energetic contact has been
+seen (pair energy at most ``settle_contact_energy`` times the energy of
+breaking one bond, ``0.5 k (lbar - l0)^2``, at every thermo step) for
+``settle_time`` (default ``settle_transits`` times the longest sound transit
+``max(N) l0 / vs`` of a body). Resting and slow contacts between fragments
+persist to the end of the reference case, so "no contact at all"
+(``settle_contact_energy = 0``) would never stop it (docs/benchmarks.md).
+
+Snapshots: every ``snapshot_interval`` when the scene asks for it, else only
+the first and the last step (the analysis needs those two).
 
 Neighbours: ``neighbor SKIN bin`` with ``SKIN = max(skin_over_l0 * l0,
 4 vmax dt)`` (lists are checked every step and rebuilt when an element moved
@@ -61,6 +84,15 @@ class Numerics:
     dt_limits: dict
     pair: dict
     user_dt: bool
+    check_every: int = 1
+    halt_move_fraction: float = 0.1
+    stable_step_length: float = 0.0
+    l0_min: float = 0.0
+    energy_tolerance: float = 0.02
+    auto_stop: bool = True
+    settle_time: float = 0.0
+    settle_samples: int = 1
+    settle_epair: float = 0.0
     warnings: list = field(default_factory=list)
     steps: list = field(default_factory=list)
 
@@ -121,10 +153,13 @@ def choose_numerics(scene, placed, snap):
         "contact": nm.contact_w0_dt / w0,
         "motion": (nm.max_move_fraction * l0_min / v_fast) if v_fast > 0 else math.inf,
     }
+    taus = [m.tau for m in mats.values() if m.tau > 0]
+    limits["damping"] = nm.damping_dt_fraction * min(taus) if taus else math.inf
     steps.append(f"dt limits: spring T/{nm.steps_per_spring_period:g} = "
                  f"{limits['spring']:.6g} s; contact {nm.contact_w0_dt:g}/w0 = "
                  f"{limits['contact']:.6g} s; motion {nm.max_move_fraction:g} l0/"
-                 f"v_fast ({v_fast:.6g} m/s) = {limits['motion']:.6g} s")
+                 f"v_fast ({v_fast:.6g} m/s) = {limits['motion']:.6g} s; damping "
+                 f"{nm.damping_dt_fraction:g} tau_min = {limits['damping']:.6g} s")
     dt_rule = min(limits.values())
     warnings = []
     if nm.dt is not None:
@@ -140,6 +175,9 @@ def choose_numerics(scene, placed, snap):
             warnings.append(f"numerics.dt = {dt0:g}: fewer than "
                             f"{nm.warn_steps_per_period:g} steps per spring period "
                             f"({t_min:.4g} s)")
+        if taus and dt0 > min(taus):
+            warnings.append(f"numerics.dt = {dt0:g}: longer than the damping time "
+                            f"tau = {min(taus):.4g} s, the dashpots are unstable")
         if v_fast * dt0 > nm.warn_move_fraction * l0_min:
             warnings.append(f"numerics.dt = {dt0:g}: the fastest element moves "
                             f"{v_fast * dt0 / l0_min:.3g} l0 per step (> "
@@ -148,10 +186,13 @@ def choose_numerics(scene, placed, snap):
     else:
         dt0 = dt_rule
     thermo_iv = out.thermo_interval or nm.duration / 1000
-    snap_iv = out.snapshot_interval or nm.duration / 20
     thermo_every = max(1, math.floor(thermo_iv / dt0 * (1 + 1e-9)))
-    snapshot_every = max(1, round(snap_iv / (dt0 * thermo_every))) * thermo_every
-    nsteps = math.ceil(nm.duration / (dt0 * snapshot_every) * (1 - 1e-12)) * snapshot_every
+    if out.snapshot_interval:
+        snapshot_every = max(1, round(out.snapshot_interval / (dt0 * thermo_every))) * thermo_every
+        nsteps = math.ceil(nm.duration / (dt0 * snapshot_every) * (1 - 1e-12)) * snapshot_every
+    else:   # snapshots only when asked: the first and the last step
+        nsteps = math.ceil(nm.duration / (dt0 * thermo_every) * (1 - 1e-12)) * thermo_every
+        snapshot_every = nsteps
     if nm.dt is None:
         dt = nm.duration / nsteps
         duration = nm.duration
@@ -170,6 +211,31 @@ def choose_numerics(scene, placed, snap):
     steps.append(f"skin = max({nm.skin_over_l0:g} l0, 4 vmax dt) = {skin:.6g} m; "
                  f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max, "
                  f"1.5 l0_max) + skin = {comm:.6g} m")
+    d_min = min(p["d"] for p in pair.values())
+    stable_len = min(nm.max_move_fraction * l0_min,
+                     nm.contact_w0_dt * nm.contact_overlap * d_min / nm.vmax_safety)
+    steps.append(f"checks every {thermo_every} steps: halt if an element moves more than "
+                 f"{nm.halt_move_fraction:g} l0 per step, if the total energy rises "
+                 f"above its initial value by {nm.energy_tolerance:g} of it, or on NaN;"
+                 f" stable dt for speed v: {stable_len:.6g} m / v")
+    if nm.settle_time is not None:
+        settle = nm.settle_time
+        steps.append(f"settle time {settle:.6g} s (given)")
+    else:
+        transit = max(max(b.n) * b.material.l0 / b.material.vs for b in placed)
+        settle = nm.settle_transits * transit
+        steps.append(f"settle time = {nm.settle_transits:g} * longest transit max(N) l0/vs"
+                     f" ({transit:.6g} s) = {settle:.6g} s")
+    settle_samples = math.ceil(settle / (thermo_every * dt) * (1 - 1e-9)) + 1
+    e_break = min(0.5 * m.k * (m.lbar - m.l0) ** 2 for m in mats.values())
+    settle_epair = nm.settle_contact_energy * e_break
+    if nm.auto_stop:
+        steps.append(f"auto-stop: end once no bond broke and the pair energy was at most "
+                     f"{nm.settle_contact_energy:g} * E_break = {settle_epair:.6g} J (E_break = "
+                     f"min 0.5 k (lbar - l0)^2 = {e_break:.6g} J) at {settle_samples} thermo "
+                     f"steps in a row ({(settle_samples - 1) * thermo_every * dt:.6g} s)")
+    else:
+        steps.append("auto-stop off: the run lasts the whole duration")
     style = nm.neighbor_style
     if style == "auto":
         style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
@@ -180,4 +246,10 @@ def choose_numerics(scene, placed, snap):
                     overlap=nm.contact_overlap, v_ref=v_ref, v_fast=v_fast,
                     w0_max=w0, t_spring_min=t_min, dt_rule=dt_rule,
                     dt_limits=limits, pair=pair, user_dt=nm.dt is not None,
+                    check_every=thermo_every,
+                    halt_move_fraction=nm.halt_move_fraction,
+                    stable_step_length=stable_len, l0_min=l0_min,
+                    energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
+                    settle_time=settle, settle_samples=settle_samples,
+                    settle_epair=settle_epair,
                     warnings=warnings, steps=steps)

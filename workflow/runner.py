@@ -123,6 +123,26 @@ def lammps_version(log):
     return None
 
 
+def run_end(log):
+    """How the run ended, from the deck's last words in ``log``:
+    ``("duration" | "settled" | "stopped" | "failed", message)``."""
+    end, message = "failed", None
+    try:
+        with open(log) as fh:
+            for ln in fh:
+                if ln.startswith("impact.in: STOPPED"):
+                    end, message = "stopped", ln.strip()
+                elif ln.startswith("impact.in: settled"):
+                    end, message = "settled", ln.strip()
+                elif ln.startswith("impact.in: finished") and end == "failed":
+                    end, message = "duration", ln.strip()
+                elif ln.startswith("ERROR") and end == "failed":
+                    message = ln.strip()
+    except FileNotFoundError:
+        pass
+    return end, message
+
+
 def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
                stream=sys.stdout, driver=None):
     """Run LAMMPS on ``run_dir`` under ``mpirun -np np_``; write run.json.
@@ -147,8 +167,10 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
     wall = time.time() - start
     prog.poll(force=True)
     rows = read_thermo(run_dir / "thermo.txt")
+    end, message = run_end(run_dir / "log.lammps")
     info = dict(command=cmd, np=np_, seed=seed, wall_time_s=wall,
                 steps=int(rows[-1][0]) if rows else 0, nsteps_planned=nsteps,
+                end=end, end_message=message,
                 dt=dt, lammps_version=lammps_version(run_dir / "log.lammps"),
                 git_commit=_git_commit(), exit_status=status,
                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),
@@ -156,6 +178,8 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
     with open(run_dir / "run.json", "w") as fh:
         json.dump(info, fh, indent=2)
         fh.write("\n")
+    if end == "settled":
+        print(message, file=stream, flush=True)
     if status != 0:
         print(f"LAMMPS failed (exit status {status}); last output:", file=stream)
         print("".join(tail), file=stream, end="", flush=True)

@@ -74,6 +74,13 @@ class NumericsSpec:
     perturbation: float = 0.0
     neighbor_style: str = "auto"
     nsq_max_atoms: int = 5000
+    damping_dt_fraction: float = 0.05
+    halt_move_fraction: float = 0.1
+    energy_tolerance: float = 0.02
+    auto_stop: bool = True
+    settle_time: float | None = None
+    settle_transits: float = 4.0
+    settle_contact_energy: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -172,6 +179,12 @@ def counts3(key, v):
     return tuple(v)
 
 
+def boolean(key, v):
+    if not isinstance(v, bool):
+        raise bad(key, v, "must be true or false")
+    return v
+
+
 def seed_int(key, v):
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
         raise bad(key, v, "must be an integer >= 0")
@@ -268,6 +281,13 @@ _NUMERICS = {
     "perturbation": (interval(0, 0.01), 0.0),
     "neighbor_style": (one_of("auto", "bin", "nsq"), "auto"),
     "nsq_max_atoms": (seed_int, 5000),
+    "damping_dt_fraction": (interval(0, 1, lo_open=True), 0.05),
+    "halt_move_fraction": (interval(0, 1, lo_open=True), 0.1),
+    "energy_tolerance": (interval(0, 10, lo_open=True), 0.02),
+    "auto_stop": (boolean, True),
+    "settle_time": (positive, None),
+    "settle_transits": (positive, 4.0),
+    "settle_contact_energy": (nonneg, 10.0),
 }
 _OUTPUT = {
     "thermo_interval": (positive, None),
