@@ -1,0 +1,434 @@
+"""Stability stress test (issue 5 item 3): ``make stress``.
+
+A matrix of small impacts (a 2 x 2 x 2 projectile on a 6 x 6 x 6 target,
+reference-case material, short runs; a few cases on a 10 x 10 x 10 target)
+runs through the workflow, varying one setting at a time around a base
+case: impact speed, angle, restitution ``eta``, damping, neighbour
+weakening ``f``, flaw fraction, and the time step as a multiple of the
+rule's. A grid of speed against time-step factor (damped and undamped
+elastic material) maps the stable region.
+
+Every case ends in one of three ways:
+
+* ``ok``: the run completed and passed every check below;
+* ``detected``: the run was refused or stopped with one of the project's
+  stability messages (the generator's time-step error, the deck's move
+  limit / energy rise / NaN checks, the pair style's overlap limit);
+* ``FAILED``: anything else, including a completed run that fails a check.
+
+Checks of a completed run (from the run directory): no NaN in thermo.txt;
+no lost atom (the last snapshot has every atom; the deck also sets
+``thermo_modify lost error``); no surviving bond longer than its breakup
+length (``lbar f^n`` with ``n`` the breaks next to it before the last step,
+from dump.bonds, dump.atoms and breaks.txt); total momentum of the last
+snapshot equal to that of the first to 1e-9 of ``sum m |v|``; total energy
+never above its initial value by more than ``energy_tolerance`` (the
+largest rise is reported).
+
+    python -m benchmarks.stress --out docs/benchmarks.md [--quick] [--np 2]
+"""
+import argparse
+import copy
+import json
+import math
+import os
+from pathlib import Path
+import shutil
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from . import common
+
+SECTION = "stress"
+MOMENTUM_TOL = 1e-9
+
+BASE = {
+    "title": "stress base: 2x2x2 on 6x6x6, reference-case material",
+    "materials": {"al": {"table": "Al", "density": 2700.0, "vs": 2500.0, "l0": 0.02,
+                         "r0_over_l0": 0.45, "lbar_over_l0": 1.016,
+                         "tau_over_l0_vs": 20.0, "eta": 0.2, "f": 1.0}},
+    "bodies": {"target": {"material": "al", "elements": [6, 6, 6], "flaws": 0.0},
+               "projectile": {"material": "al", "elements": [2, 2, 2]}},
+    "impact": {"projectile": "projectile", "target": "target", "speed": 3162.0,
+               "azimuth_deg": 0.0},
+    "numerics": {"duration": 3.0e-5, "seed": 3, "auto_stop": False},
+    "output": {},
+}
+
+
+# ---------------------------------------------------------------- scenes
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def to_toml(data):
+    """TOML text of a scene dict (top-level scalars, tables, sub-tables)."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+
+    def table(prefix, d):
+        scal = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
+        if scal or not subs:
+            lines.append(f"\n[{prefix}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scal.items())
+        for k, v in subs.items():
+            table(f"{prefix}.{k}", v)
+    for k, v in data.items():
+        if isinstance(v, dict):
+            table(k, v)
+    return "\n".join(lines) + "\n"
+
+
+def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
+              flaws=0.0, dt_factor=1.0, target=(6, 6, 6), np_=2, **extra):
+    """One case: its parameters and its scene dict. ``tau`` is tau/(l0/vs)
+    (0: no damping); ``dt_factor`` multiplies the rule's time step."""
+    s = copy.deepcopy(BASE)
+    m = s["materials"]["al"]
+    m.update(eta=eta, tau_over_l0_vs=tau, f=f)
+    s["bodies"]["target"].update(elements=list(target), flaws=flaws)
+    s["impact"].update(speed=speed, azimuth_deg=angle)
+    # long enough to cross the gap and run the impact at low speed too
+    s["numerics"]["duration"] = extra.pop("duration", 2 * 0.02 / speed + 2.5e-5)
+    s["numerics"].update(extra)
+    s["title"] = f"stress {name}"
+    params = dict(speed=speed, angle=angle, eta=eta, tau=tau, f=f, flaws=flaws,
+                  dt_factor=dt_factor, elements=int(np.prod(target)) + 8)
+    return dict(name=name, group=group, scene=s, params=params, np=np_)
+
+
+def matrix(quick=False):
+    """The cases of ``make stress`` (``quick``: the subset of make test)."""
+    if quick:
+        return [make_case("base", "base"),
+                make_case("v20000", "speed", speed=20000.0),
+                make_case("angle85_eta1_tau0", "angle", angle=85.0, eta=1.0, tau=0.0),
+                make_case("flaws0.5_f0.98", "flaws", flaws=0.5, f=0.98),
+                make_case("dt4", "dt", dt_factor=4.0)]
+    cases = [make_case("base", "base")]
+    for v in (100.0, 500.0, 1000.0, 7000.0, 12000.0, 20000.0):
+        cases.append(make_case(f"v{v:g}", "speed", speed=v))
+    for a in (30.0, 60.0, 85.0):
+        cases.append(make_case(f"angle{a:g}", "angle", angle=a))
+    for e in (0.0, 0.5, 1.0):
+        cases.append(make_case(f"eta{e:g}", "eta", eta=e))
+    for t in (0.0, 1.0, 0.1, 0.01):
+        cases.append(make_case(f"tau{t:g}", "damping", tau=t))
+    for fl in (0.1, 0.3, 0.5):
+        cases.append(make_case(f"flaws{fl:g}", "flaws", flaws=fl))
+    cases.append(make_case("flaws0.5_f0.95", "flaws", flaws=0.5, f=0.95))
+    for a, e, t in ((85.0, 1.0, 0.0), (0.0, 0.0, 0.01)):
+        cases.append(make_case(f"angle{a:g}_eta{e:g}_tau{t:g}", "combined",
+                               angle=a, eta=e, tau=t))
+    cases.append(make_case("v20000_1000el", "size", speed=20000.0, target=(10, 10, 10)))
+    cases.append(make_case("v3162_1000el_angle60", "size", angle=60.0, target=(10, 10, 10)))
+    # stable region: speed x time-step factor, damped and undamped elastic
+    for mat, (e, t) in (("damped", (0.2, 20.0)), ("elastic", (1.0, 0.0))):
+        for v in (500.0, 3162.0, 20000.0):
+            for k in (1.0, 2.0, 3.0, 4.0, 5.0):
+                cases.append(make_case(f"grid_{mat}_v{v:g}_dt{k:g}", f"grid_{mat}",
+                                       speed=v, eta=e, tau=t, dt_factor=k))
+    # neighbour weakening: bonds broken against f (1 km/s, few breaks at f = 1)
+    for f in (1.0, 0.998, 0.996, 0.994, 0.992, 0.99, 0.988, 0.986, 0.985, 0.984,
+              0.983, 0.982, 0.98, 0.97, 0.95, 0.9):
+        cases.append(make_case(f"f{f:g}", "weakening", speed=1000.0, f=f,
+                               duration=8e-5))
+    return cases
+
+
+# ---------------------------------------------------------------- one case
+
+def _rule_dt(scene_path):
+    from workflow.rundir import plan
+    from workflow.scene import load_scene
+    return plan(load_scene(scene_path))[3].dt_rule
+
+
+def run_case(case, workdir):
+    """Generate and run one case in ``workdir/name``; return its record."""
+    from workflow.errors import SceneError
+    from workflow.rundir import generate
+    from workflow.runner import run_lammps
+
+    out = Path(workdir) / case["name"]
+    out.mkdir(parents=True, exist_ok=True)
+    scene = copy.deepcopy(case["scene"])
+    path = out.parent / f"{case['name']}.toml"
+    if case["params"]["dt_factor"] != 1.0:
+        path.write_text(to_toml(scene))
+        scene["numerics"]["dt"] = case["params"]["dt_factor"] * _rule_dt(path)
+    path.write_text(to_toml(scene))
+    rec = dict(name=case["name"], group=case["group"], **case["params"])
+    t0 = time.perf_counter()
+    try:
+        gen = generate(path, out, force=True)
+    except SceneError as exc:
+        msg = str(exc)
+        rec.update(outcome="detected" if "too large" in msg else "FAILED",
+                   reason="refused: " + msg, wall_s=0.0)
+        return rec
+    num = gen.numerics
+    rec.update(dt=num.dt, nsteps=num.nsteps, w0_dt=num.w0_max * num.dt,
+               natoms=gen.derived["system"]["atoms"],
+               bonds0=gen.derived["system"]["bonds"], tolerance=num.energy_tolerance)
+    with open(os.devnull, "w") as devnull:
+        status = run_lammps(out, case["np"], num.nsteps, num.dt, progress_every=1e9,
+                            stream=devnull)
+    rec["wall_s"] = time.perf_counter() - t0
+    info = json.loads((out / "run.json").read_text())
+    rec["end"] = info.get("end")
+    if status != 0:
+        msg = info.get("end_message") or ""
+        known = ("STOPPED" in msg) or ("overlap of atoms" in msg)
+        rec.update(outcome="detected" if known else "FAILED",
+                   reason=(msg or f"exit status {status}")[:300])
+        return rec
+    rec.update(check_run(out, gen))
+    return rec
+
+
+def check_run(out, gen):
+    """The checks of a completed run directory (see the module notes)."""
+    from analysis.io import read_atom_dump, read_bond_dump, read_breaks
+
+    failures = []
+    thermo = np.loadtxt(out / "thermo.txt", ndmin=2)
+    if not np.all(np.isfinite(thermo)):
+        failures.append("NaN in thermo.txt")
+    e = thermo[:, 4]
+    e0 = e[0]
+    rise = float((e.max() - e0) / abs(e0)) if e0 else 0.0
+    tol = gen.numerics.energy_tolerance
+    if rise > tol:
+        failures.append(f"energy rose {rise:.3g} > {tol:g}")
+    traj = read_atom_dump(out / "dump.atoms")
+    last = int(traj.steps[-1])
+    if last != int(thermo[-1, 0]):
+        failures.append(f"last snapshot {last} != last thermo step {int(thermo[-1, 0])}")
+    x0, v0 = traj.frame(0)[:2]
+    x1, v1 = traj.frame(traj.n_frames - 1)[:2]
+    natoms = gen.derived["system"]["atoms"]
+    if len(x1) != natoms:
+        failures.append(f"lost atoms: {len(x1)} of {natoms}")
+    m = np.asarray(traj.masses, dtype=float)
+    scale = float(np.sum(m * np.linalg.norm(v0, axis=1)))
+    # total momentum at full precision from the log's thermo (the dumps
+    # carry 10 digits, whose rounding alone is ~1e-9 of sum m|v|)
+    runs = common.parse_log((out / "log.lammps").read_text())["runs"]
+    first, final = runs[0].thermo(0), runs[-1].thermo(-1)
+    p0 = np.array([first[f"v_p{c}"] for c in "xyz"])
+    p1 = np.array([final[f"v_p{c}"] for c in "xyz"])
+    dp = float(np.linalg.norm(p1 - p0) / scale) if scale else 0.0
+    if not dp <= MOMENTUM_TOL:
+        failures.append(f"momentum changed by {dp:.3g} of sum m|v|")
+    # surviving bonds against their (weakened) breakup lengths
+    bonds = read_bond_dump(out / "dump.bonds", steps={last}).at(last)
+    brk = read_breaks(out / "breaks.txt")
+    index = {int(i): k for k, i in enumerate(traj.ids)}
+    mat = next(iter(gen.materials.values()))
+    lbar, f = mat.lbar, mat.f
+    before = brk[brk["step"] < last]
+    nbreak = np.zeros(len(traj.ids), dtype=np.int64)
+    for col in ("id1", "id2"):
+        np.add.at(nbreak, [index[int(i)] for i in before[col]], 1)
+    bad_bonds, worst = 0, 0.0
+    if len(bonds):
+        a = np.array([index[int(i)] for i in bonds[:, 0]])
+        b = np.array([index[int(i)] for i in bonds[:, 1]])
+        length = np.linalg.norm(x1[a] - x1[b], axis=1)
+        # breaks of the bond's own elements (the bond itself is not among them)
+        allowed = lbar * f ** (nbreak[a] + nbreak[b])
+        ratio = length / allowed
+        worst = float(ratio.max())
+        bad_bonds = int(np.sum(ratio > 1 + 1e-9))
+    if bad_bonds:
+        failures.append(f"{bad_bonds} surviving bonds longer than their breakup length")
+    return dict(outcome="FAILED" if failures else "ok", reason="; ".join(failures),
+                energy_rise=rise, momentum=dp, bond_ratio_max=worst,
+                broken=int(len(brk)), steps=last, lost=natoms - len(x1))
+
+
+# ---------------------------------------------------------------- report
+
+def _fmt(v, spec):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def figure(records, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    marks = {"ok": ("o", "tab:green"), "detected": ("s", "tab:orange"),
+             "FAILED": ("x", "tab:red")}
+    for ax, grp, title in ((axes[0], "grid_damped", "eta 0.2, tau 20 l0/vs"),
+                           (axes[1], "grid_elastic", "eta 1, no damping")):
+        for r in records:
+            if r["group"] != grp:
+                continue
+            mk, col = marks[r["outcome"]]
+            ax.scatter(r["speed"] / 1000, r["dt_factor"], marker=mk, color=col, s=60)
+        for lab, (mk, col) in marks.items():
+            ax.scatter([], [], marker=mk, color=col, label=lab)
+        ax.set_xscale("log")
+        ax.set_xlabel("impact speed (km/s)")
+        ax.set_ylabel("time step / rule's time step")
+        ax.set_title(f"stable region: {title}")
+        ax.legend(loc="upper left", fontsize=8)
+    fr = sorted((r for r in records if r["group"] == "weakening" and "broken" in r),
+                key=lambda r: r["f"])
+    ax = axes[2]
+    if fr:
+        ax.plot([r["f"] for r in fr], [r["broken"] / r["bonds0"] for r in fr], "o-")
+    ax.axvline(1 / 1.016, color="grey", ls="--", lw=1)
+    ax.text(1 / 1.016, 0.5, " l0/lbar", color="grey", fontsize=8)
+    ax.set_xlabel("neighbour weakening factor f")
+    ax.set_ylabel("fraction of bonds broken")
+    ax.set_title("bonds broken against f (1 km/s, 8e-5 s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def runaway(records):
+    """(smallest f before runaway, baseline fraction, the f curve)."""
+    fr = sorted((r for r in records if r["group"] == "weakening" and "broken" in r),
+                key=lambda r: -r["f"])
+    if not fr:
+        return None, None, []
+    base = fr[0]["broken"] / fr[0]["bonds0"]
+    last_ok = None
+    for r in fr:
+        if r["broken"] / r["bonds0"] <= 2 * base:
+            last_ok = r["f"]
+        else:
+            break
+    return last_ok, base, fr
+
+
+def report(records, stamp, fig_name, wall):
+    lines = ["## Stability stress test (`make stress`)", "",
+             common.stamp_line(stamp) + f" Whole matrix: {len(records)} runs, "
+             f"{wall / 60:.1f} min.", "",
+             "Small impacts (2x2x2 projectile on a 6x6x6 target of the reference "
+             "material; two cases on 10x10x10) through the workflow on 2 MPI ranks, "
+             "one setting varied at a time around the base case (3.162 km/s, head-on, "
+             "eta 0.2, tau 20 l0/vs, f 1, no flaws, the rule's time step). "
+             "`ok`: completed and passed every check (no NaN, no lost atom, no "
+             "surviving bond longer than its weakened breakup length `lbar f^n`, "
+             "momentum conserved to 1e-9 of `sum m|v|`, total energy never above "
+             "its initial value by more than `energy_tolerance`). `detected`: "
+             "refused or stopped by one of the stability messages. `FAILED`: "
+             "anything else.", "",
+             "| case | speed m/s | angle | eta | tau l0/vs | f | flaws | dt/rule | w0 dt | "
+             "steps | outcome | max energy rise | momentum | max l/lbar_eff | broken | wall s | note |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        lines.append(
+            f"| {r['name']} | {r['speed']:g} | {r['angle']:g} | {r['eta']:g} | {r['tau']:g} | "
+            f"{r['f']:g} | {r['flaws']:g} | {r['dt_factor']:g} | {_fmt(r.get('w0_dt'), '.2f')} | "
+            f"{r.get('steps', r.get('nsteps', '-'))} | **{r['outcome']}** | "
+            f"{_fmt(r.get('energy_rise'), '.2e')} | {_fmt(r.get('momentum'), '.1e')} | "
+            f"{_fmt(r.get('bond_ratio_max'), '.4f')} | {r.get('broken', '-')} | "
+            f"{_fmt(r.get('wall_s'), '.1f')} | {r.get('reason', '')[:160]} |")
+    counts = {k: sum(r["outcome"] == k for r in records) for k in ("ok", "detected", "FAILED")}
+    lines += ["", f"Outcomes: {counts['ok']} ok, {counts['detected']} detected, "
+              f"{counts['FAILED']} failed.", ""]
+    # stable region table
+    lines += ["### Stable region (speed against time step)", "",
+              f"![stable region and weakening curve]({fig_name})", ""]
+    for grp in ("grid_damped", "grid_elastic"):
+        rs = [r for r in records if r["group"] == grp]
+        speeds = sorted({r["speed"] for r in rs})
+        ks = sorted({r["dt_factor"] for r in rs})
+        lines += [f"`{grp}` (rows: impact speed m/s; columns: time step / rule's):", "",
+                  "| speed | " + " | ".join(f"{k:g}x" for k in ks) + " |",
+                  "|---|" + "---|" * len(ks)]
+        for v in speeds:
+            cells = []
+            for k in ks:
+                r = next(r for r in rs if r["speed"] == v and r["dt_factor"] == k)
+                cell = r["outcome"]
+                if r["outcome"] == "ok":
+                    cell += f" ({r['energy_rise']:+.1e})"
+                cells.append(cell)
+            lines.append(f"| {v:g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["Cells give the largest relative rise of the total energy above its "
+              "initial value (negative: it only fell).", ""]
+    last_ok, base, fr = runaway(records)
+    lines += ["### Neighbour weakening: bonds broken against f", "",
+              "| f | bonds broken | fraction of bonds | outcome |", "|---|---|---|---|"]
+    for r in fr:
+        lines.append(f"| {r['f']:g} | {r['broken']} | {r['broken'] / r['bonds0']:.3f} | {r['outcome']} |")
+    if last_ok is not None:
+        lines += ["", f"At f = 1 the impact (1 km/s) breaks {base:.3f} of the bonds. The smallest "
+                  f"f that breaks at most twice as many is **f = {last_ok:g}**; below it "
+                  "chain reactions run away. (`l0/lbar` = 0.984: below it a bond next to a "
+                  "break is breakable at its rest length; with breaks compounding, `f^n < "
+                  "l0/lbar` for n breaks at one element sets in at larger f.)"]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- main
+
+def run_matrix(cases, workdir, progress=print):
+    records = []
+    t0 = time.perf_counter()
+    for i, case in enumerate(cases):
+        rec = run_case(case, workdir)
+        records.append(rec)
+        if progress:
+            progress(f"[{i + 1}/{len(cases)} {time.perf_counter() - t0:5.0f} s] "
+                     f"{case['name']}: {rec['outcome']} {rec.get('reason', '')[:120]}")
+    return records
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m benchmarks.stress", description=__doc__.split("\n")[0])
+    p.add_argument("--out", default="docs/benchmarks.md")
+    p.add_argument("--quick", action="store_true", help="the quick subset only")
+    p.add_argument("--keep", help="keep the run directories here")
+    args = p.parse_args(argv)
+    common.wait_for_driver()
+    workdir = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="stress."))
+    t0 = time.perf_counter()
+    try:
+        records = run_matrix(matrix(quick=args.quick), workdir)
+        version = None
+        for r in records:
+            log = workdir / r["name"] / "log.lammps"
+            if log.exists():
+                from workflow.runner import lammps_version
+                version = lammps_version(log)
+                break
+    finally:
+        if not args.keep:
+            shutil.rmtree(workdir, ignore_errors=True)
+    wall = time.perf_counter() - t0
+    out = Path(args.out)
+    fig_name = "stress.png"
+    figure(records, out.parent / fig_name)
+    (out.parent / "stress.json").write_text(json.dumps(records, indent=1, default=float) + "\n")
+    common.replace_section(out, SECTION, report(records, common.machine_stamp(version),
+                                                fig_name, wall))
+    failed = [r["name"] for r in records if r["outcome"] == "FAILED"]
+    print(f"wrote {out} ({len(records)} cases, {len(failed)} failed: {', '.join(failed)})")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
