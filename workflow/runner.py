@@ -123,13 +123,14 @@ def lammps_version(log):
     return None
 
 
-def run_end(log):
-    """How the run ended, from the deck's last words in ``log``:
+def run_end(log, output=()):
+    """How the run ended, from the deck's last words in ``log`` (and the
+    ``output`` lines of mpirun, where another rank's error appears):
     ``("duration" | "settled" | "stopped" | "failed", message)``."""
     end, message = "failed", None
     try:
         with open(log) as fh:
-            for ln in fh:
+            for ln in list(fh) + [ln for ln in output if ln.startswith("ERROR")]:
                 if ln.startswith("impact.in: STOPPED"):
                     end, message = "stopped", ln.strip()
                 elif ln.startswith("impact.in: settled"):
@@ -167,7 +168,7 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
     wall = time.time() - start
     prog.poll(force=True)
     rows = read_thermo(run_dir / "thermo.txt")
-    end, message = run_end(run_dir / "log.lammps")
+    end, message = run_end(run_dir / "log.lammps", list(tail))
     info = dict(command=cmd, np=np_, seed=seed, wall_time_s=wall,
                 steps=int(rows[-1][0]) if rows else 0, nsteps_planned=nsteps,
                 end=end, end_message=message,

@@ -1,0 +1,120 @@
+"""Quick subset of the stability stress test (make stress), each run-time
+check firing with its message, and the auto-stop ending a run early with
+the same fragment catalog."""
+import json
+import os
+from pathlib import Path
+import re
+import subprocess
+
+import pytest
+
+from benchmarks import stress
+
+pytestmark = [pytest.mark.lammps, pytest.mark.stress]
+
+
+def _driver_or_skip():
+    from workflow.runner import find_driver
+    try:
+        return find_driver()
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    _driver_or_skip()
+    return tmp_path_factory.mktemp("stress")
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("case", stress.matrix(quick=True), ids=lambda c: c["name"])
+def test_quick_matrix_case(case, workdir):
+    rec = stress.run_case(case, workdir)
+    assert rec["outcome"] == "ok", rec
+    assert rec["momentum"] <= stress.MOMENTUM_TOL
+    assert rec["energy_rise"] <= rec["tolerance"]
+    assert rec["bond_ratio_max"] <= 1 + 1e-9
+    assert rec["lost"] == 0
+
+
+def _stopped(workdir, case):
+    rec = stress.run_case(case, workdir)
+    run = workdir / case["name"]
+    info = json.loads((run / "run.json").read_text())
+    assert rec["outcome"] == "detected", rec
+    assert info["exit_status"] == 3 and info["end"] == "stopped"
+    assert not (run / "final.restart").exists()     # no fragments produced
+    return info["end_message"]
+
+
+@pytest.mark.mpi
+def test_move_limit_stops_with_stable_time_step(workdir):
+    # four times the rule's time step against a move limit of 0.02 l0
+    msg = _stopped(workdir, stress.make_case("move", "t", dt_factor=4.0,
+                                             halt_move_fraction=0.02))
+    assert "STOPPED (move limit)" in msg
+    assert "above halt_move_fraction = 0.02" in msg
+    m = re.search(r"stable time step for this speed is dt <= (\S+) s \(this run used (\S+) s\)", msg)
+    assert m and float(m.group(1)) < float(m.group(2)) / 3
+
+
+@pytest.mark.mpi
+def test_energy_rise_stops(workdir):
+    # dashpots with tau = 1.6e-8 s integrated with dt = 3e-8 s > tau: unstable
+    msg = _stopped(workdir, stress.make_case("energy", "t", tau=0.002, dt=3e-8))
+    assert "STOPPED (energy rise)" in msg
+    assert "above energy_tolerance = 0.02" in msg
+    assert "use a shorter time step" in msg
+
+
+def test_nan_energy_stops(workdir):
+    from workflow.rundir import generate
+    from workflow.runner import lammps_command, mpi_env
+    case = stress.make_case("nan", "t")
+    scene = workdir / "nan.toml"
+    scene.write_text(stress.to_toml(case["scene"]))
+    out = workdir / "nan"
+    generate(scene, out, force=True)
+    # an infinite velocity: positions become inf, bond lengths NaN
+    data = (out / "system.data").read_text()
+    i = data.index("Velocities\n\n") + len("Velocities\n\n")
+    j = data.index("\n", i)
+    (out / "system.data").write_text(data[:i] + "1 1e999 0 0" + data[j:])
+    cmd = lammps_command(out, 1, extra_vars={"thermo_every": 1, "check_every": 1})
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=mpi_env(), timeout=60)
+    assert proc.returncode == 3, proc.stdout[-2000:]
+    assert "impact.in: STOPPED (NaN) at step 1" in (out / "log.lammps").read_text()
+
+
+def test_damping_limit_in_rule(tmp_path):
+    from workflow.rundir import plan
+    from workflow.scene import load_scene
+    case = stress.make_case("damp", "t", tau=0.01)
+    path = tmp_path / "damp.toml"
+    path.write_text(stress.to_toml(case["scene"]))
+    num = plan(load_scene(path))[3]
+    tau = 0.01 * 0.02 / 2500.0
+    assert num.dt_limits["damping"] == pytest.approx(0.05 * tau)
+    assert num.dt <= 0.05 * tau
+
+
+@pytest.mark.mpi
+def test_auto_stop_same_catalog(workdir):
+    from analysis import run_analysis
+    runs = {}
+    for auto in (True, False):
+        case = stress.make_case(f"settle_{auto}", "t", duration=3e-4,
+                                auto_stop=auto, settle_time=5e-5)
+        rec = stress.run_case(case, workdir)
+        assert rec["outcome"] == "ok", rec
+        run = workdir / case["name"]
+        info = json.loads((run / "run.json").read_text())
+        runs[auto] = (info, run_analysis(run))
+    (info_a, sum_a), (info_f, sum_f) = runs[True], runs[False]
+    assert info_a["end"] == "settled" and info_f["end"] == "duration"
+    assert info_a["steps"] < 0.8 * info_f["steps"]
+    assert info_f["steps"] == info_f["nsteps_planned"]
+    for key in ("n_fragments", "largest_fraction", "n_by_size"):
+        assert sum_a[key] == sum_f[key], key
