@@ -21,19 +21,20 @@ OMEGA = np.sqrt(K / MRED)
 PERIOD = 2 * np.pi / OMEGA
 
 
-def pair_deck(tau, stretch, steps, dt, extra=""):
+def pair_deck(tau, stretch, steps, dt, extra="", mass2=MASS):
     """A bonded pair on x, stretched by ``stretch``, at rest."""
     return HEADER + f"""
 region box block -1 1 -1 1 -1 1
-create_box 1 box bond/types 1 extra/bond/per/atom 2
+create_box 2 box bond/types 1 extra/bond/per/atom 2
 mass 1 {MASS}
+mass 2 {mass2}
 create_atoms 1 single 0 0 0
-create_atoms 1 single {L0 + stretch} 0 0
+create_atoms 2 single {L0 + stretch} 0 0
 create_bonds single/bond 1 1 2
 bond_style harmonic/break
 bond_coeff 1 {K} {L0} {LBAR} {tau} 1.0
 pair_style hardcore/inelastic vmax 1000 overlap 0.1
-pair_coeff 1 1 0.018 0.2
+pair_coeff * * 0.018 0.2
 neighbor 0.005 nsq
 fix 1 all nve
 timestep {dt}
@@ -70,11 +71,12 @@ def test_undamped_pair_period_and_energy_drift(tmp_path):
     assert abs(e[-1] - e[0]) / e[0] < 1e-6
 
 
-def test_damped_pair_amplitude_decays_with_tau(tmp_path):
+@pytest.mark.parametrize("mass2", [MASS, 3 * MASS])
+def test_damped_pair_amplitude_decays_with_tau(tmp_path, mass2):
     tau = 10 * PERIOD
     dt = PERIOD / 400
     extra = 'fix r all ave/time 1 1 1 v_r file r.txt format " %.15g"'
-    run_lmp(pair_deck(tau, 0.0002, int(3 * tau / dt), dt, extra), tmp_path)
+    run_lmp(pair_deck(tau, 0.0002, int(3 * tau / dt), dt, extra, mass2=mass2), tmp_path)
     r = read_columns(tmp_path / "r.txt")
     t, u = r[:, 0] * dt, np.abs(r[:, 1] - L0)
     peaks = np.nonzero((u[1:-1] > u[:-2]) & (u[1:-1] >= u[2:]))[0] + 1

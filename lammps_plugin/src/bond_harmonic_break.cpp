@@ -47,7 +47,8 @@ constexpr int MAXPOWER = 32;
 
 BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
     Bond(lmp), k(nullptr), r0(nullptr), rbreak(nullptr), tau(nullptr), weaken(nullptr),
-    damp_rate(nullptr), weaken_power(nullptr), damping_any(0), weakening_any(0),
+    damp_rate(nullptr), damp_coeff(nullptr), weaken_power(nullptr), damping_any(0),
+    weakening_any(0), weakening_live(0), uniform_mass(0),
     record_append(false), record_fp(nullptr), fix_state(nullptr), count_index(-1),
     fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), count_delta(nullptr),
     nmax_delta(0), nbroken_total(0)
@@ -68,6 +69,7 @@ BondHarmonicBreak::~BondHarmonicBreak()
     memory->destroy(tau);
     memory->destroy(weaken);
     memory->destroy(damp_rate);
+    memory->destroy(damp_coeff);
     memory->destroy(weaken_power);
   }
   memory->destroy(count_delta);
@@ -82,6 +84,9 @@ void BondHarmonicBreak::compute(int eflag, int vflag)
   ev_init(eflag, vflag);
   breaks.clear();
   break_atoms.clear();
+  // until the first break (or counts read from a file) weakening changes
+  // nothing: the plain loop runs
+  const int weaken_now = weakening_any && weakening_live;
   if (weakening_any) {
     count = atom->ivector[count_index];
     fresh = atom->ivector[fresh_index];
@@ -89,18 +94,18 @@ void BondHarmonicBreak::compute(int eflag, int vflag)
 
   if (evflag) {
     if (damping_any) {
-      if (weakening_any) eval<1, 1, 1>();
+      if (weaken_now) eval<1, 1, 1>();
       else eval<1, 1, 0>();
     } else {
-      if (weakening_any) eval<1, 0, 1>();
+      if (weaken_now) eval<1, 0, 1>();
       else eval<1, 0, 0>();
     }
   } else {
     if (damping_any) {
-      if (weakening_any) eval<0, 1, 1>();
+      if (weaken_now) eval<0, 1, 1>();
       else eval<0, 1, 0>();
     } else {
-      if (weakening_any) eval<0, 0, 1>();
+      if (weaken_now) eval<0, 0, 1>();
       else eval<0, 0, 0>();
     }
   }
@@ -149,17 +154,22 @@ template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
     }
 
     const double r = sqrt(rsq);
+    const double rinv = (r > 0.0) ? 1.0 / r : 0.0;
     const double dr = r - r0[btype];
-    double fbond = (r > 0.0) ? -k[btype] * dr / r : 0.0;
+    double fbond = -k[btype] * dr * rinv;
 
     if (DAMP) {
-      const double rate = damp_rate[btype];
-      if (rate > 0.0 && rsq > 0.0) {
+      // dashpot coefficient 2 m_red / tau; precomputed when all masses are equal
+      double coeff = damp_coeff[btype];
+      if (!uniform_mass && coeff > 0.0) {
         const double m1 = rmass ? rmass[i1] : mass[type[i1]];
         const double m2 = rmass ? rmass[i2] : mass[type[i2]];
+        coeff = damp_rate[btype] * (m1 * m2 / (m1 + m2));
+      }
+      if (coeff > 0.0) {
         const double vdotr = (v[i1][0] - v[i2][0]) * delx + (v[i1][1] - v[i2][1]) * dely +
             (v[i1][2] - v[i2][2]) * delz;
-        fbond -= rate * (m1 * m2 / (m1 + m2)) * vdotr / rsq;
+        fbond -= coeff * vdotr * rinv * rinv;
       }
     }
 
@@ -256,6 +266,7 @@ void BondHarmonicBreak::finish_breaks()
 
   nbroken_total += nall_breaks;
   atom->nbonds -= nall_breaks;
+  weakening_live = 1;
 
   if (record_path.size()) {
     int nsend = breaks.size();
@@ -338,6 +349,7 @@ void BondHarmonicBreak::allocate()
   memory->create(tau, np1, "bond:tau");
   memory->create(weaken, np1, "bond:weaken");
   memory->create(damp_rate, np1, "bond:damp_rate");
+  memory->create(damp_coeff, np1, "bond:damp_coeff");
   memory->create(weaken_power, np1, MAXPOWER + 1, "bond:weaken_power");
   memory->create(setflag, np1, "bond:setflag");
   for (int i = 1; i < np1; i++) setflag[i] = 0;
@@ -472,7 +484,23 @@ void BondHarmonicBreak::init_style()
 
   ensure_state_fix();
 
-  if (weakening_any) find_count_vectors();
+  // masses all equal (per type, no per-atom masses): m_red is a constant
+  uniform_mass = !atom->rmass_flag && atom->mass;
+  for (int i = 2; uniform_mass && i <= atom->ntypes; i++)
+    if (atom->mass[i] != atom->mass[1]) uniform_mass = 0;
+  for (int i = 1; i <= atom->nbondtypes; i++)
+    damp_coeff[i] = uniform_mass ? damp_rate[i] * 0.5 * atom->mass[1] : damp_rate[i];
+
+  if (weakening_any) {
+    find_count_vectors();
+    // counts may come from a data or restart file
+    const int *n = atom->ivector[count_index];
+    int any = 0;
+    for (int i = 0; i < atom->nlocal && !any; i++) any = n[i] > 0;
+    int any_all = 0;
+    MPI_Allreduce(&any, &any_all, 1, MPI_INT, MPI_MAX, world);
+    weakening_live = any_all || nbroken_total > 0;
+  }
 }
 
 /* ----------------------------------------------------------------------

@@ -47,8 +47,11 @@ class BondHarmonicBreak : public Bond {
  protected:
   double *k, *r0, *rbreak, *tau, *weaken;    // per bond type
   double *damp_rate;                         // 2/tau, 0 when tau = 0
+  double *damp_coeff;                        // 2 m_red/tau if uniform_mass, else 2/tau
   double **weaken_power;                     // weaken^n, n = 0..MAXPOWER
   int damping_any, weakening_any;
+  int weakening_live;    // some count is non-zero: weakening changes lbar
+  int uniform_mass;      // all elements have the same mass
 
   std::string record_path;
   bool record_append;
