@@ -84,7 +84,9 @@ def impact_scene(refine=1):
         for body in data["bodies"].values():
             body["elements"] = [n * refine for n in body["elements"]]
     # only the catalog at the end and the energy are used: two snapshots
-    data["output"] = {"thermo_interval": 2e-5, "snapshot_interval": data["numerics"]["duration"]}
+    # (a single snapshot interval would let the whole-intervals rounding of
+    # the run length double the step count: 20 intervals keep it below 5 %)
+    data["output"] = {"thermo_interval": 2e-5, "snapshot_interval": data["numerics"]["duration"] / 20}
     return data
 
 
@@ -163,7 +165,8 @@ def ensemble_runs(cases, members, work, progress=print, workers=2):
         rec = measure_impact(out)
         rec.update(member=i, loop_time=res["runs"][-1].loop_time, wall_s=res["wall_s"],
                    nsteps=gen.numerics.nsteps, dt=gen.numerics.dt,
-                   natoms=gen.snapshot.N, version=res["version"])
+                   natoms=gen.snapshot.N, version=res["version"],
+                   l0=gen.placed[0].material.l0)
         results[name].append(rec)
         done[0] += 1
         if progress:
@@ -224,6 +227,7 @@ def compare(recs, ref, rng=None):
     out["nsteps"] = recs[0]["nsteps"]
     out["natoms"] = recs[0]["natoms"]
     out["members"] = len(recs)
+    out["refine"] = round(0.02 / (recs[0].get("l0") or 0.02))
     return out
 
 
@@ -465,7 +469,7 @@ def plot(results, path):
         ax.set_xscale("log")
         ax.set_xlabel("loop time per member, 1 rank (s)")
         ax.set_ylabel(lab)
-    axes[0].set_title("blue: reference case (1027), orange: 2x finer (8216)\n"
+    axes[0].set_title("blue: reference case (527 elements), orange: 2x finer (4216)\n"
                       "dashed: spread of one run (std; KS: half vs half), dotted: reference cost",
                       fontsize=8, loc="left")
     fig.tight_layout()
@@ -498,9 +502,9 @@ def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
         c0 = res["compare"][res["reference"]]
         L += [f"### {scene}: {c0['natoms']} elements, reference `{res['reference']}` "
               f"({res['overrides'][res['reference']] or 'defaults'})", "",
-              "| setting | numerics | steps | cost (s) | speed-up | largest_fraction | "
+              "| setting | numerics | effective w0 dt | steps | cost (s) | speed-up | largest_fraction | "
               "n_fragments | KE ratio | KS mass |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|"]
         for name, c in res["compare"].items():
             o = ", ".join(f"{k}={v}" for k, v in res["overrides"][name].items()) or "defaults"
             if name == res["reference"]:
@@ -509,7 +513,11 @@ def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
             else:
                 cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
                 ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
-            L.append(f"| {name} | {o} | {c['nsteps']} | {c['cost_s']:.1f} | "
+            ov = res["overrides"][name]
+            w0 = (ov.get("vmax_safety", 1.5) * 3162.0
+                  / (ov.get("contact_overlap", 0.1) * 0.018 / c0.get("refine", 1)))
+            eff = w0 * res["runs"][name][0]["dt"]
+            L.append(f"| {name} | {o} | {eff:.3f} | {c['nsteps']} | {c['cost_s']:.1f} | "
                      f"{c0['cost_s'] / c['cost_s']:.2f} | " + " | ".join(cells) + f" | {ks} |")
         L += [f"({c0['members']} members per setting.)", ""]
     L += [f"![work-precision]({png_rel})", ""]

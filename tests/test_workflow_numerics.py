@@ -23,8 +23,9 @@ def test_reference_time_step(paper):
     assert num.t_spring_min == pytest.approx(t_spring)
     assert num.w0_max == pytest.approx(w0)
     assert num.dt_limits["spring"] == pytest.approx(t_spring / 50)
-    assert num.dt_limits["contact"] == pytest.approx(0.1 / w0)
-    assert num.dt_rule == pytest.approx(min(t_spring / 50, 0.1 / w0))
+    x = scene.numerics.contact_w0_dt
+    assert num.dt_limits["contact"] == pytest.approx(x / w0)
+    assert num.dt_rule == pytest.approx(min(t_spring / 50, x / w0))
     assert num.dt <= num.dt_rule
     assert num.dt > 0.9 * num.dt_rule
     assert num.v_fast * num.dt < 0.05 * 0.02

@@ -65,7 +65,7 @@ class NumericsSpec:
     vmax_safety: float = 1.5
     contact_overlap: float = 0.1
     max_move_fraction: float = 0.05
-    skin_over_l0: float = 0.2
+    skin_over_l0: float = 0.5    # chosen by docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
     warn_w0_dt: float = 0.2
     warn_steps_per_period: float = 10.0
@@ -272,7 +272,7 @@ _NUMERICS = {
     "vmax_safety": (interval(1, 100), 1.5),
     "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), 0.1),
     "max_move_fraction": (interval(0, 0.5, lo_open=True), 0.05),
-    "skin_over_l0": (interval(0, 10, lo_open=True), 0.2),
+    "skin_over_l0": (interval(0, 10, lo_open=True), 0.5),   # docs/benchmarks.md
     "comm_margin": (interval(0, 10), 0.1),
     "warn_w0_dt": (interval(0, 0.5, lo_open=True), 0.2),
     "warn_steps_per_period": (positive, 10.0),
