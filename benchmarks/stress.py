@@ -132,17 +132,19 @@ def matrix(quick=False):
     for a, e, t in ((85.0, 1.0, 0.0), (0.0, 0.0, 0.01)):
         cases.append(make_case(f"angle{a:g}_eta{e:g}_tau{t:g}", "combined",
                                angle=a, eta=e, tau=t))
+    # unstable on purpose: dashpots with tau = 1.6e-8 s at dt = 3e-8 s > tau
+    cases.append(make_case("tau0.002_dt3e-8", "damping", tau=0.002, dt=3e-8))
     cases.append(make_case("v20000_1000el", "size", speed=20000.0, target=(10, 10, 10)))
     cases.append(make_case("v3162_1000el_angle60", "size", angle=60.0, target=(10, 10, 10)))
     # stable region: speed x time-step factor, damped and undamped elastic
     for mat, (e, t) in (("damped", (0.2, 20.0)), ("elastic", (1.0, 0.0))):
         for v in (500.0, 3162.0, 20000.0):
-            for k in (1.0, 2.0, 3.0, 4.0, 5.0):
+            for k in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0):
                 cases.append(make_case(f"grid_{mat}_v{v:g}_dt{k:g}", f"grid_{mat}",
                                        speed=v, eta=e, tau=t, dt_factor=k))
     # neighbour weakening: bonds broken against f (1 km/s, few breaks at f = 1)
-    for f in (1.0, 0.998, 0.996, 0.994, 0.992, 0.99, 0.988, 0.986, 0.985, 0.984,
-              0.983, 0.982, 0.98, 0.97, 0.95, 0.9):
+    for f in (1.0, 0.998, 0.996, 0.995, 0.994, 0.993, 0.9925, 0.9922, 0.992,
+              0.9918, 0.99, 0.985, 0.984, 0.98, 0.95, 0.9):
         cases.append(make_case(f"f{f:g}", "weakening", speed=1000.0, f=f,
                                duration=8e-5))
     return cases
@@ -260,6 +262,111 @@ def check_run(out, gen):
                 broken=int(len(brk)), steps=last, lost=natoms - len(x1))
 
 
+# ---------------------------------------------------------------- auto-stop
+
+PAPER = common.REPO / "inputs" / "paper_test_case.toml"
+
+
+def autostop_measurement(workdir, np_=2):
+    """The reference case with and without auto-stop: simulated time, wall
+    time, the catalog of each, and (from the full run's log) when other
+    settle criteria would have stopped it and whether a bond broke later."""
+    import tomllib
+    from analysis import run_analysis
+    from workflow.rundir import generate
+    from workflow.runner import run_lammps
+
+    data = tomllib.loads(PAPER.read_text())
+    out = {}
+    for auto in (True, False):
+        data["numerics"]["auto_stop"] = auto
+        path = Path(workdir) / f"paper_auto_{auto}.toml"
+        path.write_text(to_toml(data))
+        run = Path(workdir) / f"paper_auto_{auto}"
+        gen = generate(path, run, force=True)
+        with open(os.devnull, "w") as devnull:
+            status = run_lammps(run, np_, gen.numerics.nsteps, gen.numerics.dt,
+                                progress_every=1e9, stream=devnull)
+        if status != 0:
+            raise RuntimeError(f"{run}: the reference case failed ({status})")
+        info = json.loads((run / "run.json").read_text())
+        summ = run_analysis(run)
+        loop = sum(b.loop_time for b in common.parse_log((run / "log.lammps").read_text())["runs"])
+        out[auto] = dict(steps=info["steps"], t=info["steps"] * info["dt"],
+                         nsteps=info["nsteps_planned"], end=info["end"], loop_s=loop,
+                         settle_time=gen.numerics.settle_time,
+                         settle_epair=gen.numerics.settle_epair,
+                         catalog={k: summ[k] for k in ("n_fragments", "largest_fraction",
+                                                       "n_by_size")})
+    # other criteria, replayed on the thermo log of the full run
+    run = Path(workdir) / "paper_auto_False"
+    blk = common.parse_log((run / "log.lammps").read_text())["runs"][0]
+    rows = np.array(blk.thermo_rows)
+    h = blk.thermo_header
+    t, ep, nb = rows[:, h.index("Time")], rows[:, h.index("c_epair")], rows[:, h.index("v_bonds_broken")]
+    breaks = np.loadtxt(run / "breaks.txt", usecols=1, ndmin=1)
+    e_break = out[True]["settle_epair"] / 10.0 if out[True]["settle_epair"] else 0.0
+    dth = t[1] - t[0]
+    replay = []
+    for settle in (1e-4, 2e-4, out[True]["settle_time"], 5e-4):
+        m = int(math.ceil(settle / dth * (1 - 1e-9))) + 1
+        for x in (0.0, 1.0, 10.0, 100.0):
+            stop = None
+            for i in range(m - 1, len(t)):
+                if nb[i] == nb[i - m + 1] and ep[i - m + 1:i + 1].max() <= x * e_break:
+                    stop = float(t[i])
+                    break
+            replay.append(dict(settle=settle, x=x, stop=stop,
+                               later=int((breaks > stop).sum()) if stop is not None else 0))
+    late = t >= 1.2e-3
+    return dict(runs=out, replay=replay, last_break=float(breaks.max()) if len(breaks) else 0.0,
+                e_break=e_break, late_contact_fraction=float((ep[late] > 0).mean()),
+                late_epair_max=float(ep[late].max()))
+
+
+def autostop_report(a):
+    if a is None:
+        return []
+    on, off = a["runs"][True], a["runs"][False]
+    same = on["catalog"] == off["catalog"]
+    lines = ["### Auto-stop on the reference case", "",
+             "`inputs/paper_test_case.toml` on 2 ranks, with the default auto-stop "
+             f"(settle time {on['settle_time']:.3g} s = 4 sound transits of the target, "
+             f"contact energy at most 10 E_break = {on['settle_epair']:.4g} J) and with "
+             "`auto_stop = false`:", "",
+             "| run | end | steps | simulated s | loop time s | n_fragments | largest_fraction | n_by_size |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, r in (("auto-stop", on), ("full 2e-3 s", off)):
+        c = r["catalog"]
+        lines.append(f"| {name} | {r['end']} | {r['steps']} | {r['t']:.4g} | {r['loop_s']:.2f} | "
+                     f"{c['n_fragments']} | {c['largest_fraction']:.6f} | "
+                     f"{json.dumps(c['n_by_size'], separators=(',', ':'))} |")
+    lines += ["", f"Auto-stop ends the run at {on['t']:.3g} s instead of {off['t']:.3g} s: "
+              f"**{100 * (1 - on['t'] / off['t']):.0f} % of the simulated time saved** "
+              f"({100 * (1 - on['loop_s'] / off['loop_s']):.0f} % of the loop time on this "
+              f"noisy machine); the catalog is {'**identical**' if same else '**DIFFERENT**'}. "
+              f"The last bond breaks at {a['last_break']:.3g} s.", "",
+              "The criterion asked for first, no contact at all (pair energy zero), never "
+              f"holds here: between 1.2 and 2 ms the pair energy is non-zero at "
+              f"{100 * a['late_contact_fraction']:.0f} % of the thermo steps (resting and slow "
+              f"contacts between fragments, up to {a['late_epair_max']:.3g} J, while no bond "
+              "breaks after the time above). Replayed on the thermo log of the full run, "
+              "the stop time of other criteria (settle time; pair energy at most x E_break "
+              f"at every thermo step, E_break = 0.5 k (lbar - l0)^2 = {a['e_break']:.4g} J) "
+              "and the bonds that would break after it:", "",
+              "| settle time s | x = 0 | x = 1 | x = 10 | x = 100 |", "|---|---|---|---|---|"]
+    for settle in sorted({r["settle"] for r in a["replay"]}):
+        cells = []
+        for x in (0.0, 1.0, 10.0, 100.0):
+            r = next(r for r in a["replay"] if r["settle"] == settle and r["x"] == x)
+            cells.append("never" if r["stop"] is None else f"{r['stop']:.3g} s ({r['later']} later breaks)")
+        lines.append(f"| {settle:.3g} | " + " | ".join(cells) + " |")
+    lines += ["", "Defaults: `settle_transits = 4`, `settle_contact_energy = 10` (no criterion "
+              "above lost a break; shorter settle times stop earlier but leave less margin "
+              "for late breaks, which occur up to about 6e-4 s here).", ""]
+    return lines
+
+
 # ---------------------------------------------------------------- report
 
 def _fmt(v, spec):
@@ -287,17 +394,21 @@ def figure(records, path):
         ax.set_xlabel("impact speed (km/s)")
         ax.set_ylabel("time step / rule's time step")
         ax.set_title(f"stable region: {title}")
-        ax.legend(loc="upper left", fontsize=8)
+        ax.set_ylim(0.5, 7.2)
+        ax.legend(loc="upper center", fontsize=8, ncol=3)
     fr = sorted((r for r in records if r["group"] == "weakening" and "broken" in r),
                 key=lambda r: r["f"])
     ax = axes[2]
     if fr:
         ax.plot([r["f"] for r in fr], [r["broken"] / r["bonds0"] for r in fr], "o-")
-    ax.axvline(1 / 1.016, color="grey", ls="--", lw=1)
-    ax.text(1 / 1.016, 0.5, " l0/lbar", color="grey", fontsize=8)
+    for val, lab in ((1 / 1.016, " l0/lbar"), (math.sqrt(1 / 1.016), " sqrt(l0/lbar)")):
+        ax.axvline(val, color="grey", ls="--", lw=1)
+        ax.text(val, 0.5 if "sqrt" not in lab else 0.3, lab, color="grey", fontsize=8,
+                ha="right" if "sqrt" not in lab else "left")
+    ax.set_xlim(0.975, 1.001)
     ax.set_xlabel("neighbour weakening factor f")
     ax.set_ylabel("fraction of bonds broken")
-    ax.set_title("bonds broken against f (1 km/s, 8e-5 s)")
+    ax.set_title("bonds broken against f (1 km/s, 8e-5 s; f < 0.975 off scale)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -319,7 +430,7 @@ def runaway(records):
     return last_ok, base, fr
 
 
-def report(records, stamp, fig_name, wall):
+def report(records, stamp, fig_name, wall, auto=None):
     lines = ["## Stability stress test (`make stress`)", "",
              common.stamp_line(stamp) + f" Whole matrix: {len(records)} runs, "
              f"{wall / 60:.1f} min.", "",
@@ -375,11 +486,20 @@ def report(records, stamp, fig_name, wall):
     for r in fr:
         lines.append(f"| {r['f']:g} | {r['broken']} | {r['broken'] / r['bonds0']:.3f} | {r['outcome']} |")
     if last_ok is not None:
+        nxt = [r for r in fr if r["f"] < last_ok]
+        full = [r["f"] for r in fr if r["broken"] >= 0.99 * r["bonds0"]]
         lines += ["", f"At f = 1 the impact (1 km/s) breaks {base:.3f} of the bonds. The smallest "
-                  f"f that breaks at most twice as many is **f = {last_ok:g}**; below it "
-                  "chain reactions run away. (`l0/lbar` = 0.984: below it a bond next to a "
-                  "break is breakable at its rest length; with breaks compounding, `f^n < "
-                  "l0/lbar` for n breaks at one element sets in at larger f.)"]
+                  f"f that breaks at most twice as many is **f = {last_ok:g}**"
+                  + (f"; at f = {nxt[0]['f']:g} it breaks {nxt[0]['broken'] / nxt[0]['bonds0']:.2f}"
+                     f" of them, and from f = {max(full):g} down practically all" if nxt and full else "")
+                  + ". The thresholds follow from compounding: a bond next to n breaks "
+                  "has its breakup length multiplied by f^n and breaks at its rest length "
+                  "once `f^n lbar < l0`: n = 1 needs `f < l0/lbar = 0.984` (far below the "
+                  f"runaway), n = 2 `f < sqrt(l0/lbar) = {math.sqrt(1 / 1.016):.5f}` (the "
+                  "full runaway), n = 3 `f < (l0/lbar)^(1/3) = "
+                  f"{(1 / 1.016) ** (1 / 3):.5f}` (partial runaways just below it). Keep f "
+                  "above `(l0/lbar)^(1/3)` (0.995 for `lbar/l0 = 1.016`).", ""]
+    lines += autostop_report(auto)
     return "\n".join(lines) + "\n"
 
 
@@ -408,6 +528,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     try:
         records = run_matrix(matrix(quick=args.quick), workdir)
+        auto = None if args.quick else autostop_measurement(workdir)
         version = None
         for r in records:
             log = workdir / r["name"] / "log.lammps"
@@ -422,9 +543,11 @@ def main(argv=None):
     out = Path(args.out)
     fig_name = "stress.png"
     figure(records, out.parent / fig_name)
-    (out.parent / "stress.json").write_text(json.dumps(records, indent=1, default=float) + "\n")
+    (out.parent / "stress.json").write_text(json.dumps(
+        dict(cases=records, autostop=auto), indent=1, default=str) + "\n")
+    wall = time.perf_counter() - t0
     common.replace_section(out, SECTION, report(records, common.machine_stamp(version),
-                                                fig_name, wall))
+                                                fig_name, wall, auto))
     failed = [r["name"] for r in records if r["outcome"] == "FAILED"]
     print(f"wrote {out} ({len(records)} cases, {len(failed)} failed: {', '.join(failed)})")
     return 1 if failed else 0
