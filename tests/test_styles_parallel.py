@@ -158,3 +158,35 @@ def test_ghost_cutoff_shorter_than_lbar_is_an_error(tmp_path):
     proc = run_lmp(deck, tmp_path, np_ranks=2, check=False)
     assert proc.returncode != 0
     assert "shorter than the longest breakup length 0.03" in proc.output
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_undamped_unbreaking_bonds_match_stock_harmonic(tmp_path, ranks):
+    """With tau = 0 and no break, harmonic/break is bond_style harmonic
+    (K = k/2): same energy, pressure (virial) and forces."""
+    results = {}
+    for style, coeff in [("harmonic/break", f"3.375e8 {L0} {1.5 * L0} 0 1"),
+                         ("harmonic", f"1.6875e8 {L0}")]:
+        deck = lattice_setup((6, 6, 6), 1.5 * L0, 1.0, 0.0) + f"""
+displace_atoms all random 0.0004 0.0004 0.0004 7254 units box
+bond_style {style}
+bond_coeff 1 {coeff}
+thermo_style custom step ebond press pxy
+thermo_modify format float %.15g
+variable eb equal ebond
+variable p equal press
+variable pxy equal pxy
+fix out all print 1 "PARITY ${{eb}} ${{p}} ${{pxy}}"
+dump forces all custom 1 forces.txt id fx fy fz
+dump_modify forces format float %.17g
+run 0
+"""
+        workdir = tmp_path / style.replace("/", "_")
+        proc = run_lmp(deck, workdir, np_ranks=ranks)
+        line = [row for row in proc.output.splitlines() if row.startswith("PARITY")][-1]
+        results[style] = (np.array(line.split()[1:], dtype=float),
+                          read_dump_by_id(workdir / "forces.txt", ["fx", "fy", "fz"]))
+    (ours, f_ours), (stock, f_stock) = results["harmonic/break"], results["harmonic"]
+    assert ours[0] > 0
+    np.testing.assert_allclose(ours, stock, rtol=1e-10)
+    np.testing.assert_allclose(f_ours, f_stock, rtol=1e-9, atol=1e-9 * np.abs(f_stock).max())
