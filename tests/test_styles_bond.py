@@ -302,3 +302,23 @@ def test_damping_needs_ghost_velocities(tmp_path):
     proc = run_lmp(deck, tmp_path, check=False)
     assert proc.returncode != 0
     assert "comm_modify vel yes" in proc.output
+
+
+def test_state_fix_exists_once_coefficients_are_set(tmp_path):
+    """bond_style before the box: f_HARMONIC_BREAK is usable before a run."""
+    deck = HEADER + f"""
+bond_style harmonic/break
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1 extra/bond/per/atom 1
+bond_coeff 1 {K} {L0} {LBAR} 0 1
+fix counts all ave/time 1 1 1 f_HARMONIC_BREAK[1] f_HARMONIC_BREAK[2] file counts.txt
+mass 1 {MASS}
+create_atoms 1 single 0 0 0
+create_atoms 1 single {L0} 0 0
+create_bonds single/bond 1 1 2
+pair_style zero 0.02
+pair_coeff * *
+run 2
+"""
+    run_lmp(deck, tmp_path)
+    assert np.loadtxt(tmp_path / "counts.txt")[-1].tolist() == [2, 0, 1]

@@ -182,7 +182,7 @@ def test_overlap_beyond_maxoverlap_stops_the_run(tmp_path):
 @pytest.mark.parametrize("settings, coeff, message", [
     ("vmax -1", "1 1 0.018 0.2", "vmax = -1 must be > 0"),
     ("overlap 1.5", "1 1 0.018 0.2", "overlap = 1.5 must be in (0, 1)"),
-    ("overlap 0.2 maxoverlap 0.1", "1 1 0.018 0.2", "maxoverlap = 0.1 must be in (overlap, 1]"),
+    ("overlap 0.2 maxoverlap 0.1", "1 1 0.018 0.2", "maxoverlap = 0.1 must be in (overlap, 1)"),
     ("speed 3", "1 1 0.018 0.2", "unknown keyword speed"),
     ("", "1 1 0.018 1.5", "eta = 1.5 must be in [0, 1]"),
     ("", "1 1 -0.018 0.2", "d = -0.018 must be > 0"),
@@ -261,3 +261,11 @@ neighbor 0.01 nsq
     assert energy == pytest.approx(0.5 * mred * omega ** 2 * (D - r) ** 2, rel=1e-9)
     assert [float(v) for v in after.split()[1:]] == pytest.approx([fx, fy, fpl, energy],
                                                                   rel=1e-12)
+
+
+def test_pair_style_named_again_restores_the_defaults(tmp_path):
+    # vmax 100 would allow dt = 1e-7; the default vmax 2e4 does not
+    deck = deck_two_atoms(extra_pair="vmax 100", timestep=1e-7).replace(
+        "pair_coeff 1 1", "pair_style hardcore/inelastic\npair_coeff 1 1")
+    proc = run_lmp(deck, tmp_path, check=False)
+    assert proc.returncode != 0 and "is unstable for the contact" in proc.output

@@ -157,7 +157,7 @@ def test_ghost_cutoff_shorter_than_lbar_is_an_error(tmp_path):
     deck = deck.replace("comm_modify vel yes cutoff 0.05", "comm_modify vel yes cutoff 0.025")
     proc = run_lmp(deck, tmp_path, np_ranks=2, check=False)
     assert proc.returncode != 0
-    assert "shorter than the longest breakup length 0.03" in proc.output
+    assert "breakup length plus the neighbour skin, 0.035" in proc.output
 
 
 @pytest.mark.parametrize("ranks", [1, 2])

@@ -460,6 +460,7 @@ void BondHarmonicBreak::coeff(int narg, char **arg)
     count_set++;
   }
   if (count_set == 0) error->all(FLERR, std::string("Incorrect args for bond coefficients"));
+  ensure_state_fix();
 }
 
 /* ----------------------------------------------------------------------

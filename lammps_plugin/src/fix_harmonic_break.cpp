@@ -54,12 +54,14 @@ void FixHarmonicBreak::setup(int /*vflag*/)
       domain->zperiodic;
   const double cutghost = neighbor->cutneighmax > comm->cutghostuser ? neighbor->cutneighmax
                                                                       : comm->cutghostuser;
-  const double need = bond->max_breakup_length();
+  // a bond is tested for breaking one step after its partner was last
+  // placed in the ghost shell: allow a skin's travel beyond lbar
+  const double need = bond->max_breakup_length() + neighbor->skin;
   if (ghosts && cutghost < need) {
     char buf[256];
     snprintf(buf, sizeof(buf),
              "bond_style harmonic/break: the ghost cut-off %g is shorter than the longest "
-             "breakup length %g; use 'comm_modify cutoff %g' or more",
+             "breakup length plus the neighbour skin, %g; use 'comm_modify cutoff %g' or more",
              cutghost, need, need);
     error->all(FLERR, std::string(buf));
   }

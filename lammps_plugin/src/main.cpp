@@ -47,9 +47,13 @@ std::vector<char *> take_conversion(int argc, char **argv, Conversion &conversio
       kept.push_back(argv[i]);    // let LAMMPS report the bad switch
       continue;
     }
+    // as in LAMMPS, the keyword remap belongs to read_restart
     conversion.read = "read_restart " + values[0];
     conversion.write = to_data ? "write_data" : "write_dump";
-    for (std::size_t v = 1; v < values.size(); v++) conversion.write += " " + values[v];
+    for (std::size_t v = 1; v < values.size(); v++) {
+      if (values[v] == "remap") conversion.read += " remap";
+      else conversion.write += " " + values[v];
+    }
   }
   kept.push_back(nullptr);
   return kept;

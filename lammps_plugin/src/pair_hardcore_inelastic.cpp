@@ -174,6 +174,11 @@ void PairHardcoreInelastic::allocate()
 
 void PairHardcoreInelastic::settings(int narg, char **arg)
 {
+  // LAMMPS reuses the instance when pair_style names the same style again:
+  // keywords left out go back to their defaults
+  vmax = 2.0e4;
+  overlap = 0.1;
+  maxoverlap = 0.5;
   int iarg = 0;
   while (iarg < narg) {
     if (iarg + 2 > narg)
@@ -193,10 +198,10 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
   if (!(overlap > 0.0 && overlap < 1.0))
     error->all(FLERR,
                "pair_style hardcore/inelastic: overlap = " + num(overlap) + " must be in (0, 1)");
-  if (!(maxoverlap > overlap && maxoverlap <= 1.0))
+  if (!(maxoverlap > overlap && maxoverlap < 1.0))
     error->all(FLERR,
                "pair_style hardcore/inelastic: maxoverlap = " + num(maxoverlap) +
-                   " must be in (overlap, 1] with overlap = " + num(overlap));
+                   " must be in (overlap, 1) with overlap = " + num(overlap));
   // a changed vmax or overlap changes omega of pairs already set
   if (allocated)
     for (int i = 1; i <= atom->ntypes; i++)
