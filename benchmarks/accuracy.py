@@ -30,6 +30,7 @@ import math
 from pathlib import Path
 import shutil
 import sys
+import threading
 import time
 import tomllib
 
@@ -87,6 +88,10 @@ def impact_scene(refine=1):
     # (a single snapshot interval would let the whole-intervals rounding of
     # the run length double the step count: 20 intervals keep it below 5 %)
     data["output"] = {"thermo_interval": 2e-5, "snapshot_interval": data["numerics"]["duration"] / 20}
+    # the final KE ratio is compared at the full duration: no auto-stop
+    # (on by default since e2214d5; a settled run would end early and the
+    # kinetic energy at its last step is not the one at 2e-3 s)
+    data["numerics"]["auto_stop"] = False
     return data
 
 
@@ -138,24 +143,32 @@ def measure_impact(out):
     return dict(largest_fraction=float(frag_mass.max() / masses.sum()),
                 n_fragments=int(len(sizes)),
                 ke_ratio=float(thermo["ke_J"].iloc[-1] / e0),
-                sizes=[int(s) for s in sizes], bonds_broken=int(len(broken)))
+                sizes=[int(s) for s in sizes], bonds_broken=int(len(broken)),
+                t_end=float(thermo["time_s"].iloc[-1]))
 
 
 # ---------------------------------------------------------------- ensembles
 
-def ensemble_runs(cases, members, work, progress=print, workers=2):
+def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None,
+                  on_record=None):
     """Run every ``(name, scene dict)`` of ``cases`` for ``members`` seeds,
-    two one-rank runs at a time, interleaved by member. Returns
-    ``{name: [record, ...]}``."""
+    ``workers`` one-rank runs at a time, interleaved by member. Returns
+    ``{name: [record, ...]}``. Members already in ``existing`` (same dict
+    shape, e.g. from the saved JSON) are kept and not run again;
+    ``on_record(results)`` is called after every member (intermediate JSON)."""
+    existing = existing or {}
     jobs = []
     for i in range(members):
         order = cases if i % 2 == 0 else cases[::-1]
         for name, data in order:
+            if any(r["member"] == i for r in existing.get(name, [])):
+                continue
             jobs.append((name, i, with_numerics(data, seed=1000 + i,
                                                 perturbation=PERTURBATION)))
-    results = {name: [] for name, _ in cases}
+    results = {name: list(existing.get(name, [])) for name, _ in cases}
     t0 = time.perf_counter()
     done = [0]
+    lock = threading.Lock()
 
     def one(job):
         name, i, data = job
@@ -166,8 +179,13 @@ def ensemble_runs(cases, members, work, progress=print, workers=2):
         rec.update(member=i, loop_time=res["runs"][-1].loop_time, wall_s=res["wall_s"],
                    nsteps=gen.numerics.nsteps, dt=gen.numerics.dt,
                    natoms=gen.snapshot.N, version=res["version"],
-                   l0=gen.placed[0].material.l0)
-        results[name].append(rec)
+                   l0=gen.placed[0].material.l0, commit=_commit(),
+                   auto_stop=bool(gen.numerics.auto_stop))
+        with lock:
+            results[name].append(rec)
+            results[name].sort(key=lambda r: r["member"])
+            if on_record:
+                on_record(results)
         done[0] += 1
         if progress:
             progress(f"[{done[0]}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {name} m{i}: "
@@ -179,6 +197,15 @@ def ensemble_runs(cases, members, work, progress=print, workers=2):
     with ThreadPoolExecutor(workers) as pool:
         list(pool.map(one, jobs))
     return results
+
+
+def _commit():
+    import subprocess
+    try:
+        return subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO,
+                              capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return "unknown"
 
 
 def ks_distance(a, b):
@@ -389,7 +416,12 @@ variable g equal vx[2]-vx[1]
 # ---------------------------------------------------------------- sweeps
 
 def sweep_cases(full):
-    """``(scene label, refine, [(case name, numerics overrides)], reference name)``."""
+    """``(scene label, refine, [(case name, numerics overrides)], reference name)``.
+
+    Both scenes' references are the finest setting (w0 dt 0.05 at overlap
+    0.05, 4x the default's steps). The finer scene (2x finer lattice, 4216
+    elements, ~16x the reference case's cost per member) runs the default
+    and the settings around it that the reference case singled out."""
     ref = dict(contact_w0_dt=0.05, contact_overlap=0.05)
     paper = [("ref", ref), ("default", {}),
              ("w0dt0.2", dict(contact_w0_dt=0.2)),
@@ -401,16 +433,29 @@ def sweep_cases(full):
              ("skin0.5", dict(skin_over_l0=0.5))]
     paper += [("w0dt0.05", dict(contact_w0_dt=0.05)),
               ("overlap0.05", dict(contact_overlap=0.05)),
-              ("vmax3.0", dict(vmax_safety=3.0))]
-    # reduced: the finer scene's reference is the default setting itself
-    fine = [("ref", {}), ("w0dt0.2", dict(contact_w0_dt=0.2)),
-            ("overlap0.2-w0dt0.2", dict(contact_overlap=0.2, contact_w0_dt=0.2))]
+              ("vmax3.0", dict(vmax_safety=3.0)),
+              # the default's step with the reference's stiffer contact
+              ]
+    # the reference case again at this commit (the first pass ran at
+    # e8f5ecb, before auto-stop existed, and costs have changed since):
+    # reference, default, the default's step with the reference's stiffer
+    # contact, a contact limit 0.12 (4x = 0.48 stays below the pair style's
+    # 0.5 for make stress's 4x case) at that contact, and the default with
+    # auto-stop on (what the KE ratio would be if it were left on)
+    head = [("ref", ref), ("default", {}),
+            ("overlap0.05-w0dt0.2", dict(contact_overlap=0.05, contact_w0_dt=0.2)),
+            ("overlap0.05-w0dt0.12", dict(contact_overlap=0.05, contact_w0_dt=0.12)),
+            ("default-autostop", dict(auto_stop=True))]
+    fine = [("ref", ref), ("default", {}),
+            ("overlap0.05-w0dt0.2", dict(contact_overlap=0.05, contact_w0_dt=0.2)),
+            ("w0dt0.2", dict(contact_w0_dt=0.2))]
     if full:
-        fine[0] = ("ref", ref)
-        fine += [("default", {}), ("w0dt0.05", dict(contact_w0_dt=0.05)),
+        fine += [("overlap0.05", dict(contact_overlap=0.05)),
+                 ("w0dt0.05", dict(contact_w0_dt=0.05)),
                  ("vmax1.0", dict(vmax_safety=1.0)),
-                 ("skin0.1", dict(skin_over_l0=0.1)), ("skin0.5", dict(skin_over_l0=0.5))]
-    return [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+                 ("skin0.1", dict(skin_over_l0=0.1))]
+    return [("paper", 1, paper, "ref"), ("paper-head", 1, head, "ref"),
+            ("fine", 2, fine, "ref")]
 
 
 def physics_cases(full):
@@ -439,92 +484,160 @@ def fmt(x, se=None, digits=3):
     return f"{x:+.{digits}g} ± {se:.2g}"
 
 
+SCENE_STYLE = {"paper": ("o", "C0"), "paper-head": ("D", "C2"), "fine": ("s", "C1")}
+
+
+def scene_title(scene, res):
+    c0 = res["compare"][res["reference"]]
+    commits = sorted({r.get("commit", "e8f5ecb") for rs in res["runs"].values() for r in rs})
+    if scene == "paper" and commits == ["e8f5ecb"]:
+        what = "reference case, first pass"
+    elif scene == "fine":
+        what = "2x finer lattice"
+    else:
+        what = "reference case, second pass"
+    return f"{what} ({c0['natoms']} elements; commit {', '.join(commits)})"
+
+
 def plot(results, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 4, figsize=(16, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.8))
     labels = [("largest_fraction", "|Δ largest_fraction|"),
               ("n_fragments", "|Δ n_fragments|"),
               ("ke_ratio", "|Δ KE ratio|"), ("ks_mass", "KS distance, mass distribution")]
-    markers = {"paper": "o", "fine": "s"}
     for ax, (key, lab) in zip(axes, labels):
         for scene, res in results.items():
+            marker, col = SCENE_STYLE.get(scene, ("^", "C3"))
             cmp_, ref = res["compare"], res["reference"]
+            first = True
             for name, c in cmp_.items():
-                if name == ref:
+                if name == ref or name.endswith("autostop"):
                     continue
                 if key == "ks_mass":
                     y, e = c[key]["value"], c[key]["se"]
                 else:
                     y, e = abs(c[key]["diff"]), c[key]["se"]
-                ax.errorbar(c["cost_s"], y, yerr=e, fmt=markers[scene], capsize=2,
-                            color="C0" if scene == "paper" else "C1")
-                ax.annotate(name, (c["cost_s"], y), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points")
+                ax.errorbar(c["cost_s"], y, yerr=e, fmt=marker, capsize=2, color=col,
+                            label=scene_title(scene, res) if first else None)
+                first = False
+                ax.annotate(name, (c["cost_s"], y), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points", color=col)
             c = cmp_[ref]
             floor = res["ks_floor"] if key == "ks_mass" else c[key]["ref_std"]
-            ax.axhline(floor, ls="--", lw=0.8, color="C0" if scene == "paper" else "C1")
-            ax.axvline(c["cost_s"], ls=":", lw=0.8, color="C0" if scene == "paper" else "C1")
+            ax.axhline(floor, ls="--", lw=0.8, color=col)
+            ax.axvline(c["cost_s"], ls=":", lw=0.8, color=col)
         ax.set_xscale("log")
+        ax.set_yscale("log", nonpositive="clip")
         ax.set_xlabel("loop time per member, 1 rank (s)")
         ax.set_ylabel(lab)
-    axes[0].set_title("blue: reference case (527 elements), orange: 2x finer (4216)\n"
-                      "dashed: spread of one run (std; KS: half vs half), dotted: reference cost",
-                      fontsize=8, loc="left")
-    fig.tight_layout()
+    axes[0].set_title("dashed: spread of one run in the reference ensemble (KS: half vs half);"
+                      " dotted: reference cost", fontsize=8, loc="left")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=3, fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
-    L = ["## Run time against error (`make bench-accuracy`)", "",
-         stamp_line(stamp), "",
-         ("Full sweep (`--full`, 16 members)." if full else
-          "**Reduced sweep** (what `make bench-accuracy` runs by default: 8 "
-          "members; on the finer scene three settings, its reference being the "
-          "default setting, so its rows measure coarsening only. `--full`: 16 members, the finer scene's reference "
-          "at the finest setting and skin/vmax settings there too)."),
-         f"Total time {t_total / 60:.0f} min.", "",
-         "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
-         "(seeded random displacements of 1e-6 l0) and `seed`. Each member runs "
-         "on one rank, two at a time on the two cores, interleaved across "
-         "settings; cost = mean LAMMPS loop time per member. Errors are "
-         "differences of ensemble means from the reference ensemble (the "
-         "finest setting) ± their standard error; *spread* is the standard "
-         "deviation of one run in the reference ensemble, the floor no "
-         "setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
-         "distance between the pooled mass-weighted fragment-size "
-         "distributions (the cumulative mass distribution), ± bootstrap "
-         "over members; its floor is the KS distance between the two halves "
-         "of the reference ensemble.", ""]
-    for scene, res in results.items():
-        c0 = res["compare"][res["reference"]]
-        L += [f"### {scene}: {c0['natoms']} elements, reference `{res['reference']}` "
-              f"({res['overrides'][res['reference']] or 'defaults'})", "",
-              "| setting | numerics | effective w0 dt | steps | cost (s) | speed-up | largest_fraction | "
-              "n_fragments | KE ratio | KS mass |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-        for name, c in res["compare"].items():
-            o = ", ".join(f"{k}={v}" for k, v in res["overrides"][name].items()) or "defaults"
-            if name == res["reference"]:
-                cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
-                ks = f"floor {res['ks_floor']:.3f}"
-            else:
-                cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
-                ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
-            ov = res["overrides"][name]
-            w0 = (ov.get("vmax_safety", 1.5) * 3162.0
-                  / (ov.get("contact_overlap", 0.1) * 0.018 / c0.get("refine", 1)))
-            eff = w0 * res["runs"][name][0]["dt"]
-            L.append(f"| {name} | {o} | {eff:.3f} | {c['nsteps']} | {c['cost_s']:.1f} | "
-                     f"{c0['cost_s'] / c['cost_s']:.2f} | " + " | ".join(cells) + f" | {ks} |")
-        L += [f"({c0['members']} members per setting.)", ""]
+def scene_table(scene, res):
+    c0 = res["compare"][res["reference"]]
+    L = [f"#### {scene_title(scene, res)}: reference `{res['reference']}` "
+         f"({res['overrides'][res['reference']] or 'defaults'})", "",
+         "| setting | numerics | effective w0 dt | steps | cost (s) | speed-up | largest_fraction | "
+         "n_fragments | KE ratio | KS mass |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    order = [res["reference"]] + [n for n in res["compare"] if n != res["reference"]]
+    for name in order:
+        c = res["compare"][name]
+        o = ", ".join(f"{k}={v}" for k, v in res["overrides"][name].items()) or "defaults"
+        if name == res["reference"]:
+            cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
+            ks = f"floor {res['ks_floor']:.3f}"
+        else:
+            cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
+            ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
+        ov = res["overrides"][name]
+        w0 = (ov.get("vmax_safety", 1.5) * 3162.0
+              / (ov.get("contact_overlap", 0.1) * 0.018 / c0.get("refine", 1)))
+        eff = w0 * res["runs"][name][0]["dt"]
+        runs = res["runs"][name]
+        if not all(r.get("t_end", 2e-3) >= 2e-3 * (1 - 1e-9) for r in runs):
+            t = np.mean([r["t_end"] for r in runs])
+            cost = f"ends at {t * 1e3:.2f} ms"
+            speed = "-"
+        else:
+            cost = f"{c['cost_s']:.1f}"
+            speed = f"{c0['cost_s'] / c['cost_s']:.2f}"
+        L.append(f"| {name} | {o} | {eff:.3f} | {c['nsteps']} | {cost} | {speed} | "
+                 + " | ".join(cells) + f" | {ks} |")
+    L += [f"({c0['members']} members per setting.)", ""]
+    return L
+
+
+def cross_check(results):
+    """The second pass's default against the first pass's reference (and
+    default): do the two commits' ensembles agree?"""
+    if "paper-head" not in results or "paper" not in results:
+        return []
+    old, new = results["paper"]["runs"], results["paper-head"]["runs"]
+    L = ["Cross-check of the two passes (the first pass ran at e8f5ecb, before "
+         "auto-stop existed: every one of its runs reached the full 2e-3 s, "
+         "`nsteps * dt = 2e-3` in every record):", "",
+         "| this commit | first pass (e8f5ecb) | largest_fraction | n_fragments | KE ratio | KS mass |",
+         "|---|---|---|---|---|---|"]
+    for a, b in (("default", "default"), ("ref", "ref"), ("default", "ref")):
+        if a in new and b in old and new[a] and old[b]:
+            c = compare(new[a], old[b])
+            L.append(f"| {a} | {b} | " + " | ".join(fmt(c[k]['diff'], c[k]['se']) for k in OBS)
+                     + f" | {c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f} |")
+    L.append("")
+    return L
+
+
+def report(saved, png_rel):
+    results, physics = saved["results"], saved.get("physics")
+    drift, waves, coll = saved["drift"], saved["waves"], saved["collisions"]
+    L = ["## Run time against error (`make bench-accuracy`)", ""]
+    for commit, st in saved.get("stamps", {}).items():
+        L += [f"Second pass (finer scene, reference case again, `--fine-only`/`--scenes`, "
+              f"{saved.get('partial_s', {}).get(commit, 0) / 60:.0f} min): " + stamp_line(st), ""]
+    L += [f"First pass (reference case only, {saved['total_s'] / 60:.0f} min): "
+          + stamp_line(saved["stamp"]), "",
+          "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
+          "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
+          "on one rank; cost = mean LAMMPS loop time per member. Every run covers the "
+          "full 2e-3 s: the benchmark sets `auto_stop = false` (auto-stop is on by "
+          "default since e2214d5 and would end a settled run early, changing the "
+          "final kinetic energy; the first pass predates it). Errors are "
+          "differences of ensemble means from the reference ensemble (the "
+          "finest setting, w0 dt 0.05 at overlap 0.05) ± their standard error; *spread* is the standard "
+          "deviation of one run in the reference ensemble, the floor no "
+          "setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
+          "distance between the pooled mass-weighted fragment-size "
+          "distributions (the cumulative mass distribution), ± bootstrap "
+          "over members; its floor is the KS distance between the two halves "
+          "of the reference ensemble. Costs are comparable only within one table "
+          "(one commit, one pass): the styles got about 3x faster between e8f5ecb and "
+          "the second pass.", ""]
+    L += ["### Second pass: finer scene and the reference case at this commit", ""]
+    for scene in ("fine", "paper-head"):
+        if scene in results:
+            L += scene_table(scene, results[scene])
+    L += cross_check(results)
     L += [f"![work-precision]({png_rel})", ""]
+    if saved.get("notes_md"):
+        L += [saved["notes_md"].rstrip(), ""]
+    L += ["### First pass (commit e8f5ecb, reference case only; kept as measured)", "",
+          "8 members; one snapshot interval per run in this pass (see the caveat "
+          "below: read w0 dt from the *effective* column). Two members at a time "
+          "on the two cores.", ""]
+    if "paper" in results:
+        L += scene_table("paper", results["paper"])
     if physics:
         res = results["paper"]
-        c0 = res["compare"][res["reference"]]
-        L += ["### Disruption of the reference case: numerics or model?", "",
+        L += ["#### Disruption of the reference case: numerics or model?", "",
               "| setting | largest_fraction | n_fragments | KE ratio | members |",
               "|---|---|---|---|---|"]
         for name, c in list(res["compare"].items()) + list(physics.items()):
@@ -534,7 +647,7 @@ def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
                      f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
                      f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
         L.append("")
-    L += ["### Deterministic errors", "",
+    L += ["#### Deterministic errors (first pass)", "",
           "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
           "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
           "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
@@ -566,15 +679,71 @@ def report(results, physics, drift, waves, coll, stamp, full, png_rel, t_total):
     return "\n".join(L)
 
 
+def _save(path, saved):
+    """Write the JSON atomically (a partial run is never lost or torn)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(saved, indent=1))
+    tmp.replace(path)
+
+
+def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
+               workers=2):
+    """Run the sweeps' ensembles into ``saved["results"]``, keeping every
+    member already there (``--resume``); the JSON is rewritten after every
+    member. ``scenes``/``only``: restrict to these scenes / case names."""
+    for scene, refine, cases, ref in sweep_cases(full):
+        if scenes and scene not in scenes:
+            continue
+        res = saved["results"].setdefault(scene, dict(reference=ref, overrides={}, runs={}))
+        res["reference"] = ref
+        todo = [(n, o) for n, o in cases if not only or n in only or n == ref]
+        for n, o in todo:
+            res["overrides"][n] = o
+        base = impact_scene(refine)
+
+        def on_record(runs, res=res):
+            res["runs"].update(runs)
+            _save(json_path, saved)
+
+        runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o in todo],
+                             members, work / scene, workers=workers,
+                             existing={n: res["runs"].get(n, []) for n, _ in todo},
+                             on_record=on_record)
+        res["runs"].update(runs)
+        finish_scene(res)
+        _save(json_path, saved)
+    for res in saved["results"].values():
+        if len(res["runs"].get(res["reference"], [])) > 1:
+            finish_scene(res)
+
+
+def finish_scene(res):
+    ref = res["reference"]
+    runs = res["runs"]
+    res["compare"] = {n: compare(r, runs[ref]) for n, r in runs.items() if len(r) > 1}
+    res["ks_floor"] = ks_floor(runs[ref])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/benchmarks.md")
     ap.add_argument("--full", action="store_true",
-                    help="16 members, finest reference and more settings on the finer scene")
+                    help="16 members and more settings on the finer scene")
     ap.add_argument("--members", type=int, default=None)
+    ap.add_argument("--workers", type=int, default=2,
+                    help="one-rank members run at once (1 on a shared machine)")
     ap.add_argument("--work", default=str(REPO / "results" / "bench-accuracy"))
     ap.add_argument("--json", default=str(REPO / "docs" / "accuracy.json"))
     ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--fine-only", action="store_true",
+                    help="keep the saved JSON's deterministic, physics and reference-case "
+                         "results; run the finer scene (and --cases on the reference case)")
+    ap.add_argument("--cases", default="",
+                    help="comma-separated case names to run (with their scene's reference)")
+    ap.add_argument("--scenes", default="", help="comma-separated: paper,fine")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the members already in the JSON, run only the missing ones")
     ap.add_argument("--report-only", action="store_true",
                     help="rewrite the section from the saved JSON")
     args = ap.parse_args(argv)
@@ -582,46 +751,55 @@ def main(argv=None):
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    if args.report_only:
+    partial = args.fine_only or args.resume or args.cases or args.scenes
+    if args.report_only or partial:
         saved = json.loads(Path(args.json).read_text())
     else:
         saved = dict(results={}, physics={})
-        saved["collisions"] = collisions()
-        print("collisions done", flush=True)
-        saved["drift"] = energy_drift(work)
-        print("drift:", saved["drift"], flush=True)
-        saved["waves"] = wave_speed(work)
-        print("waves:", saved["waves"], flush=True)
-        for scene, refine, cases, ref in sweep_cases(args.full):
-            base = impact_scene(refine)
-            runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o in cases],
-                                 members, work / scene)
-            saved["results"][scene] = dict(
-                reference=ref, overrides={n: o for n, o in cases},
-                runs=runs, compare={n: compare(runs[n], runs[ref]) for n, _ in cases},
-                ks_floor=ks_floor(runs[ref]))
-            Path(args.json).write_text(json.dumps(saved, indent=1))
-        if not args.no_physics:
+    if not args.report_only:
+        if not partial:
+            saved["collisions"] = collisions()
+            print("collisions done", flush=True)
+            saved["drift"] = energy_drift(work)
+            print("drift:", saved["drift"], flush=True)
+            saved["waves"] = wave_speed(work)
+            print("waves:", saved["waves"], flush=True)
+        scenes = set(filter(None, args.scenes.split(","))) or None
+        only = set(filter(None, args.cases.split(","))) or None
+        if args.fine_only:
+            scenes = (scenes or set()) | {"fine"} | ({"paper"} if only else set())
+        run_sweeps(saved, args.full, members, work, args.json, scenes, only,
+                   args.workers)
+        if not args.no_physics and not partial:
             pm = members
             runs = ensemble_runs([(n, physics_scene(o)) for n, o in physics_cases(args.full)],
-                                 pm, work / "physics")
+                                 pm, work / "physics", workers=args.workers)
             ref = saved["results"]["paper"]["runs"]["ref"]
             saved["physics"] = {n: compare(r, ref) for n, r in runs.items()}
             saved["physics_runs"] = runs
         version = next(iter(saved["results"]["paper"]["runs"]["ref"]))["version"]
-        saved["stamp"] = machine_stamp(version)
-        saved["full"] = args.full
-        saved["total_s"] = time.perf_counter() - t0
-        Path(args.json).write_text(json.dumps(saved, indent=1))
+        if partial:
+            saved.setdefault("stamps", {})[_commit()] = machine_stamp(version)
+            saved["total_s"] = saved.get("total_s", 0.0)
+            saved.setdefault("partial_s", {})[_commit()] = (
+                saved.get("partial_s", {}).get(_commit(), 0.0) + time.perf_counter() - t0)
+        else:
+            saved["stamp"] = machine_stamp(version)
+            saved["full"] = args.full
+            saved["total_s"] = time.perf_counter() - t0
+        _save(args.json, saved)
+    for res in saved["results"].values():   # members may have been added
+        if len(res["runs"].get(res["reference"], [])) > 1:
+            finish_scene(res)
     out = Path(args.out)
     png = out.parent / "accuracy_work_precision.png"
     plot(saved["results"], png)
-    text = report(saved["results"], saved["physics"], saved["drift"], saved["waves"],
-                  saved["collisions"], saved["stamp"], saved["full"], png.name,
-                  saved["total_s"])
+    text = report(saved, png.name)
     extra = out.parent / "accuracy_findings.md"
-    if extra.exists():
-        text += "\n" + extra.read_text()
+    if extra.exists():   # the first pass's findings, as written then
+        text += "\n" + extra.read_text().replace(
+            "### Findings (reduced sweep, this commit)",
+            "#### Findings of the first pass (commit e8f5ecb, reference case only; as written then)")
     replace_section(out, SECTION, text)
     print(f"wrote {out} ({SECTION}) and {png}")
 
