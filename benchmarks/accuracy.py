@@ -36,7 +36,7 @@ import tomllib
 
 import numpy as np
 
-from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section,
+from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section, to_toml,
                                run_lammps, stamp_line)
 
 SECTION = "accuracy"
@@ -45,33 +45,6 @@ PERTURBATION = 1e-6
 
 
 # ---------------------------------------------------------------- scenes
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def to_toml(data):
-    """A scene dict (tables nested at most two deep, as scenes are) as TOML."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if not isinstance(v, dict):
-            continue
-        flat = {a: b for a, b in v.items() if not isinstance(b, dict)}
-        if flat or not v:
-            lines += ["", f"[{k}]"] + [f"{a} = {_toml_value(b)}" for a, b in flat.items()]
-        for a, b in v.items():
-            if isinstance(b, dict):
-                lines += ["", f"[{k}.{a}]"] + [f"{c} = {_toml_value(e)}" for c, e in b.items()]
-    return "\n".join(lines) + "\n"
-
 
 def impact_scene(refine=1):
     """The reference case (refine = 1), or the same bodies and materials on

@@ -47,7 +47,7 @@ import sys
 import tempfile
 import time
 
-from .common import (LammpsFailed, lammps_command, machine_stamp, mpi_env,
+from .common import (LammpsFailed, lammps_command, loadavg, machine_stamp, mpi_env,
                      parse_log, replace_section, run_interleaved, stamp_line,
                      wait_for_driver)
 from .styles import Case, Scene, SOURCE_S_PER_ELEMENT_STEP, deck
@@ -539,12 +539,6 @@ def report(pts, summary, v, stamp, repeats, command, sizes, ranks, budget):
     return "\n".join(L) + "\n"
 
 
-def _loadavg():
-    try:
-        return "/".join(f"{x:.1f}" for x in os.getloadavg())
-    except OSError:
-        return "?"
-
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.scaling", description=__doc__,
@@ -586,14 +580,14 @@ def main(argv=None):
         sizes, ranks, a.budget = data["sizes"], tuple(data["ranks"]), data["budget"]
         pts = [Point(**c) for c in data["points"]]
     else:
-        load0 = _loadavg()
+        load0 = loadavg()
         if a.workdir:
             records = measure(pts, a.repeats, Path(a.workdir))
         else:
             with tempfile.TemporaryDirectory(prefix="bench-scaling-") as tmp:
                 records = measure(pts, a.repeats, Path(tmp))
         stamp = machine_stamp(records[0]["version"])
-        stamp["load"] = f"{load0} at the start, {_loadavg()} at the end"
+        stamp["load"] = f"{load0} at the start, {loadavg()} at the end"
         if a.json:
             jp = Path(a.json)
             jp.parent.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,7 @@ import time
 import numpy as np
 
 from . import common
+from .common import to_toml
 
 SECTION = "stress"
 MOMENTUM_TOL = 1e-9
@@ -60,36 +61,6 @@ BASE = {
 
 
 # ---------------------------------------------------------------- scenes
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"no TOML form for {v!r}")
-
-
-def to_toml(data):
-    """TOML text of a scene dict (top-level scalars, tables, sub-tables)."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-
-    def table(prefix, d):
-        scal = {k: v for k, v in d.items() if not isinstance(v, dict)}
-        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
-        if scal or not subs:
-            lines.append(f"\n[{prefix}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scal.items())
-        for k, v in subs.items():
-            table(f"{prefix}.{k}", v)
-    for k, v in data.items():
-        if isinstance(v, dict):
-            table(k, v)
-    return "\n".join(lines) + "\n"
-
 
 def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
               flaws=0.0, dt_factor=1.0, target=(6, 6, 6), np_=2, **extra):

@@ -50,7 +50,7 @@ import statistics
 import sys
 import tempfile
 
-from .common import (REPO, LammpsFailed, machine_stamp, replace_section,
+from .common import (REPO, LammpsFailed, loadavg, machine_stamp, replace_section,
                      run_interleaved, run_lammps, stamp_line)
 
 SECTION = "bench-styles"
@@ -520,12 +520,6 @@ def report(scene, cases, summary, v, stamp, repeats, command):
 
 # ---------------------------------------------------------------- main
 
-def _loadavg():
-    try:
-        return "/".join(f"{x:.1f}" for x in os.getloadavg())
-    except OSError:
-        return "?"
-
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.styles", description=__doc__,
@@ -553,7 +547,7 @@ def main(argv=None):
     print(f"bench-styles: {len(cases)} cases x {a.repeats} repeats on a {a.n}^3 block, "
           f"{a.steps} steps", flush=True)
 
-    load0 = _loadavg()
+    load0 = loadavg()
 
     def progress(msg):
         print(msg, flush=True)
@@ -571,7 +565,7 @@ def main(argv=None):
     summary = summarize(records)
     v = verdicts(summary, ranks)
     stamp = machine_stamp(records[0]["version"])
-    stamp["load"] = f"{load0} at the start, {_loadavg()} at the end"
+    stamp["load"] = f"{load0} at the start, {loadavg()} at the end"
     text = report(scene, cases, summary, v, stamp, a.repeats, command)
     out = Path(a.out)
     if not out.is_absolute():
