@@ -1,6 +1,7 @@
 """Fragments of hand-built systems whose answer can be counted."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis import FragmentAnalysis, find_fragments, fragments_after_breaks
@@ -101,7 +102,9 @@ def test_input_order_does_not_matter():
     p = np.random.default_rng(3).permutation(len(ids))
     a = FragmentAnalysis(ids, m, x, v, bonds).run().results.catalog
     b = FragmentAnalysis(ids[p], m[p], x[p], v[p], bonds).run().results.catalog
-    assert a.equals(b)
+    # the same fragments; sums in another order may differ in the last bit
+    # (numpy's SIMD summation depends on memory alignment)
+    pd.testing.assert_frame_equal(a, b, check_exact=False, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize(

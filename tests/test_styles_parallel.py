@@ -190,3 +190,20 @@ run 0
     assert ours[0] > 0
     np.testing.assert_allclose(ours, stock, rtol=1e-10)
     np.testing.assert_allclose(f_ours, f_stock, rtol=1e-9, atol=1e-9 * np.abs(f_stock).max())
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_contact_list_gives_the_same_trajectory_as_the_full_list(tmp_path, ranks):
+    """The contact list (automatic contactskin = (l0 - d)/2 here) only drops
+    pairs that cannot touch before it is rebuilt: same run as without it."""
+    results = {}
+    for label, keyword in [("auto", ""), ("full", "contactskin 0")]:
+        deck = block_deck(speed=200.0, lbar=1.016 * L0, weaken=0.95, tau=1.6e-4, steps=600)
+        deck = deck.replace("pair_style hardcore/inelastic vmax 2000 overlap 0.1",
+                            f"pair_style hardcore/inelastic vmax 2000 overlap 0.1 {keyword}")
+        run_lmp(deck, tmp_path / label, np_ranks=ranks)
+        results[label] = read_dump_by_id(tmp_path / label / "atoms.txt", ["x", "y", "z"])
+        results[label + "_breaks"] = read_breaks(tmp_path / label / "breaks.txt")
+    assert len(results["auto_breaks"]) > 100
+    np.testing.assert_array_equal(results["auto_breaks"][:, :4], results["full_breaks"][:, :4])
+    np.testing.assert_allclose(results["auto"], results["full"], rtol=0, atol=1e-12)

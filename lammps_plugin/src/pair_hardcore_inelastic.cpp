@@ -12,6 +12,7 @@
 #include "pair_hardcore_inelastic.h"
 
 #include "atom.h"
+#include "bond.h"
 #include "comm.h"
 #include "error.h"
 #include "fragment_format.h"
@@ -22,6 +23,7 @@
 #include "update.h"
 #include "utils.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -44,7 +46,8 @@ double damping_ratio(double restitution)
 
 PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
     Pair(lmp), vmax(2.0e4), overlap(0.1), maxoverlap(0.5), d(nullptr), eta(nullptr),
-    zeta(nullptr), omega(nullptr)
+    zeta(nullptr), omega(nullptr), contact_skin_user(-1.0), contact_skin(0.0),
+    contact_ncalls(-1), contact_builds(0)
 {
   writedata = 1;
   single_enable = 1;
@@ -89,13 +92,23 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
   int **firstneigh = list->firstneigh;
   double evdwl = 0.0;
 
+  if (contact_skin > 0.0) update_contact_list();
+
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
+    const int *jlist;
+    int jnum;
+    if (contact_skin > 0.0) {
+      jlist = contact_j.data() + contact_first[ii];
+      jnum = contact_first[ii + 1] - contact_first[ii];
+    } else {
+      jlist = firstneigh[i];
+      jnum = numneigh[i];
+    }
+    if (jnum == 0) continue;
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const int itype = type[i];
     const double mi = rmass ? rmass[i] : mass[itype];
-    const int *jlist = firstneigh[i];
-    const int jnum = numneigh[i];
     const double *cutsqi = cutsq[itype];
 
     for (int jj = 0; jj < jnum; jj++) {
@@ -133,6 +146,64 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
   }
 
   if (vflag_fdotr) virial_fdotr_compute();
+}
+
+/* ----------------------------------------------------------------------
+   rebuild the contact list if LAMMPS rebuilt its list or some atom has
+   moved more than contact_skin / 2 since the last build: a pair left out
+   was farther than d + contact_skin apart, so it cannot be in contact
+   before that (collective: every rank takes part in the decision)
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::update_contact_list()
+{
+  double **x = atom->x;
+  const int nlocal = atom->nlocal;
+  int stale = (neighbor->ncalls != contact_ncalls) ||
+      (static_cast<int>(contact_first.size()) != list->inum + 1);
+  if (!stale) {
+    const double limit = 0.25 * contact_skin * contact_skin;
+    const double *x0 = x_at_build.data();
+    for (int i = 0; i < nlocal; i++) {
+      const double dx = x[i][0] - x0[3 * i];
+      const double dy = x[i][1] - x0[3 * i + 1];
+      const double dz = x[i][2] - x0[3 * i + 2];
+      if (dx * dx + dy * dy + dz * dz > limit) {
+        stale = 1;
+        break;
+      }
+    }
+  }
+  int stale_any = 0;
+  MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
+  if (!stale_any) return;
+
+  const int *type = atom->type;
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+  contact_first.assign(inum + 1, 0);
+  contact_j.clear();
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const int itype = type[i];
+    const int *jlist = firstneigh[i];
+    for (int jj = 0; jj < numneigh[i]; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double delx = x[i][0] - x[j][0];
+      const double dely = x[i][1] - x[j][1];
+      const double delz = x[i][2] - x[j][2];
+      const double reach = d[itype][type[j]] + contact_skin;
+      if (delx * delx + dely * dely + delz * delz < reach * reach) contact_j.push_back(j);
+    }
+    contact_first[ii + 1] = contact_j.size();
+  }
+  x_at_build.resize(3 * static_cast<std::size_t>(nlocal));
+  for (int i = 0; i < nlocal; i++)
+    for (int k = 0; k < 3; k++) x_at_build[3 * i + k] = x[i][k];
+  contact_ncalls = neighbor->ncalls;
+  contact_builds++;
 }
 
 /* ----------------------------------------------------------------------
@@ -179,6 +250,7 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
   vmax = 2.0e4;
   overlap = 0.1;
   maxoverlap = 0.5;
+  contact_skin_user = -1.0;
   int iarg = 0;
   while (iarg < narg) {
     if (iarg + 2 > narg)
@@ -188,9 +260,14 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
     if (strcmp(arg[iarg], "vmax") == 0) vmax = value;
     else if (strcmp(arg[iarg], "overlap") == 0) overlap = value;
     else if (strcmp(arg[iarg], "maxoverlap") == 0) maxoverlap = value;
-    else
+    else if (strcmp(arg[iarg], "contactskin") == 0) {
+      if (!(value >= 0.0))
+        error->all(FLERR, "pair_style hardcore/inelastic: contactskin = " + num(value) +
+                              " must be >= 0 (0: use the neighbour list as it is)");
+      contact_skin_user = value;
+    } else
       error->all(FLERR, std::string("pair_style hardcore/inelastic: unknown keyword ") +
-                     arg[iarg] + " (allowed: vmax, overlap, maxoverlap)");
+                     arg[iarg] + " (allowed: vmax, overlap, maxoverlap, contactskin)");
     iarg += 2;
   }
   if (!(vmax > 0.0))
@@ -259,6 +336,28 @@ void PairHardcoreInelastic::init_style()
                std::string("pair_style hardcore/inelastic damps the normal relative velocity and needs "
                "ghost velocities: add 'comm_modify vel yes'"));
   neighbor->request(this, instance_me);
+
+  // automatic contact skin: half the gap between the longest contact
+  // distance and the shortest bond rest length, so that bonded neighbours
+  // at rest stay out of the per-step loop; none without bonds
+  contact_skin = 0.0;
+  if (contact_skin_user >= 0.0) {
+    contact_skin = contact_skin_user;
+  } else if (force->bond && atom->nbondtypes > 0) {
+    double dmax = 0.0;
+    for (int i = 1; i <= atom->ntypes; i++)
+      for (int j = i; j <= atom->ntypes; j++)
+        if (setflag[i][j] || (setflag[i][i] && setflag[j][j]))
+          dmax = std::max(dmax, setflag[i][j] ? d[i][j] : 0.5 * (d[i][i] + d[j][j]));
+    double rmin = -1.0;
+    for (int b = 1; b <= atom->nbondtypes; b++) {
+      const double r0 = force->bond->equilibrium_distance(b);
+      if (rmin < 0.0 || r0 < rmin) rmin = r0;
+    }
+    if (rmin > dmax) contact_skin = 0.5 * (rmin - dmax);
+  }
+  if (contact_skin >= neighbor->skin) contact_skin = 0.0;    // LAMMPS's list is as tight
+  contact_ncalls = -1;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -340,6 +439,7 @@ void PairHardcoreInelastic::write_restart_settings(FILE *fp)
   fwrite(&vmax, sizeof(double), 1, fp);
   fwrite(&overlap, sizeof(double), 1, fp);
   fwrite(&maxoverlap, sizeof(double), 1, fp);
+  fwrite(&contact_skin_user, sizeof(double), 1, fp);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -350,7 +450,9 @@ void PairHardcoreInelastic::read_restart_settings(FILE *fp)
     utils::sfread(FLERR, &vmax, sizeof(double), 1, fp, nullptr, error);
     utils::sfread(FLERR, &overlap, sizeof(double), 1, fp, nullptr, error);
     utils::sfread(FLERR, &maxoverlap, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &contact_skin_user, sizeof(double), 1, fp, nullptr, error);
   }
+  MPI_Bcast(&contact_skin_user, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&vmax, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&overlap, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&maxoverlap, 1, MPI_DOUBLE, 0, world);

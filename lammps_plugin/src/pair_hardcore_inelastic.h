@@ -8,6 +8,8 @@
 
 #include "pair.h"
 
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class PairHardcoreInelastic : public Pair {
@@ -40,7 +42,19 @@ class PairHardcoreInelastic : public Pair {
   double **zeta;         // damping ratio giving restitution eta
   double **omega;        // contact angular frequency vmax / (overlap d)
 
+  // contact list: the pairs of LAMMPS's list closer than d + contact_skin,
+  // rebuilt when LAMMPS rebuilds or an atom has moved contact_skin / 2, so
+  // that a large neighbour skin does not put bonded neighbours at rest into
+  // every step's loop
+  double contact_skin_user;    // keyword value; < 0: automatic
+  double contact_skin;         // in use; 0: loop over LAMMPS's list
+  std::vector<int> contact_first, contact_j;
+  std::vector<double> x_at_build;    // local positions when it was built
+  bigint contact_ncalls;             // neighbor->ncalls when it was built
+  bigint contact_builds;
+
   void allocate();
+  void update_contact_list();
   void overlap_error(int i, int j, double ratio);
 };
 
