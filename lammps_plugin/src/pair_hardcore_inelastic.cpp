@@ -94,18 +94,21 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
 
   if (contact_skin > 0.0) update_contact_list();
 
-  for (int ii = 0; ii < inum; ii++) {
+  // with the contact list, only atoms that have candidates are visited
+  const bool use_contacts = contact_skin > 0.0;
+  const int nvisit = use_contacts ? static_cast<int>(contact_atoms.size()) : inum;
+  for (int n = 0; n < nvisit; n++) {
+    const int ii = use_contacts ? contact_atoms[n] : n;
     const int i = ilist[ii];
     const int *jlist;
     int jnum;
-    if (contact_skin > 0.0) {
+    if (use_contacts) {
       jlist = contact_j.data() + contact_first[ii];
       jnum = contact_first[ii + 1] - contact_first[ii];
     } else {
       jlist = firstneigh[i];
       jnum = numneigh[i];
     }
-    if (jnum == 0) continue;
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const int itype = type[i];
     const double mi = rmass ? rmass[i] : mass[itype];
@@ -161,18 +164,18 @@ void PairHardcoreInelastic::update_contact_list()
   const int nlocal = atom->nlocal;
   int stale = (neighbor->ncalls != contact_ncalls) ||
       (static_cast<int>(contact_first.size()) != list->inum + 1);
-  if (!stale) {
-    const double limit = 0.25 * contact_skin * contact_skin;
+  if (!stale && nlocal > 0) {
+    // atom->x is one contiguous block: a flat loop the compiler vectorises
+    const double *xflat = x[0];
     const double *x0 = x_at_build.data();
+    double dmax = 0.0;
     for (int i = 0; i < nlocal; i++) {
-      const double dx = x[i][0] - x0[3 * i];
-      const double dy = x[i][1] - x0[3 * i + 1];
-      const double dz = x[i][2] - x0[3 * i + 2];
-      if (dx * dx + dy * dy + dz * dz > limit) {
-        stale = 1;
-        break;
-      }
+      const double dx = xflat[3 * i] - x0[3 * i];
+      const double dy = xflat[3 * i + 1] - x0[3 * i + 1];
+      const double dz = xflat[3 * i + 2] - x0[3 * i + 2];
+      dmax = std::max(dmax, dx * dx + dy * dy + dz * dz);
     }
+    stale = dmax > 0.25 * contact_skin * contact_skin;
   }
   int stale_any = 0;
   MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
@@ -185,6 +188,7 @@ void PairHardcoreInelastic::update_contact_list()
   int **firstneigh = list->firstneigh;
   contact_first.assign(inum + 1, 0);
   contact_j.clear();
+  contact_atoms.clear();
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
     const int itype = type[i];
@@ -198,6 +202,7 @@ void PairHardcoreInelastic::update_contact_list()
       if (delx * delx + dely * dely + delz * delz < reach * reach) contact_j.push_back(j);
     }
     contact_first[ii + 1] = contact_j.size();
+    if (contact_first[ii + 1] > contact_first[ii]) contact_atoms.push_back(ii);
   }
   x_at_build.resize(3 * static_cast<std::size_t>(nlocal));
   for (int i = 0; i < nlocal; i++)

@@ -49,6 +49,7 @@ class PairHardcoreInelastic : public Pair {
   double contact_skin_user;    // keyword value; < 0: automatic
   double contact_skin;         // in use; 0: loop over LAMMPS's list
   std::vector<int> contact_first, contact_j;
+  std::vector<int> contact_atoms;    // ilist positions that have candidates
   std::vector<double> x_at_build;    // local positions when it was built
   bigint contact_ncalls;             // neighbor->ncalls when it was built
   bigint contact_builds;
