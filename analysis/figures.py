@@ -109,26 +109,27 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
     ax.set_title("cumulative mass distribution")
 
 
-def plot_azimuth(ax, catalog):
-    """Histogram of fragment azimuths (xy plane, from +x)."""
-    ax.hist(catalog["azimuth_deg"].to_numpy(), bins=np.arange(-180, 181, 10), color="C2", edgecolor="white", lw=0.3)
-    ax.set_xlim(-180, 180)
-    ax.set_xticks(np.arange(-180, 181, 60))
-    ax.set_xlabel("azimuth of velocity in xy plane, from +x (deg)")
+def _angle_histogram(ax, values, limit, tick_step, color, xlabel, title):
+    """Histogram of angles in [-limit, limit] degrees, 10-degree bins."""
+    ax.hist(values, bins=np.arange(-limit, limit + 1, 10), color=color, edgecolor="white", lw=0.3)
+    ax.set_xlim(-limit, limit)
+    ax.set_xticks(np.arange(-limit, limit + 1, tick_step))
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("number of fragments")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title("azimuth")
+    ax.set_title(title)
+
+
+def plot_azimuth(ax, catalog):
+    """Histogram of fragment azimuths (xy plane, from +x)."""
+    _angle_histogram(ax, catalog["azimuth_deg"].to_numpy(), 180, 60, "C2",
+                     "azimuth of velocity in xy plane, from +x (deg)", "azimuth")
 
 
 def plot_elevation(ax, catalog):
     """Histogram of fragment elevations (from the xy plane)."""
-    ax.hist(catalog["elevation_deg"].to_numpy(), bins=np.arange(-90, 91, 10), color="C4", edgecolor="white", lw=0.3)
-    ax.set_xlim(-90, 90)
-    ax.set_xticks(np.arange(-90, 91, 30))
-    ax.set_xlabel("elevation of velocity from xy plane (deg)")
-    ax.set_ylabel("number of fragments")
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title("elevation")
+    _angle_histogram(ax, catalog["elevation_deg"].to_numpy(), 90, 30, "C4",
+                     "elevation of velocity from xy plane (deg)", "elevation")
 
 
 def plot_speed_mass(ax, catalog):

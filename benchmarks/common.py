@@ -239,16 +239,10 @@ def cpu_model():
 
 
 def git_commit():
-    """HEAD of the repository, with ``-dirty`` if tracked files changed."""
-    try:
-        sha = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short=12", "HEAD"],
-                             capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain",
-                                "--untracked-files=no"], capture_output=True,
-                               text=True).stdout.strip()
-        return sha + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+    """Short HEAD of the repository, with ``-dirty`` if tracked files changed."""
+    from workflow.runner import git_commit as _commit
+
+    return _commit(short=True) or "unknown"
 
 
 def machine_stamp(lammps_version=None):

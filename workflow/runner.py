@@ -99,9 +99,12 @@ class Progress:
         self.last_print = now
 
 
-def _git_commit():
+def git_commit(short=False):
+    """HEAD of the repository, with ``-dirty`` if tracked files changed;
+    None outside a git checkout."""
     try:
-        sha = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"],
+        rev = ["rev-parse", "--short=12", "HEAD"] if short else ["rev-parse", "HEAD"]
+        sha = subprocess.run(["git", "-C", str(REPO)] + rev,
                              capture_output=True, text=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain",
                                 "--untracked-files=no"], capture_output=True,
@@ -173,7 +176,7 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
                 steps=int(rows[-1][0]) if rows else 0, nsteps_planned=nsteps,
                 end=end, end_message=message,
                 dt=dt, lammps_version=lammps_version(run_dir / "log.lammps"),
-                git_commit=_git_commit(), exit_status=status,
+                git_commit=git_commit(), exit_status=status,
                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),
                 host=os.uname().nodename)
     with open(run_dir / "run.json", "w") as fh:
