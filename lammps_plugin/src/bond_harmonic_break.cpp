@@ -92,59 +92,77 @@ void BondHarmonicBreak::compute(int eflag, int vflag)
     fresh = atom->ivector[fresh_index];
   }
 
-  if (evflag) {
-    if (damping_any) {
-      if (weaken_now) eval<1, 1, 1>();
-      else eval<1, 1, 0>();
-    } else {
-      if (weaken_now) eval<1, 0, 1>();
-      else eval<1, 0, 0>();
-    }
-  } else {
-    if (damping_any) {
-      if (weaken_now) eval<0, 1, 1>();
-      else eval<0, 1, 0>();
-    } else {
-      if (weaken_now) eval<0, 0, 1>();
-      else eval<0, 0, 0>();
-    }
-  }
+  // DAMP: 0 no dashpot, 1 one precomputed coefficient per type (equal
+  // masses), 2 reduced mass per bond
+  const int damp = damping_any ? (uniform_mass ? 1 : 2) : 0;
+  if (evflag) dispatch<1>(damp, weaken_now);
+  else dispatch<0>(damp, weaken_now);
   finish_breaks();
 }
 
 /* ---------------------------------------------------------------------- */
 
+template <int EVFLAG> void BondHarmonicBreak::dispatch(int damp, int weaken_now)
+{
+  if (weaken_now) {
+    if (damp == 1) eval<EVFLAG, 1, 1>();
+    else if (damp == 2) eval<EVFLAG, 2, 1>();
+    else eval<EVFLAG, 0, 1>();
+  } else {
+    if (damp == 1) eval<EVFLAG, 1, 0>();
+    else if (damp == 2) eval<EVFLAG, 2, 0>();
+    else eval<EVFLAG, 0, 0>();
+  }
+}
+
+/* ----------------------------------------------------------------------
+   the force loop. Per-type tables and LAMMPS's contiguous per-atom arrays
+   are read through local restrict pointers: break_bond() is an opaque call,
+   and without them the compiler reloads every member and row pointer per
+   bond (measured: the dashpot cost 0.37 of the stock bond loop, now less).
+------------------------------------------------------------------------- */
+
 template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
 {
-  double **x = atom->x;
-  double **v = atom->v;
-  double **f = atom->f;
+  const int nbondlist = neighbor->nbondlist;
+  if (nbondlist == 0) return;    // also: a rank without atoms has no arrays
+  const double *__restrict xf = atom->x[0];
+  const double *__restrict vf = DAMP ? atom->v[0] : nullptr;
+  double *__restrict ff = atom->f[0];
   const int *type = atom->type;
   const double *mass = atom->mass;
   const double *rmass = atom->rmass;
+  const double *__restrict kk = k;
+  const double *__restrict rr0 = r0;
+  const double *__restrict rrb = rbreak;
+  const double *__restrict dcoeff = damp_coeff;
+  const double *__restrict drate = damp_rate;
   int **bondlist = neighbor->bondlist;
-  const int nbondlist = neighbor->nbondlist;
   const int nlocal = atom->nlocal;
   const int newton_bond = force->newton_bond;
   // breaks of this very step weaken from the next step on, also when the
   // step is evaluated again (setup after a restart)
   const int *fresh_now = (WEAKEN && update->ntimestep == fresh_step) ? fresh : nullptr;
+  const int *cnt = WEAKEN ? count : nullptr;
   double ebond = 0.0;
 
   for (int n = 0; n < nbondlist; n++) {
-    const int i1 = bondlist[n][0];
-    const int i2 = bondlist[n][1];
-    const int btype = bondlist[n][2];
+    const int *bond = bondlist[n];
+    const int btype = bond[2];
     if (btype <= 0) continue;    // broken earlier since the last neighbour build
+    const int i1 = bond[0];
+    const int i2 = bond[1];
+    const double *x1 = xf + 3 * i1;
+    const double *x2 = xf + 3 * i2;
 
-    const double delx = x[i1][0] - x[i2][0];
-    const double dely = x[i1][1] - x[i2][1];
-    const double delz = x[i1][2] - x[i2][2];
+    const double delx = x1[0] - x2[0];
+    const double dely = x1[1] - x2[1];
+    const double delz = x1[2] - x2[2];
     const double rsq = delx * delx + dely * dely + delz * delz;
 
-    double rb = rbreak[btype];
+    double rb = rrb[btype];
     if (WEAKEN) {
-      int nweak = count[i1] + count[i2];
+      int nweak = cnt[i1] + cnt[i2];
       if (fresh_now) nweak -= fresh_now[i1] + fresh_now[i2];
       rb *= breakup_length(btype, nweak);
     }
@@ -155,35 +173,37 @@ template <int EVFLAG, int DAMP, int WEAKEN> void BondHarmonicBreak::eval()
 
     const double r = sqrt(rsq);
     const double rinv = (r > 0.0) ? 1.0 / r : 0.0;
-    const double dr = r - r0[btype];
-    double fbond = -k[btype] * dr * rinv;
+    const double dr = r - rr0[btype];
+    double fbond = -kk[btype] * dr * rinv;
 
     if (DAMP) {
-      // dashpot coefficient 2 m_red / tau; precomputed when all masses are equal
-      double coeff = damp_coeff[btype];
-      if (!uniform_mass && coeff > 0.0) {
+      // dashpot 2 m_red / tau on the rate of change of the length
+      double coeff = dcoeff[btype];
+      if (DAMP == 2) {
         const double m1 = rmass ? rmass[i1] : mass[type[i1]];
         const double m2 = rmass ? rmass[i2] : mass[type[i2]];
-        coeff = damp_rate[btype] * (m1 * m2 / (m1 + m2));
+        coeff = drate[btype] * (m1 * m2 / (m1 + m2));
       }
-      if (coeff > 0.0) {
-        const double vdotr = (v[i1][0] - v[i2][0]) * delx + (v[i1][1] - v[i2][1]) * dely +
-            (v[i1][2] - v[i2][2]) * delz;
-        fbond -= coeff * vdotr * rinv * rinv;
-      }
+      const double *v1 = vf + 3 * i1;
+      const double *v2 = vf + 3 * i2;
+      const double vdotr =
+          (v1[0] - v2[0]) * delx + (v1[1] - v2[1]) * dely + (v1[2] - v2[2]) * delz;
+      fbond -= coeff * vdotr * (rinv * rinv);
     }
 
-    if (EVFLAG) ebond = 0.5 * k[btype] * dr * dr;
+    if (EVFLAG) ebond = 0.5 * kk[btype] * dr * dr;
 
     if (newton_bond || i1 < nlocal) {
-      f[i1][0] += delx * fbond;
-      f[i1][1] += dely * fbond;
-      f[i1][2] += delz * fbond;
+      double *f1 = ff + 3 * i1;
+      f1[0] += delx * fbond;
+      f1[1] += dely * fbond;
+      f1[2] += delz * fbond;
     }
     if (newton_bond || i2 < nlocal) {
-      f[i2][0] -= delx * fbond;
-      f[i2][1] -= dely * fbond;
-      f[i2][2] -= delz * fbond;
+      double *f2 = ff + 3 * i2;
+      f2[0] -= delx * fbond;
+      f2[1] -= dely * fbond;
+      f2[2] -= delz * fbond;
     }
     if (EVFLAG) ev_tally(i1, i2, nlocal, newton_bond, ebond, fbond, delx, dely, delz);
   }

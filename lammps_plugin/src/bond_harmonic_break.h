@@ -71,6 +71,7 @@ class BondHarmonicBreak : public Bond {
   bigint nbroken_total;
 
   void allocate();
+  template <int EVFLAG> void dispatch(int damp, int weaken_now);
   template <int EVFLAG, int DAMP, int WEAKEN> void eval();
   double breakup_length(int type, int n) const;
   void break_bond(int n, int i1, int i2, double r);

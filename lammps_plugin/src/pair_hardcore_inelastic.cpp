@@ -165,17 +165,19 @@ void PairHardcoreInelastic::update_contact_list()
   int stale = (neighbor->ncalls != contact_ncalls) ||
       (static_cast<int>(contact_first.size()) != list->inum + 1);
   if (!stale && nlocal > 0) {
-    // atom->x is one contiguous block: a flat loop the compiler vectorises
-    const double *xflat = x[0];
-    const double *x0 = x_at_build.data();
-    double dmax = 0.0;
+    // atom->x is one contiguous block; counting (not a max) keeps the loop
+    // free of branches and vectorisable
+    const double *__restrict xflat = x[0];
+    const double *__restrict x0 = x_at_build.data();
+    const double trigger = 0.25 * contact_skin * contact_skin;
+    int nfar = 0;
     for (int i = 0; i < nlocal; i++) {
       const double dx = xflat[3 * i] - x0[3 * i];
       const double dy = xflat[3 * i + 1] - x0[3 * i + 1];
       const double dz = xflat[3 * i + 2] - x0[3 * i + 2];
-      dmax = std::max(dmax, dx * dx + dy * dy + dz * dz);
+      nfar += (dx * dx + dy * dy + dz * dz > trigger);
     }
-    stale = dmax > 0.25 * contact_skin * contact_skin;
+    stale = nfar > 0;
   }
   int stale_any = 0;
   MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
