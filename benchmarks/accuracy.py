@@ -19,8 +19,8 @@ has two cores); the cost of a setting is the mean LAMMPS loop time of its
 members. Cases are interleaved (member i of every setting before member
 i + 1 of any), so machine noise spreads over all settings alike.
 
-    python -m benchmarks.accuracy --out docs/benchmarks.md          # reduced
-    python -m benchmarks.accuracy --out docs/benchmarks.md --full   # ~40 min+
+    python -m benchmarks.accuracy --out docs/benchmarks.md          # ~40 min
+    python -m benchmarks.accuracy --out docs/benchmarks.md --full   # ~60 min
 """
 import argparse
 from concurrent.futures import ThreadPoolExecutor
@@ -126,19 +126,23 @@ def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None
                   on_record=None):
     """Run every ``(name, scene dict)`` of ``cases`` for ``members`` seeds,
     ``workers`` one-rank runs at a time, interleaved by member. Returns
-    ``{name: [record, ...]}``. Members already in ``existing`` (same dict
+    ``{name: [record, ...]}``; a case may carry its own member count as a
+    third item. Members already in ``existing`` (same dict
     shape, e.g. from the saved JSON) are kept and not run again;
     ``on_record(results)`` is called after every member (intermediate JSON)."""
     existing = existing or {}
+    cases = [c if len(c) == 3 else (c[0], c[1], None) for c in cases]
     jobs = []
     for i in range(members):
         order = cases if i % 2 == 0 else cases[::-1]
-        for name, data in order:
+        for name, data, m in order:
+            if i >= (m or members):
+                continue
             if any(r["member"] == i for r in existing.get(name, [])):
                 continue
             jobs.append((name, i, with_numerics(data, seed=1000 + i,
                                                 perturbation=PERTURBATION)))
-    results = {name: list(existing.get(name, [])) for name, _ in cases}
+    results = {name: list(existing.get(name, [])) for name, _, _ in cases}
     t0 = time.perf_counter()
     done = [0]
     lock = threading.Lock()
@@ -149,7 +153,7 @@ def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None
         gen = generate_run(data, out)
         res = run_dir_lammps(out)
         rec = measure_impact(out)
-        rec.update(member=i, loop_time=res["runs"][-1].loop_time, wall_s=res["wall_s"],
+        rec.update(member=i, loop_time=sum(r.loop_time for r in res["runs"]), wall_s=res["wall_s"],
                    nsteps=gen.numerics.nsteps, dt=gen.numerics.dt,
                    natoms=gen.snapshot.N, version=res["version"],
                    l0=gen.placed[0].material.l0, commit=_commit(),
@@ -388,47 +392,72 @@ variable g equal vx[2]-vx[1]
 
 # ---------------------------------------------------------------- sweeps
 
-def sweep_cases(full):
-    """``(scene label, refine, [(case name, numerics overrides)], reference name)``.
+def case(w0dt, overlap, **more):
+    """Numerics overrides of one setting; every setting names its contact
+    limit and stiffness explicitly, so a row keeps its meaning when the
+    defaults change (the report marks the row that equals the defaults)."""
+    return dict(contact_w0_dt=w0dt, contact_overlap=overlap, **more)
 
-    Both scenes' references are the finest setting (w0 dt 0.05 at overlap
-    0.05, 4x the default's steps). The finer scene (2x finer lattice, 4216
-    elements, ~16x the reference case's cost per member) runs the default
-    and the settings around it that the reference case singled out."""
-    ref = dict(contact_w0_dt=0.05, contact_overlap=0.05)
-    paper = [("ref", ref), ("default", {}),
-             ("w0dt0.2", dict(contact_w0_dt=0.2)),
-             ("w0dt0.3", dict(contact_w0_dt=0.3)),
-             ("overlap0.2", dict(contact_overlap=0.2)),
-             ("overlap0.2-w0dt0.2", dict(contact_overlap=0.2, contact_w0_dt=0.2)),
-             ("vmax1.0", dict(vmax_safety=1.0)),
-             ("skin0.1", dict(skin_over_l0=0.1)),
-             ("skin0.5", dict(skin_over_l0=0.5))]
-    paper += [("w0dt0.05", dict(contact_w0_dt=0.05)),
-              ("overlap0.05", dict(contact_overlap=0.05)),
-              ("vmax3.0", dict(vmax_safety=3.0)),
-              # the default's step with the reference's stiffer contact
-              ]
-    # the reference case again at this commit (the first pass ran at
-    # e8f5ecb, before auto-stop existed, and costs have changed since):
-    # reference, default, the default's step with the reference's stiffer
-    # contact, a contact limit 0.12 (4x = 0.48 stays below the pair style's
-    # 0.5 for make stress's 4x case) at that contact, and the default with
-    # auto-stop on (what the KE ratio would be if it were left on)
-    head = [("ref", ref), ("default", {}),
-            ("overlap0.05-w0dt0.2", dict(contact_overlap=0.05, contact_w0_dt=0.2)),
-            ("overlap0.05-w0dt0.12", dict(contact_overlap=0.05, contact_w0_dt=0.12)),
-            ("default-autostop", dict(auto_stop=True))]
-    fine = [("ref", ref), ("default", {}),
-            ("overlap0.05-w0dt0.2", dict(contact_overlap=0.05, contact_w0_dt=0.2)),
-            ("w0dt0.2", dict(contact_w0_dt=0.2))]
+
+# Settings whose trajectory is that of another setting (the skin changes
+# only when lists are rebuilt, not the forces): a few members measure the
+# cost, and their catalogs are checked against the twin's.
+COST_ONLY_MEMBERS = 4
+
+
+def sweep_cases(full):
+    """``(scene label, refine, [(case name, overrides, members or None)], reference)``.
+
+    The reference is the finest setting that is affordable on both scenes:
+    contact limit w0 dt 0.05 at overlap 0.05 (2x stiffer and 4x the steps of
+    the defaults). ``finest`` (overlap 0.025, 8x the steps) checks on the
+    reference case that the reference itself has converged. The finer scene
+    (2x finer lattice, 4216 elements, ~30x the cost per member) runs the
+    defaults and the settings the reference case singles out."""
+    ref = case(0.05, 0.05)
+    paper = [("ref", ref, None),
+             ("finest", case(0.05, 0.025), None),
+             ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
+             ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
+             ("w0dt0.3-ov0.1", case(0.3, 0.1), None),
+             ("w0dt0.1-ov0.05", case(0.1, 0.05), None),
+             ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
+             ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
+             ("w0dt0.1-ov0.2", case(0.1, 0.2), None),
+             ("w0dt0.2-ov0.2", case(0.2, 0.2), None),
+             ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
+             ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS),
+             ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
+             ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
+             ("autostop", case(0.1, 0.1, auto_stop=True), None)]
+    fine = [("ref", ref, None),
+            ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
+            ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
+            ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
+            ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
+            ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
+            ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS)]
     if full:
-        fine += [("overlap0.05", dict(contact_overlap=0.05)),
-                 ("w0dt0.05", dict(contact_w0_dt=0.05)),
-                 ("vmax1.0", dict(vmax_safety=1.0)),
-                 ("skin0.1", dict(skin_over_l0=0.1))]
-    return [("paper", 1, paper, "ref"), ("paper-head", 1, head, "ref"),
-            ("fine", 2, fine, "ref")]
+        fine += [("w0dt0.1-ov0.05", case(0.1, 0.05), None),
+                 ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
+                 ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS)]
+    return [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+
+
+def default_numerics():
+    """The workflow's current defaults of the swept numerics."""
+    from workflow.scene import NumericsSpec
+    spec = NumericsSpec(duration=1.0)
+    return {k: getattr(spec, k) for k in ("contact_w0_dt", "contact_overlap", "vmax_safety",
+                                          "skin_over_l0", "neighbor_style", "auto_stop")}
+
+
+def is_default(overrides):
+    """Does this setting equal the defaults (auto-stop aside, which the
+    benchmark switches off)?"""
+    d = default_numerics()
+    d["auto_stop"] = False
+    return all(overrides.get(k, v if k != "auto_stop" else False) == v for k, v in d.items())
 
 
 def physics_cases(full):
@@ -457,19 +486,40 @@ def fmt(x, se=None, digits=3):
     return f"{x:+.{digits}g} ± {se:.2g}"
 
 
-SCENE_STYLE = {"paper": ("o", "C0"), "paper-head": ("D", "C2"), "fine": ("s", "C1")}
+SCENE_STYLE = {"paper": ("o", "C0"), "fine": ("s", "C1")}
+SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice"}
+COST_ONLY_KEYS = ("skin_over_l0", "neighbor_style")
 
 
 def scene_title(scene, res):
     c0 = res["compare"][res["reference"]]
-    commits = sorted({r.get("commit", "e8f5ecb") for rs in res["runs"].values() for r in rs})
-    if scene == "paper" and commits == ["e8f5ecb"]:
-        what = "reference case, first pass"
-    elif scene == "fine":
-        what = "2x finer lattice"
-    else:
-        what = "reference case, second pass"
-    return f"{what} ({c0['natoms']} elements; commit {', '.join(commits)})"
+    return f"{SCENE_NAME.get(scene, scene)} ({c0['natoms']} elements)"
+
+
+def twin_of(name, res):
+    """The setting whose trajectory a cost-only setting shares (same
+    numerics but for the skin or the list style), or None."""
+    o = res["overrides"][name]
+    if not any(k in o for k in COST_ONLY_KEYS):
+        return None
+    base = {k: v for k, v in o.items() if k not in COST_ONLY_KEYS}
+    for n, other in res["overrides"].items():
+        if other == base and n in res["runs"]:
+            return n
+    return None
+
+
+def same_catalogs(name, res):
+    """Members of a cost-only setting whose catalog (fragment sizes, bonds
+    broken) equals the twin's member with the same seed: (equal, compared)."""
+    twin = twin_of(name, res)
+    if twin is None:
+        return None
+    by_member = {r["member"]: r for r in res["runs"][twin]}
+    pairs = [(r, by_member[r["member"]]) for r in res["runs"][name] if r["member"] in by_member]
+    equal = sum(sorted(a["sizes"]) == sorted(b["sizes"]) and a["bonds_broken"] == b["bonds_broken"]
+                for a, b in pairs)
+    return equal, len(pairs), twin
 
 
 def plot(results, path):
@@ -486,17 +536,20 @@ def plot(results, path):
             cmp_, ref = res["compare"], res["reference"]
             first = True
             for name, c in cmp_.items():
-                if name == ref or name.endswith("autostop"):
+                if name == ref or res["overrides"][name].get("auto_stop") \
+                        or twin_of(name, res):
                     continue
                 if key == "ks_mass":
                     y, e = c[key]["value"], c[key]["se"]
                 else:
                     y, e = abs(c[key]["diff"]), c[key]["se"]
+                default = is_default(res["overrides"][name])
                 ax.errorbar(c["cost_s"], y, yerr=e, fmt=marker, capsize=2, color=col,
+                            mfc="white" if not default else col, ms=8 if default else 5,
                             label=scene_title(scene, res) if first else None)
                 first = False
-                ax.annotate(name, (c["cost_s"], y), fontsize=6, xytext=(3, 3),
-                            textcoords="offset points", color=col)
+                ax.annotate(name + (" (default)" if default else ""), (c["cost_s"], y),
+                            fontsize=6, xytext=(3, 3), textcoords="offset points", color=col)
             c = cmp_[ref]
             floor = res["ks_floor"] if key == "ks_mass" else c[key]["ref_std"]
             ax.axhline(floor, ls="--", lw=0.8, color=col)
@@ -506,7 +559,7 @@ def plot(results, path):
         ax.set_xlabel("loop time per member, 1 rank (s)")
         ax.set_ylabel(lab)
     axes[0].set_title("dashed: spread of one run in the reference ensemble (KS: half vs half);"
-                      " dotted: reference cost", fontsize=8, loc="left")
+                      " dotted: reference cost; filled: the defaults", fontsize=8, loc="left")
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=3, fontsize=8)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
@@ -514,113 +567,97 @@ def plot(results, path):
     plt.close(fig)
 
 
+def effective_w0_dt(overrides, dt, refine):
+    """w0 dt the run actually used (the rule rounds the run to whole
+    snapshot intervals, which can shorten dt a little)."""
+    w0 = (overrides.get("vmax_safety", 1.5) * 3162.0
+          / (overrides.get("contact_overlap", 0.1) * 0.018 / refine))
+    return w0 * dt
+
+
 def scene_table(scene, res):
     c0 = res["compare"][res["reference"]]
-    L = [f"#### {scene_title(scene, res)}: reference `{res['reference']}` "
-         f"({res['overrides'][res['reference']] or 'defaults'})", "",
-         "| setting | numerics | effective w0 dt | steps | cost (s) | speed-up | largest_fraction | "
-         "n_fragments | KE ratio | KS mass |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
+    L = [f"#### {scene_title(scene, res)}: reference `{res['reference']}`", "",
+         "| setting | numerics | w0 dt used | steps | members | cost (s) | speed-up | "
+         "largest_fraction | n_fragments | KE ratio | KS mass |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
     order = [res["reference"]] + [n for n in res["compare"] if n != res["reference"]]
+    notes = []
     for name in order:
         c = res["compare"][name]
-        o = ", ".join(f"{k}={v}" for k, v in res["overrides"][name].items()) or "defaults"
+        ov = res["overrides"][name]
+        o = ", ".join(f"{k}={v}" for k, v in ov.items())
+        label = f"**{name}** (default)" if is_default(ov) else name
         if name == res["reference"]:
             cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
             ks = f"floor {res['ks_floor']:.3f}"
         else:
             cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
             ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
-        ov = res["overrides"][name]
-        w0 = (ov.get("vmax_safety", 1.5) * 3162.0
-              / (ov.get("contact_overlap", 0.1) * 0.018 / c0.get("refine", 1)))
-        eff = w0 * res["runs"][name][0]["dt"]
+        same = same_catalogs(name, res)
+        if same:
+            cells = [f"catalog of `{same[2]}`: {same[0]} of {same[1]} members identical"] \
+                + ["-"] * (len(OBS) - 1)
+            ks = "-"
+        eff = effective_w0_dt(ov, res["runs"][name][0]["dt"], c0.get("refine", 1))
         runs = res["runs"][name]
         if not all(r.get("t_end", 2e-3) >= 2e-3 * (1 - 1e-9) for r in runs):
             t = np.mean([r["t_end"] for r in runs])
-            cost = f"ends at {t * 1e3:.2f} ms"
+            cost = f"{c['cost_s']:.2f}, ends at {t * 1e3:.2f} ms"
             speed = "-"
         else:
-            cost = f"{c['cost_s']:.1f}"
+            cost = f"{c['cost_s']:.2f} ± {c['cost_se']:.2f}"
             speed = f"{c0['cost_s'] / c['cost_s']:.2f}"
-        L.append(f"| {name} | {o} | {eff:.3f} | {c['nsteps']} | {cost} | {speed} | "
-                 + " | ".join(cells) + f" | {ks} |")
-    L += [f"({c0['members']} members per setting.)", ""]
-    return L
-
-
-def cross_check(results):
-    """The second pass's default against the first pass's reference (and
-    default): do the two commits' ensembles agree?"""
-    if "paper-head" not in results or "paper" not in results:
-        return []
-    old, new = results["paper"]["runs"], results["paper-head"]["runs"]
-    L = ["Cross-check of the two passes (the first pass ran at e8f5ecb, before "
-         "auto-stop existed: every one of its runs reached the full 2e-3 s, "
-         "`nsteps * dt = 2e-3` in every record):", "",
-         "| this commit | first pass (e8f5ecb) | largest_fraction | n_fragments | KE ratio | KS mass |",
-         "|---|---|---|---|---|---|"]
-    for a, b in (("default", "default"), ("ref", "ref"), ("default", "ref")):
-        if a in new and b in old and new[a] and old[b]:
-            c = compare(new[a], old[b])
-            L.append(f"| {a} | {b} | " + " | ".join(fmt(c[k]['diff'], c[k]['se']) for k in OBS)
-                     + f" | {c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f} |")
-    L.append("")
+        L.append(f"| {label} | {o} | {eff:.3f} | {c['nsteps']} | {c['members']} | {cost} | "
+                 f"{speed} | " + " | ".join(cells) + f" | {ks} |")
+    L += [""]
     return L
 
 
 def report(saved, png_rel):
     results, physics = saved["results"], saved.get("physics")
     drift, waves, coll = saved["drift"], saved["waves"], saved["collisions"]
-    L = ["## Run time against error (`make bench-accuracy`)", ""]
-    for commit, st in saved.get("stamps", {}).items():
-        L += [f"Second pass (finer scene, reference case again, `--fine-only`/`--scenes`, "
-              f"{saved.get('partial_s', {}).get(commit, 0) / 60:.0f} min): " + stamp_line(st), ""]
-    L += [f"First pass (reference case only, {saved['total_s'] / 60:.0f} min): "
-          + stamp_line(saved["stamp"]), "",
-          "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
-          "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
-          "on one rank; cost = mean LAMMPS loop time per member. Every run covers the "
-          "full 2e-3 s: the benchmark sets `auto_stop = false` (auto-stop is on by "
-          "default since e2214d5 and would end a settled run early, changing the "
-          "final kinetic energy; the first pass predates it). Errors are "
-          "differences of ensemble means from the reference ensemble (the "
-          "finest setting, w0 dt 0.05 at overlap 0.05) ± their standard error; *spread* is the standard "
-          "deviation of one run in the reference ensemble, the floor no "
-          "setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
-          "distance between the pooled mass-weighted fragment-size "
-          "distributions (the cumulative mass distribution), ± bootstrap "
-          "over members; its floor is the KS distance between the two halves "
-          "of the reference ensemble. Costs are comparable only within one table "
-          "(one commit, one pass): the styles got about 3x faster between e8f5ecb and "
-          "the second pass.", ""]
-    L += ["### Second pass: finer scene and the reference case at this commit", ""]
-    for scene in ("fine", "paper-head"):
+    d = default_numerics()
+    L = ["## Run time against error (`make bench-accuracy`)", "",
+         f"{saved.get('command', 'python -m benchmarks.accuracy')}: "
+         f"{saved['total_s'] / 60:.0f} min. " + stamp_line(saved["stamp"]), "",
+         "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
+         "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
+         "on one rank, two members at a time, cases interleaved by member; cost = mean LAMMPS "
+         "loop time per member ± its standard error. Every run covers the full 2e-3 s "
+         "(`auto_stop = false`) except the `autostop` row. Errors are "
+         "differences of ensemble means from the reference ensemble ± their standard error; "
+         "*spread* is the standard deviation of one run in the reference ensemble, the floor "
+         "no setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
+         "distance between the pooled mass-weighted fragment-size "
+         "distributions (the cumulative mass distribution), ± bootstrap "
+         "over members; its floor is the KS distance between the two halves "
+         "of the reference ensemble. Settings that change only the neighbour lists "
+         "(skin, list style) run fewer members: their catalogs are compared with the "
+         "same-seed members of the setting they share the forces with. "
+         "Numerics of every row are explicit; **bold** marks the row equal to the workflow's "
+         f"defaults at this commit ({', '.join(f'{k} = {v}' for k, v in d.items())}; "
+         "auto-stop aside). Interpretation: docs/accuracy_findings.md.", ""]
+    for scene in ("paper", "fine"):
         if scene in results:
             L += scene_table(scene, results[scene])
-    L += cross_check(results)
     L += [f"![work-precision]({png_rel})", ""]
-    if saved.get("notes_md"):
-        L += [saved["notes_md"].rstrip(), ""]
-    L += ["### First pass (commit e8f5ecb, reference case only; kept as measured)", "",
-          "8 members; one snapshot interval per run in this pass (see the caveat "
-          "below: read w0 dt from the *effective* column). Two members at a time "
-          "on the two cores.", ""]
-    if "paper" in results:
-        L += scene_table("paper", results["paper"])
-    if physics:
+    if physics and "paper" in results:
         res = results["paper"]
         L += ["#### Disruption of the reference case: numerics or model?", "",
+              "Physical and geometric settings (defaults' numerics) against the numerical "
+              "ones above:", "",
               "| setting | largest_fraction | n_fragments | KE ratio | members |",
               "|---|---|---|---|---|"]
-        for name, c in list(res["compare"].items()) + list(physics.items()):
+        rows = [(n, c) for n, c in res["compare"].items() if not twin_of(n, res)]
+        for name, c in rows + list(physics.items()):
             L.append(f"| {name} | {c['largest_fraction']['mean']:.3f} ± "
                      f"{c['largest_fraction']['std'] / math.sqrt(c['members']):.3f} "
                      f"(spread {c['largest_fraction']['std']:.3f}) | "
                      f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
                      f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
         L.append("")
-    L += ["#### Deterministic errors (first pass)", "",
+    L += ["#### Deterministic errors", "",
           "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
           "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
           "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
@@ -670,8 +707,8 @@ def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
             continue
         res = saved["results"].setdefault(scene, dict(reference=ref, overrides={}, runs={}))
         res["reference"] = ref
-        todo = [(n, o) for n, o in cases if not only or n in only or n == ref]
-        for n, o in todo:
+        todo = [c for c in cases if not only or c[0] in only or c[0] == ref]
+        for n, o, _ in todo:
             res["overrides"][n] = o
         base = impact_scene(refine)
 
@@ -679,9 +716,9 @@ def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
             res["runs"].update(runs)
             _save(json_path, saved)
 
-        runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o in todo],
+        runs = ensemble_runs([(n, with_numerics(base, **o), m) for n, o, m in todo],
                              members, work / scene, workers=workers,
-                             existing={n: res["runs"].get(n, []) for n, _ in todo},
+                             existing={n: res["runs"].get(n, []) for n, _, _ in todo},
                              on_record=on_record)
         res["runs"].update(runs)
         finish_scene(res)
@@ -702,7 +739,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/benchmarks.md")
     ap.add_argument("--full", action="store_true",
-                    help="16 members and more settings on the finer scene")
+                    help="more settings on the finer scene")
     ap.add_argument("--members", type=int, default=None)
     ap.add_argument("--workers", type=int, default=2,
                     help="one-rank members run at once (1 on a shared machine)")
@@ -720,46 +757,53 @@ def main(argv=None):
     ap.add_argument("--report-only", action="store_true",
                     help="rewrite the section from the saved JSON")
     args = ap.parse_args(argv)
-    members = args.members or (16 if args.full else 8)
+    members = args.members or 16
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    partial = args.fine_only or args.resume or args.cases or args.scenes
-    if args.report_only or partial:
+    subset = args.fine_only or args.cases or args.scenes
+    if args.report_only or subset or args.resume:
         saved = json.loads(Path(args.json).read_text())
     else:
         saved = dict(results={}, physics={})
+    partial = subset or (args.resume and "stamp" in saved)
     if not args.report_only:
-        if not partial:
-            saved["collisions"] = collisions()
-            print("collisions done", flush=True)
-            saved["drift"] = energy_drift(work)
-            print("drift:", saved["drift"], flush=True)
-            saved["waves"] = wave_speed(work)
-            print("waves:", saved["waves"], flush=True)
+        if not subset:
+            # deterministic errors: a resumed run keeps those already measured
+            for key, fn in (("collisions", collisions), ("drift", lambda: energy_drift(work)),
+                            ("waves", lambda: wave_speed(work))):
+                if key not in saved:
+                    saved[key] = fn()
+                    _save(args.json, saved)
+                    print(f"{key} done", flush=True)
         scenes = set(filter(None, args.scenes.split(","))) or None
         only = set(filter(None, args.cases.split(","))) or None
         if args.fine_only:
             scenes = (scenes or set()) | {"fine"} | ({"paper"} if only else set())
         run_sweeps(saved, args.full, members, work, args.json, scenes, only,
                    args.workers)
-        if not args.no_physics and not partial:
-            pm = members
+        if not args.no_physics and not subset:
+            old = saved.get("physics_runs", {})
+
+            def on_record(runs):
+                saved["physics_runs"] = runs
+                _save(args.json, saved)
+
             runs = ensemble_runs([(n, physics_scene(o)) for n, o in physics_cases(args.full)],
-                                 pm, work / "physics", workers=args.workers)
+                                 members, work / "physics", workers=args.workers,
+                                 existing=old, on_record=on_record)
             ref = saved["results"]["paper"]["runs"]["ref"]
             saved["physics"] = {n: compare(r, ref) for n, r in runs.items()}
             saved["physics_runs"] = runs
         version = next(iter(saved["results"]["paper"]["runs"]["ref"]))["version"]
-        if partial:
-            saved.setdefault("stamps", {})[_commit()] = machine_stamp(version)
-            saved["total_s"] = saved.get("total_s", 0.0)
-            saved.setdefault("partial_s", {})[_commit()] = (
-                saved.get("partial_s", {}).get(_commit(), 0.0) + time.perf_counter() - t0)
-        else:
+        # a resumed or partial run keeps the first stamp and adds its time
+        if not partial or "stamp" not in saved:
             saved["stamp"] = machine_stamp(version)
-            saved["full"] = args.full
-            saved["total_s"] = time.perf_counter() - t0
+            saved["total_s"] = 0.0
+            saved["command"] = "`python -m benchmarks.accuracy " + " ".join(
+                argv if argv is not None else sys.argv[1:]) + "`"
+        saved["full"] = args.full
+        saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
         _save(args.json, saved)
     for res in saved["results"].values():   # members may have been added
         if len(res["runs"].get(res["reference"], [])) > 1:
@@ -768,11 +812,6 @@ def main(argv=None):
     png = out.parent / "accuracy_work_precision.png"
     plot(saved["results"], png)
     text = report(saved, png.name)
-    extra = out.parent / "accuracy_findings.md"
-    if extra.exists():   # the first pass's findings, as written then
-        text += "\n" + extra.read_text().replace(
-            "### Findings (reduced sweep, this commit)",
-            "#### Findings of the first pass (commit e8f5ecb, reference case only; as written then)")
     replace_section(out, SECTION, text)
     print(f"wrote {out} ({SECTION}) and {png}")
 
