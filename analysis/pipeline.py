@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .figures import write_figures, write_sheet
+from .encounters import bounding_radii, future_contacts
 from .fragments import FragmentAnalysis, fragments_after_breaks
 from .io import (
     RunFileError, atomic_write_text, read_atom_dump, read_bond_dump, read_breaks, read_data_file,
@@ -46,6 +47,7 @@ SUMMARY_KEYS = [
     "n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
     "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final",
     "bonds_initial", "bonds_broken", "mass_power_law", "wall_time_s", "steps",
+    "future_contacts",
 ]
 
 FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png", "sheet.png"]
@@ -99,6 +101,40 @@ def power_law_summary(catalog, total_mass, small_fraction=0.1, min_count=5):
 
 def _json_text(obj):
     return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+
+
+def _core_radii(run_dir, types):
+    """Hard-core radius r0 of each element from ``derived.json`` (atom type
+    of each body -> its material's r0), or None without it."""
+    path = run_dir / "derived.json"
+    if not path.exists():
+        return None
+    derived = read_json(path)
+    if "bodies" not in derived or "materials" not in derived:
+        return None    # not written by the workflow (e.g. a hand-built run)
+    try:
+        r0_of_type = {int(b["type"]): float(derived["materials"][b["material"]]["r0"])
+                      for b in derived["bodies"].values()}
+        return np.array([r0_of_type[int(t)] for t in types])
+    except (KeyError, TypeError, ValueError) as err:
+        raise RunFileError(path, f"no hard-core radius for every atom type ({err!r})") from None
+
+
+def _future_contacts(run_dir, traj, fa):
+    """The ``future_contacts`` entry (:mod:`analysis.encounters`): pairs of
+    fragments that may still touch after the last snapshot; None without
+    ``derived.json`` (no core radii)."""
+    res = fa.results
+    order = np.argsort(traj.ids)    # FragmentAnalysis works in id order
+    radii = _core_radii(run_dir, traj.types[order])
+    if radii is None:
+        return None
+    cat = res.catalog
+    com = cat[["x_m", "y_m", "z_m"]].to_numpy()
+    vel = cat[["vx_m_s", "vy_m_s", "vz_m_s"]].to_numpy()
+    labels = res.labels - 1
+    bound = bounding_radii(labels, fa.positions - res.com_position, radii, com)
+    return future_contacts(com, vel, bound)
 
 
 def _load_thermo(run_dir):
@@ -190,6 +226,7 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
         "mass_power_law": pl_entry,
         "wall_time_s": float(run_info["wall_time_s"]) if run_info.get("wall_time_s") is not None else None,
         "steps": int(run_info["steps"]) if run_info.get("steps") is not None else last_step,
+        "future_contacts": _future_contacts(run_dir, traj, fa),
     }
     assert list(summary) == SUMMARY_KEYS
 

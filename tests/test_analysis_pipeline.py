@@ -40,7 +40,9 @@ def test_outputs_of_the_tiny_run(run):
     np.testing.assert_allclose(cat.loc[1, "azimuth_deg"], 45.0, atol=1e-4)
 
     on_disk = json.loads((d / "summary.json").read_text())
-    assert on_disk == summary and list(on_disk) == ISSUE_KEYS == SUMMARY_KEYS
+    assert on_disk == summary and list(on_disk) == SUMMARY_KEYS
+    assert SUMMARY_KEYS[:len(ISSUE_KEYS)] == ISSUE_KEYS
+    assert summary["future_contacts"] is None    # no core radii in this derived.json
     assert summary["n_elements"] == 9 and summary["n_fragments"] == 3
     assert summary["largest_fraction"] == pytest.approx(6 / 13)
     assert summary["second_fraction"] == pytest.approx(5 / 13)

@@ -269,3 +269,44 @@ def test_pair_style_named_again_restores_the_defaults(tmp_path):
         "pair_coeff 1 1", "pair_style hardcore/inelastic\npair_coeff 1 1")
     proc = run_lmp(deck, tmp_path, check=False)
     assert proc.returncode != 0 and "is unstable for the contact" in proc.output
+
+
+def approach_stats(separation, velocity, contactskin=0.002):
+    """compute pair's vector for two elements ``separation`` apart along x,
+    element 2 moving at ``velocity`` (element 1 at rest)."""
+    from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
+    lmp = new_lammps()
+    lmp.commands_string(HEADER + f"""
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+create_atoms 1 single 0 0 0
+create_atoms 1 single {separation} 0 0
+set atom 2 vx {velocity}
+pair_style hardcore/inelastic vmax 100 overlap 0.1 contactskin {contactskin}
+pair_coeff 1 1 {D} 0.2
+neighbor {D} nsq
+compute p all pair hardcore/inelastic
+thermo_style custom step c_p c_p[1] c_p[2] c_p[3]
+fix 1 all nve
+timestep 1e-9
+run 0
+""")
+    vec = lmp.extract_compute("p", LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR)
+    out = [vec[k] for k in range(3)]
+    lmp.close()
+    return out
+
+
+def test_approach_diagnostics_within_contact_range():
+    # closing at 10 m/s, outside contact but within d + contactskin:
+    # approach energy 0.5 m_red v^2 with m_red = m/2
+    approaching, energy, in_contact = approach_stats(D + 0.001, -10.0)
+    assert approaching == 1 and in_contact == 0
+    assert energy == pytest.approx(0.5 * (MASS / 2) * 100.0, rel=1e-12)
+    # separating: nothing approaches; beyond the contact range: not seen
+    assert approach_stats(D + 0.001, 10.0)[:2] == [0, 0]
+    assert approach_stats(D + 0.003, -10.0)[:2] == [0, 0]
+    # in contact and closing
+    approaching, energy, in_contact = approach_stats(0.99 * D, -10.0)
+    assert approaching == 1 and in_contact == 1

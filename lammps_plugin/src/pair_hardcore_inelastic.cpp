@@ -51,12 +51,16 @@ PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
 {
   writedata = 1;
   single_enable = 1;
+  nextra = NEXTRA;
+  pvector = new double[nextra];
+  for (int m = 0; m < nextra; m++) pvector[m] = 0.0;
 }
 
 /* ---------------------------------------------------------------------- */
 
 PairHardcoreInelastic::~PairHardcoreInelastic()
 {
+  delete[] pvector;
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(cutsq);
@@ -149,6 +153,61 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
   }
 
   if (vflag_fdotr) virial_fdotr_compute();
+  if (eflag_global) approach_diagnostics();
+}
+
+/* ----------------------------------------------------------------------
+   on energy steps only: pairs within contact range (closer than
+   d + contact_skin; d without a contact list) that approach each other,
+   and their summed approach energy 0.5 m_red v_n^2: what auto-stop needs
+   to know whether a contact still to come could break bonds. Per rank;
+   compute pair sums them over ranks.
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::approach_diagnostics()
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  const int *type = atom->type;
+  const double *mass = atom->mass;
+  const double *rmass = atom->rmass;
+  const int nlocal = atom->nlocal;
+  const int newton_pair = force->newton_pair;
+  const bool use_contacts = contact_skin > 0.0;
+  const int nvisit = use_contacts ? static_cast<int>(contact_atoms.size()) : list->inum;
+  double approaching = 0.0, energy = 0.0, in_contact = 0.0;
+
+  for (int n = 0; n < nvisit; n++) {
+    const int ii = use_contacts ? contact_atoms[n] : n;
+    const int i = list->ilist[ii];
+    const int *jlist = use_contacts ? contact_j.data() + contact_first[ii] : list->firstneigh[i];
+    const int jnum =
+        use_contacts ? contact_first[ii + 1] - contact_first[ii] : list->numneigh[i];
+    const int itype = type[i];
+    const double mi = rmass ? rmass[i] : mass[itype];
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const int jtype = type[j];
+      const double delx = x[i][0] - x[j][0];
+      const double dely = x[i][1] - x[j][1];
+      const double delz = x[i][2] - x[j][2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      const double reach = d[itype][jtype] + contact_skin;
+      if (rsq >= reach * reach || rsq <= 0.0) continue;
+      // a pair with a ghost is seen on both ranks unless newton_pair is on
+      const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
+      if (rsq < cutsq[itype][jtype]) in_contact += share;
+      const double vdotr = (v[i][0] - v[j][0]) * delx + (v[i][1] - v[j][1]) * dely +
+          (v[i][2] - v[j][2]) * delz;
+      if (vdotr >= 0.0) continue;    // separating or at rest
+      const double mj = rmass ? rmass[j] : mass[jtype];
+      approaching += share;
+      energy += share * 0.5 * (mi * mj / (mi + mj)) * vdotr * vdotr / rsq;
+    }
+  }
+  pvector[APPROACHING] = approaching;
+  pvector[APPROACH_ENERGY] = energy;
+  pvector[IN_CONTACT] = in_contact;
 }
 
 /* ----------------------------------------------------------------------

@@ -54,8 +54,12 @@ class PairHardcoreInelastic : public Pair {
   bigint contact_ncalls;             // neighbor->ncalls when it was built
   bigint contact_builds;
 
+  // entries of pvector (compute pair hardcore/inelastic), on energy steps
+  enum { APPROACHING = 0, APPROACH_ENERGY = 1, IN_CONTACT = 2, NEXTRA = 3 };
+
   void allocate();
   void update_contact_list();
+  void approach_diagnostics();
   void overlap_error(int i, int j, double ratio);
 };
 

@@ -1,0 +1,100 @@
+"""Contacts still to come: can the fragment catalog still change?
+
+Fragments fly freely (the model has no gravity and no medium), so a
+fragment's centre of mass moves on a straight line and every element stays
+within a fixed distance of it, its *bounding radius*
+``R_F = max_{i in F} (|r_i - R_F| + r0_i)``, however the fragment spins. Two
+fragments can touch in the future only if their bounding spheres meet:
+
+.. math::
+
+    \\mathbf p = \\mathbf R_B - \\mathbf R_A, \\quad
+    \\mathbf w = \\mathbf V_B - \\mathbf V_A, \\quad
+    t^* = -\\frac{\\mathbf p \\cdot \\mathbf w}{|\\mathbf w|^2}, \\quad
+    d_{min}^2 = |\\mathbf p|^2 - \\frac{(\\mathbf p \\cdot \\mathbf w)^2}{|\\mathbf w|^2},
+
+and the pair is a *future contact* when it approaches
+(:math:`\\mathbf p \\cdot \\mathbf w < 0`) and :math:`d_{min} < R_A + R_B`.
+This is an upper bound on the contacts to come (the spheres are larger than
+the fragments); zero means that no collision, and so no further break, can
+happen. Auto-stop (``inputs/impact.in``) only sees pairs within contact
+range; this check covers every pair of fragments, from the last snapshot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["bounding_radii", "future_contacts"]
+
+
+def bounding_radii(labels, positions, core_radii, com_positions):
+    """Bounding radius of every fragment (see the module notes).
+
+    Parameters
+    ----------
+    labels : ndarray, shape (N,)
+        Fragment index ``0 .. F-1`` of each element.
+    positions : ndarray, shape (N, 3)
+    core_radii : ndarray, shape (N,)
+        Hard-core radius ``r0`` of each element.
+    com_positions : ndarray, shape (F, 3)
+
+    Returns
+    -------
+    ndarray, shape (F,)
+    """
+    labels = np.asarray(labels)
+    reach = np.linalg.norm(positions - com_positions[labels], axis=1) + core_radii
+    radii = np.zeros(len(com_positions))
+    np.maximum.at(radii, labels, reach)
+    return radii
+
+
+def future_contacts(com_positions, com_velocities, radii, block=512):
+    """Pairs of fragments whose bounding spheres will still meet.
+
+    Parameters
+    ----------
+    com_positions, com_velocities : ndarray, shape (F, 3)
+    radii : ndarray, shape (F,)
+        Bounding radii.
+    block : int
+        Rows per vectorised block (memory ``~ 8 block F`` doubles).
+
+    Returns
+    -------
+    dict
+        ``pairs`` (count), ``earliest_s`` (the earliest time at which two
+        spheres meet, 0 if some already overlap while approaching; None
+        without pairs) and ``max_approach_speed_m_s`` (the largest relative
+        speed among them; None without pairs).
+    """
+    X = np.asarray(com_positions, dtype=np.float64)
+    V = np.asarray(com_velocities, dtype=np.float64)
+    R = np.asarray(radii, dtype=np.float64)
+    n = len(X)
+    count, earliest, fastest = 0, np.inf, 0.0
+    for start in range(0, n, block):
+        rows = np.arange(start, min(start + block, n))
+        p = X[None, :, :] - X[rows, None, :]
+        w = V[None, :, :] - V[rows, None, :]
+        pw = np.einsum("ijk,ijk->ij", p, w)
+        ww = np.einsum("ijk,ijk->ij", w, w)
+        pp = np.einsum("ijk,ijk->ij", p, p)
+        upper = np.arange(n)[None, :] > rows[:, None]    # each pair once
+        closing = upper & (pw < 0.0) & (ww > 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dmin2 = np.where(closing, pp - pw * pw / np.where(ww > 0, ww, 1.0), np.inf)
+        reach = R[rows, None] + R[None, :]
+        hit = closing & (dmin2 < reach * reach)
+        if not hit.any():
+            continue
+        count += int(hit.sum())
+        # first time the spheres meet: |p + w t| = reach, the smaller root
+        a, b, c = ww[hit], pw[hit], pp[hit] - reach[hit] ** 2
+        t = np.where(c <= 0.0, 0.0, (-b - np.sqrt(np.maximum(b * b - a * c, 0.0))) / a)
+        earliest = min(earliest, float(t.min()))
+        fastest = max(fastest, float(np.sqrt(a.max())))
+    return dict(pairs=count, earliest_s=earliest if count else None,
+                max_approach_speed_m_s=fastest if count else None)

@@ -1,0 +1,56 @@
+"""Future contacts of fragments on straight flight paths, by hand."""
+
+import numpy as np
+import pytest
+
+from analysis.encounters import bounding_radii, future_contacts
+
+
+def pair(xb, vb, ra=0.5, rb=0.5):
+    X = np.array([[0.0, 0.0, 0.0], xb], float)
+    V = np.array([[1.0, 0.0, 0.0], vb], float)
+    return future_contacts(X, V, np.array([ra, rb]))
+
+
+def test_head_on_pair_meets_when_the_gap_closes():
+    # gap 10 - (0.5 + 0.5) closed at relative speed 2: t = 4.5
+    out = pair([10.0, 0, 0], [-1.0, 0, 0])
+    assert out["pairs"] == 1
+    assert out["earliest_s"] == pytest.approx(4.5)
+    assert out["max_approach_speed_m_s"] == pytest.approx(2.0)
+
+
+def test_receding_and_parallel_pairs_never_meet():
+    assert pair([10.0, 0, 0], [2.0, 0, 0])["pairs"] == 0      # flying apart
+    assert pair([10.0, 0, 0], [1.0, 0, 0])["pairs"] == 0      # same velocity
+    none = pair([10.0, 0, 0], [3.0, 0, 0])
+    assert none == dict(pairs=0, earliest_s=None, max_approach_speed_m_s=None)
+
+
+def test_closest_approach_against_the_sum_of_radii():
+    # relative motion along -x, offset b in y: closest distance b
+    assert pair([10.0, 0.99, 0], [-1.0, 0, 0])["pairs"] == 1
+    assert pair([10.0, 1.01, 0], [-1.0, 0, 0])["pairs"] == 0
+
+
+def test_overlapping_spheres_that_still_close_count_from_now():
+    out = pair([0.8, 0, 0], [-1.0, 0, 0])
+    assert out["pairs"] == 1 and out["earliest_s"] == 0.0
+
+
+def test_each_pair_once_across_blocks():
+    # three fragments on a line closing on the middle one: pairs (0,1),
+    # (1,2) and (0,2) all meet; blocks of one row must not double count
+    X = np.array([[0.0, 0, 0], [10.0, 0, 0], [20.0, 0, 0]])
+    V = np.array([[1.0, 0, 0], [0.0, 0, 0], [-1.0, 0, 0]])
+    R = np.full(3, 0.5)
+    assert future_contacts(X, V, R, block=1)["pairs"] == 3
+    assert future_contacts(X, V, R)["pairs"] == 3
+
+
+def test_bounding_radius_is_the_farthest_member_plus_its_core():
+    labels = np.array([0, 0, 1])
+    x = np.array([[-1.0, 0, 0], [1.0, 0, 0], [5.0, 5.0, 5.0]])
+    r0 = np.array([0.1, 0.3, 0.2])
+    com = np.array([[0.0, 0, 0], [5.0, 5.0, 5.0]])
+    np.testing.assert_allclose(bounding_radii(labels, x, r0, com), [1.3, 0.2])
