@@ -254,40 +254,42 @@ _BODY = {
     "flaws": (interval(0, 1, hi_open=True), None),
     "size": (positive3, None),
 }
+# Defaults of optional keys are those of the dataclasses (None here: left
+# to the dataclass), so each default is written once.
 _IMPACT = {
     "projectile": (string, _REQUIRED),
     "target": (string, _REQUIRED),
     "speed": (positive, _REQUIRED),
-    "azimuth_deg": (interval(-180, 180), 0.0),
-    "elevation_deg": (interval(-90, 90), 0.0),
-    "placement": (one_of("line_of_flight", "given"), "line_of_flight"),
+    "azimuth_deg": (interval(-180, 180), None),
+    "elevation_deg": (interval(-90, 90), None),
+    "placement": (one_of("line_of_flight", "given"), None),
     "gap": (positive, None),
     "impact_parameter": (nonneg, None),
 }
 _NUMERICS = {
     "duration": (positive, _REQUIRED),
     "dt": (positive, None),
-    "steps_per_spring_period": (positive, 50.0),
-    "contact_w0_dt": (interval(0, 0.5, lo_open=True), 0.1),
-    "vmax_safety": (interval(1, 100), 1.5),
-    "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), 0.1),
-    "max_move_fraction": (interval(0, 0.5, lo_open=True), 0.05),
-    "skin_over_l0": (interval(0, 10, lo_open=True), 0.5),   # docs/benchmarks.md
-    "comm_margin": (interval(0, 10), 0.1),
-    "warn_w0_dt": (interval(0, 0.5, lo_open=True), 0.2),
-    "warn_steps_per_period": (positive, 10.0),
-    "warn_move_fraction": (interval(0, 1, lo_open=True), 0.1),
-    "seed": (seed_int, 12345),
-    "perturbation": (interval(0, 0.01), 0.0),
-    "neighbor_style": (one_of("auto", "bin", "nsq"), "auto"),
-    "nsq_max_atoms": (seed_int, 5000),
-    "damping_dt_fraction": (interval(0, 1, lo_open=True), 0.05),
-    "halt_move_fraction": (interval(0, 1, lo_open=True), 0.1),
-    "energy_tolerance": (interval(0, 10, lo_open=True), 0.02),
-    "auto_stop": (boolean, True),
+    "steps_per_spring_period": (positive, None),
+    "contact_w0_dt": (interval(0, 0.5, lo_open=True), None),
+    "vmax_safety": (interval(1, 100), None),
+    "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), None),
+    "max_move_fraction": (interval(0, 0.5, lo_open=True), None),
+    "skin_over_l0": (interval(0, 10, lo_open=True), None),
+    "comm_margin": (interval(0, 10), None),
+    "warn_w0_dt": (interval(0, 0.5, lo_open=True), None),
+    "warn_steps_per_period": (positive, None),
+    "warn_move_fraction": (interval(0, 1, lo_open=True), None),
+    "seed": (seed_int, None),
+    "perturbation": (interval(0, 0.01), None),
+    "neighbor_style": (one_of("auto", "bin", "nsq"), None),
+    "nsq_max_atoms": (seed_int, None),
+    "damping_dt_fraction": (interval(0, 1, lo_open=True), None),
+    "halt_move_fraction": (interval(0, 1, lo_open=True), None),
+    "energy_tolerance": (interval(0, 10, lo_open=True), None),
+    "auto_stop": (boolean, None),
     "settle_time": (positive, None),
-    "settle_transits": (positive, 4.0),
-    "settle_contact_energy": (nonneg, 10.0),
+    "settle_transits": (positive, None),
+    "settle_contact_energy": (nonneg, None),
 }
 _OUTPUT = {
     "thermo_interval": (positive, None),
@@ -351,14 +353,12 @@ def parse_scene(data, source=""):
         if "velocity" in proj.given:
             raise SceneError(f"bodies.{proj.name}.velocity: not allowed, "
                              "the projectile's velocity is set by [impact]")
-        if iv["placement"] == "line_of_flight":
+        if iv.get("placement", ImpactSpec.placement) == "line_of_flight":
             if "center" in proj.given:
                 raise SceneError(
                     f"bodies.{proj.name}.center: not allowed with "
                     "impact.placement = 'line_of_flight' (the projectile is "
                     "placed on the line of flight); use placement = 'given'")
-            iv.setdefault("gap", 1.0)
-            iv.setdefault("impact_parameter", 0.0)
         else:
             for key in ("gap", "impact_parameter"):
                 if key in iv:
