@@ -428,6 +428,7 @@ def sweep_cases(full):
              ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
              ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS),
              ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
+             ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
              ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
              ("autostop", case(0.1, 0.1, auto_stop=True), None)]
     fine = [("ref", ref, None),
@@ -436,7 +437,10 @@ def sweep_cases(full):
             ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
             ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
             ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
-            ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS)]
+            ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
+            ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
+            ("bin-skin1.0", case(0.1, 0.1, neighbor_style="bin", skin_over_l0=1.0),
+             COST_ONLY_MEMBERS)]
     if full:
         fine += [("w0dt0.1-ov0.05", case(0.1, 0.05), None),
                  ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
@@ -620,7 +624,11 @@ def report(saved, png_rel):
     d = default_numerics()
     L = ["## Run time against error (`make bench-accuracy`)", "",
          f"{saved.get('command', 'python -m benchmarks.accuracy')}: "
-         f"{saved['total_s'] / 60:.0f} min. " + stamp_line(saved["stamp"]), "",
+         f"{saved['total_s'] / 60:.0f} min. " + stamp_line(saved["stamp"]), ""]
+    if saved.get("added"):
+        L += ["Settings added to this sweep afterwards, on the same machine: "
+              + "; ".join(saved["added"]) + ".", ""]
+    L += [
          "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
          "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
          "on one rank, two members at a time, cases interleaved by member; cost = mean LAMMPS "
@@ -797,11 +805,15 @@ def main(argv=None):
             saved["physics_runs"] = runs
         version = next(iter(saved["results"]["paper"]["runs"]["ref"]))["version"]
         # a resumed or partial run keeps the first stamp and adds its time
+        command = "`python -m benchmarks.accuracy " + " ".join(
+            argv if argv is not None else sys.argv[1:]) + "`"
         if not partial or "stamp" not in saved:
             saved["stamp"] = machine_stamp(version)
             saved["total_s"] = 0.0
-            saved["command"] = "`python -m benchmarks.accuracy " + " ".join(
-                argv if argv is not None else sys.argv[1:]) + "`"
+            saved["command"] = command
+        else:    # settings added to a finished sweep: say so
+            saved.setdefault("added", []).append(
+                f"{command} at commit {_commit()} ({(time.perf_counter() - t0) / 60:.0f} min)")
         saved["full"] = args.full
         saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
         _save(args.json, saved)
