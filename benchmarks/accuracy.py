@@ -456,12 +456,15 @@ def default_numerics():
                                           "skin_over_l0", "neighbor_style", "auto_stop")}
 
 
-def is_default(overrides):
-    """Does this setting equal the defaults (auto-stop aside, which the
-    benchmark switches off)?"""
-    d = default_numerics()
-    d["auto_stop"] = False
-    return all(overrides.get(k, v if k != "auto_stop" else False) == v for k, v in d.items())
+def is_default(overrides, base=None):
+    """Does this setting equal the workflow's current defaults (auto-stop
+    aside, which the benchmark switches off)? Keys a setting leaves out had
+    the values of ``base``, the defaults when the sweep ran (saved in the
+    JSON as ``base_numerics``)."""
+    now = default_numerics()
+    now["auto_stop"] = False
+    base = dict(base or now, auto_stop=False)
+    return all(overrides.get(k, base.get(k)) == v for k, v in now.items())
 
 
 def physics_cases(full):
@@ -526,7 +529,7 @@ def same_catalogs(name, res):
     return equal, len(pairs), twin
 
 
-def plot(results, path):
+def plot(results, path, base=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -547,7 +550,7 @@ def plot(results, path):
                     y, e = c[key]["value"], c[key]["se"]
                 else:
                     y, e = abs(c[key]["diff"]), c[key]["se"]
-                default = is_default(res["overrides"][name])
+                default = is_default(res["overrides"][name], base)
                 ax.errorbar(c["cost_s"], y, yerr=e, fmt=marker, capsize=2, color=col,
                             mfc="white" if not default else col, ms=8 if default else 5,
                             label=scene_title(scene, res) if first else None)
@@ -579,7 +582,7 @@ def effective_w0_dt(overrides, dt, refine):
     return w0 * dt
 
 
-def scene_table(scene, res):
+def scene_table(scene, res, base=None):
     c0 = res["compare"][res["reference"]]
     L = [f"#### {scene_title(scene, res)}: reference `{res['reference']}`", "",
          "| setting | numerics | w0 dt used | steps | members | cost (s) | speed-up | "
@@ -591,7 +594,7 @@ def scene_table(scene, res):
         c = res["compare"][name]
         ov = res["overrides"][name]
         o = ", ".join(f"{k}={v}" for k, v in ov.items())
-        label = f"**{name}** (default)" if is_default(ov) else name
+        label = f"**{name}** (default)" if is_default(ov, base) else name
         if name == res["reference"]:
             cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
             ks = f"floor {res['ks_floor']:.3f}"
@@ -645,10 +648,13 @@ def report(saved, png_rel):
          "same-seed members of the setting they share the forces with. "
          "Numerics of every row are explicit; **bold** marks the row equal to the workflow's "
          f"defaults at this commit ({', '.join(f'{k} = {v}' for k, v in d.items())}; "
-         "auto-stop aside). Interpretation: docs/accuracy_findings.md.", ""]
+         "auto-stop aside); keys a row leaves out had the defaults of the sweep's commit ("
+         + ", ".join(f"{k} = {v}" for k, v in saved.get("base_numerics", d).items()
+                     if k != "auto_stop")
+         + "). Interpretation: docs/accuracy_findings.md.", ""]
     for scene in ("paper", "fine"):
         if scene in results:
-            L += scene_table(scene, results[scene])
+            L += scene_table(scene, results[scene], saved.get("base_numerics"))
     L += [f"![work-precision]({png_rel})", ""]
     if physics and "paper" in results:
         res = results["paper"]
@@ -773,7 +779,7 @@ def main(argv=None):
     if args.report_only or subset or args.resume:
         saved = json.loads(Path(args.json).read_text())
     else:
-        saved = dict(results={}, physics={})
+        saved = dict(results={}, physics={}, base_numerics=default_numerics())
     partial = subset or (args.resume and "stamp" in saved)
     if not args.report_only:
         if not subset:
@@ -822,7 +828,7 @@ def main(argv=None):
             finish_scene(res)
     out = Path(args.out)
     png = out.parent / "accuracy_work_precision.png"
-    plot(saved["results"], png)
+    plot(saved["results"], png, saved.get("base_numerics"))
     text = report(saved, png.name)
     replace_section(out, SECTION, text)
     print(f"wrote {out} ({SECTION}) and {png}")
