@@ -445,7 +445,16 @@ def sweep_cases(full):
         fine += [("w0dt0.1-ov0.05", case(0.1, 0.05), None),
                  ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
                  ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS)]
-    return [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+    scenes = [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+    # 3x finer (27,729 elements, in the issue's 5,000-50,000 range; ~15x the
+    # 2x scene's cost per member): the defaults against the reference, a
+    # few members, with --full or --scenes fine3
+    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.1-ov0.1", case(0.1, 0.1), FINE3_MEMBERS)]
+    scenes.append(("fine3", 3, fine3, "ref"))
+    return scenes
+
+
+FINE3_MEMBERS = 4
 
 
 def default_numerics():
@@ -493,8 +502,8 @@ def fmt(x, se=None, digits=3):
     return f"{x:+.{digits}g} ± {se:.2g}"
 
 
-SCENE_STYLE = {"paper": ("o", "C0"), "fine": ("s", "C1")}
-SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice"}
+SCENE_STYLE = {"paper": ("o", "C0"), "fine": ("s", "C1"), "fine3": ("D", "C2")}
+SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice", "fine3": "3x finer lattice"}
 COST_ONLY_KEYS = ("skin_over_l0", "neighbor_style")
 
 
@@ -652,7 +661,7 @@ def report(saved, png_rel):
          + ", ".join(f"{k} = {v}" for k, v in saved.get("base_numerics", d).items()
                      if k != "auto_stop")
          + "). Interpretation: docs/accuracy_findings.md.", ""]
-    for scene in ("paper", "fine"):
+    for scene in ("paper", "fine", "fine3"):
         if scene in results:
             L += scene_table(scene, results[scene], saved.get("base_numerics"))
     L += [f"![work-precision]({png_rel})", ""]
@@ -718,6 +727,8 @@ def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
     member. ``scenes``/``only``: restrict to these scenes / case names."""
     for scene, refine, cases, ref in sweep_cases(full):
         if scenes and scene not in scenes:
+            continue
+        if scene == "fine3" and not full and not (scenes and scene in scenes):
             continue
         res = saved["results"].setdefault(scene, dict(reference=ref, overrides={}, runs={}))
         res["reference"] = ref
