@@ -408,21 +408,25 @@ COST_ONLY_MEMBERS = 4
 def sweep_cases(full):
     """``(scene label, refine, [(case name, overrides, members or None)], reference)``.
 
-    The reference is the finest setting that is affordable on both scenes:
-    contact limit w0 dt 0.05 at overlap 0.05 (2x stiffer and 4x the steps of
-    the defaults). ``finest`` (overlap 0.025, 8x the steps) checks on the
-    reference case that the reference itself has converged. The finer scene
-    (2x finer lattice, 4216 elements, ~30x the cost per member) runs the
-    defaults and the settings the reference case singles out."""
-    ref = case(0.05, 0.05)
-    paper = [("ref", ref, None),
-             ("finest", case(0.05, 0.025), None),
+    The contact's softness is a first-order error (it falls about linearly
+    with ``contact_overlap``), so the reference is the stiffest contact
+    affordable: ``finest``, overlap 0.025 at w0 dt 0.05 (4x stiffer and 8x
+    the steps of overlap 0.1 at w0 dt 0.1); ``ref`` (overlap 0.05) shows how
+    far the next-stiffest is from it. The finer scene (2x finer lattice,
+    4216 elements, ~30x the cost per member) runs ``finest`` with half the
+    members."""
+    finest, ref = case(0.05, 0.025), case(0.05, 0.05)
+    paper = [("finest", finest, None),
+             ("ref", ref, None),
              ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
              ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
              ("w0dt0.3-ov0.1", case(0.3, 0.1), None),
              ("w0dt0.1-ov0.05", case(0.1, 0.05), None),
              ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
              ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
+             ("w0dt0.3-ov0.05", case(0.3, 0.05), None),
+             ("w0dt0.2-ov0.025", case(0.2, 0.025), None),
+             ("w0dt0.3-ov0.025", case(0.3, 0.025), None),
              ("w0dt0.1-ov0.2", case(0.1, 0.2), None),
              ("w0dt0.2-ov0.2", case(0.2, 0.2), None),
              ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
@@ -431,11 +435,13 @@ def sweep_cases(full):
              ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
              ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
              ("autostop", case(0.1, 0.1, auto_stop=True), None)]
-    fine = [("ref", ref, None),
+    fine = [("finest", finest, FINE_FINEST_MEMBERS),
+            ("ref", ref, None),
             ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
             ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
             ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
             ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
+            ("w0dt0.3-ov0.05", case(0.3, 0.05), None),
             ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
             ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
             ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
@@ -445,15 +451,16 @@ def sweep_cases(full):
         fine += [("w0dt0.1-ov0.05", case(0.1, 0.05), None),
                  ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
                  ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS)]
-    scenes = [("paper", 1, paper, "ref"), ("fine", 2, fine, "ref")]
+    scenes = [("paper", 1, paper, "finest"), ("fine", 2, fine, "finest")]
     # 3x finer (27,729 elements, in the issue's 5,000-50,000 range; ~15x the
-    # 2x scene's cost per member): the defaults against the reference, a
-    # few members, with --full or --scenes fine3
-    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.1-ov0.1", case(0.1, 0.1), FINE3_MEMBERS)]
+    # 2x scene's cost per member): the defaults against `ref`, a few
+    # members, with --full or --scenes fine3
+    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.05", case(0.2, 0.05), FINE3_MEMBERS)]
     scenes.append(("fine3", 3, fine3, "ref"))
     return scenes
 
 
+FINE_FINEST_MEMBERS = 8
 FINE3_MEMBERS = 4
 
 

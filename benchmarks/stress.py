@@ -80,6 +80,11 @@ def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
     return dict(name=name, group=group, scene=s, params=params, np=np_)
 
 
+# time step / the rule's: up to the contact's limit (w0 dt 0.5 = 2.5x the
+# default 0.2) and beyond it (refused)
+DT_FACTORS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
+
+
 def matrix(quick=False):
     """The cases of ``make stress`` (``quick``: the subset of make test)."""
     if quick:
@@ -87,7 +92,9 @@ def matrix(quick=False):
                 make_case("v20000", "speed", speed=20000.0),
                 make_case("angle85_eta1_tau0", "angle", angle=85.0, eta=1.0, tau=0.0),
                 make_case("flaws0.5_f0.98", "flaws", flaws=0.5, f=0.98),
-                make_case("dt4", "dt", dt_factor=4.0)]
+                # the largest step the contact allows at the default contact
+                # limit (w0 dt 0.2 x 2.5 = 0.5)
+                make_case("dt2.5", "dt", dt_factor=2.5)]
     cases = [make_case("base", "base")]
     for v in (100.0, 500.0, 1000.0, 7000.0, 12000.0, 20000.0):
         cases.append(make_case(f"v{v:g}", "speed", speed=v))
@@ -110,7 +117,7 @@ def matrix(quick=False):
     # stable region: speed x time-step factor, damped and undamped elastic
     for mat, (e, t) in (("damped", (0.2, 20.0)), ("elastic", (1.0, 0.0))):
         for v in (500.0, 3162.0, 20000.0):
-            for k in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0):
+            for k in DT_FACTORS:
                 cases.append(make_case(f"grid_{mat}_v{v:g}_dt{k:g}", f"grid_{mat}",
                                        speed=v, eta=e, tau=t, dt_factor=k))
     # neighbour weakening: bonds broken against f (1 km/s, few breaks at f = 1)

@@ -30,7 +30,7 @@ moving more than ``halt_move_fraction * l0`` in one step, the total energy
 above its initial value by more than ``energy_tolerance`` of it, or NaN
 energy stop the run with a message naming the limit and a stable time step
 (the fastest element's speed ``v`` needs ``dt <= stable_step_length / v``,
-``stable_step_length = min(max_move_fraction l0, contact_w0_dt overlap d_min
+``stable_step_length = min(max_move_fraction l0, halt_move_fraction l0, contact_w0_dt overlap d_min
 / vmax_safety)``). Auto-stop (``auto_stop``): the run ends on the first
 thermo step at which no bond has broken and no energetic contact has been
 seen for ``settle_time``: at every thermo step the contact energy, and the
@@ -214,7 +214,8 @@ def choose_numerics(scene, placed, snap):
                  f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max, "
                  f"1.5 l0_max) + skin = {comm:.6g} m")
     d_min = min(p["d"] for p in pair.values())
-    stable_len = min(nm.max_move_fraction * l0_min,
+    # the step suggested by a stop message must itself pass the move check
+    stable_len = min(nm.max_move_fraction * l0_min, nm.halt_move_fraction * l0_min,
                      nm.contact_w0_dt * nm.contact_overlap * d_min / nm.vmax_safety)
     steps.append(f"checks every {thermo_every} steps: halt if an element moves more than "
                  f"{nm.halt_move_fraction:g} l0 per step, if the total energy rises "

@@ -72,6 +72,34 @@ PairHardcoreInelastic::~PairHardcoreInelastic()
 }
 
 /* ----------------------------------------------------------------------
+   number of atoms to visit for contacts
+------------------------------------------------------------------------- */
+
+int PairHardcoreInelastic::candidate_atoms() const
+{
+  // with the contact list, only atoms that have candidates are visited
+  return contact_skin > 0.0 ? static_cast<int>(contact_atoms.size()) : list->inum;
+}
+
+/* ----------------------------------------------------------------------
+   atom i of visit n (0 .. candidate_atoms() - 1) and its contact candidates
+------------------------------------------------------------------------- */
+
+int PairHardcoreInelastic::candidates(int n, const int *&jlist, int &jnum) const
+{
+  if (contact_skin > 0.0) {
+    const int ii = contact_atoms[n];
+    jlist = contact_j.data() + contact_first[ii];
+    jnum = contact_first[ii + 1] - contact_first[ii];
+    return list->ilist[ii];
+  }
+  const int i = list->ilist[n];
+  jlist = list->firstneigh[i];
+  jnum = list->numneigh[i];
+  return i;
+}
+
+/* ----------------------------------------------------------------------
    contact forces F = m_red (omega^2 delta - 2 zeta omega v_n) along the
    line of centres, delta = d - r the overlap, v_n the normal relative
    velocity (positive when separating)
@@ -90,29 +118,15 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
 
-  const int inum = list->inum;
-  const int *ilist = list->ilist;
-  const int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
   double evdwl = 0.0;
 
   if (contact_skin > 0.0) update_contact_list();
 
-  // with the contact list, only atoms that have candidates are visited
-  const bool use_contacts = contact_skin > 0.0;
-  const int nvisit = use_contacts ? static_cast<int>(contact_atoms.size()) : inum;
+  const int nvisit = candidate_atoms();
   for (int n = 0; n < nvisit; n++) {
-    const int ii = use_contacts ? contact_atoms[n] : n;
-    const int i = ilist[ii];
     const int *jlist;
     int jnum;
-    if (use_contacts) {
-      jlist = contact_j.data() + contact_first[ii];
-      jnum = contact_first[ii + 1] - contact_first[ii];
-    } else {
-      jlist = firstneigh[i];
-      jnum = numneigh[i];
-    }
+    const int i = candidates(n, jlist, jnum);
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const int itype = type[i];
     const double mi = rmass ? rmass[i] : mass[itype];
@@ -173,16 +187,13 @@ void PairHardcoreInelastic::approach_diagnostics()
   const double *rmass = atom->rmass;
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
-  const bool use_contacts = contact_skin > 0.0;
-  const int nvisit = use_contacts ? static_cast<int>(contact_atoms.size()) : list->inum;
   double approaching = 0.0, energy = 0.0, in_contact = 0.0;
 
+  const int nvisit = candidate_atoms();
   for (int n = 0; n < nvisit; n++) {
-    const int ii = use_contacts ? contact_atoms[n] : n;
-    const int i = list->ilist[ii];
-    const int *jlist = use_contacts ? contact_j.data() + contact_first[ii] : list->firstneigh[i];
-    const int jnum =
-        use_contacts ? contact_first[ii + 1] - contact_first[ii] : list->numneigh[i];
+    const int *jlist;
+    int jnum;
+    const int i = candidates(n, jlist, jnum);
     const int itype = type[i];
     const double mi = rmass ? rmass[i] : mass[itype];
     for (int jj = 0; jj < jnum; jj++) {

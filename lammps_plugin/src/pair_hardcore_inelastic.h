@@ -59,6 +59,8 @@ class PairHardcoreInelastic : public Pair {
 
   void allocate();
   void update_contact_list();
+  int candidate_atoms() const;
+  int candidates(int n, const int *&jlist, int &jnum) const;
   void approach_diagnostics();
   void overlap_error(int i, int j, double ratio);
 };
