@@ -61,17 +61,11 @@ TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10
 
 def _numerics_defaults():
     """The project's numerics factors (``[numerics]`` defaults)."""
+    from dataclasses import fields
+    from workflow.scene import NumericsSpec
     names = ("vmax_safety", "contact_overlap", "contact_w0_dt", "skin_over_l0",
              "comm_margin", "steps_per_spring_period")
-    fallback = dict(vmax_safety=1.5, contact_overlap=0.1, contact_w0_dt=0.1,
-                    skin_over_l0=0.2, comm_margin=0.1, steps_per_spring_period=50.0)
-    try:
-        from dataclasses import fields
-        from workflow.scene import NumericsSpec
-        got = {f.name: f.default for f in fields(NumericsSpec) if f.name in names}
-        return {**fallback, **got}
-    except ImportError:
-        return fallback
+    return {f.name: f.default for f in fields(NumericsSpec) if f.name in names}
 
 
 # ---------------------------------------------------------------- scene
