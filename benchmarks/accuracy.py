@@ -533,8 +533,9 @@ def twin_of(name, res):
 
 
 def same_catalogs(name, res):
-    """Members of a cost-only setting whose catalog (fragment sizes, bonds
-    broken) equals the twin's member with the same seed: (equal, compared)."""
+    """A cost-only setting's members against the twin's members of the same
+    seed: (identical catalogs, members compared, twin, largest difference
+    in bonds broken, in n_fragments), or None for other settings."""
     twin = twin_of(name, res)
     if twin is None:
         return None
@@ -542,7 +543,9 @@ def same_catalogs(name, res):
     pairs = [(r, by_member[r["member"]]) for r in res["runs"][name] if r["member"] in by_member]
     equal = sum(sorted(a["sizes"]) == sorted(b["sizes"]) and a["bonds_broken"] == b["bonds_broken"]
                 for a, b in pairs)
-    return equal, len(pairs), twin
+    dbonds = max((abs(a["bonds_broken"] - b["bonds_broken"]) for a, b in pairs), default=0)
+    dfrag = max((abs(a["n_fragments"] - b["n_fragments"]) for a, b in pairs), default=0)
+    return equal, len(pairs), twin, dbonds, dfrag
 
 
 def plot(results, path, base=None):
@@ -619,8 +622,13 @@ def scene_table(scene, res, base=None):
             ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
         same = same_catalogs(name, res)
         if same:
-            cells = [f"catalog of `{same[2]}`: {same[0]} of {same[1]} members identical"] \
-                + ["-"] * (len(OBS) - 1)
+            # the forces are those of the twin, but the lists' order changes
+            # the round-off of force sums, which chaos can amplify: the
+            # members are compared with the twin's, seed by seed
+            eq, n, twin, db, dn = same
+            cells = [f"forces of `{twin}`: {eq} of {n} catalogs identical"
+                     + (f", the others within {db} bonds broken and {dn} fragments"
+                        if eq < n else "")] + ["-"] * (len(OBS) - 1)
             ks = "-"
         eff = effective_w0_dt(ov, res["runs"][name][0]["dt"], c0.get("refine", 1))
         runs = res["runs"][name]
