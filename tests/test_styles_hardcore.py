@@ -29,13 +29,14 @@ def contact_point(rel_pos, rel_vel, d, entering):
     return (rel_pos + s * rel_vel) / d
 
 
-def collide(speed, eta, impact_parameter, omega_dt=0.05, overlap=0.01):
-    """Two elements meet at relative ``speed``; returns the measurements."""
+def collide(speed, eta, impact_parameter, omega_dt=0.05, overlap=0.01, gap=0.05):
+    """Two elements meet at relative ``speed`` from ``gap`` d apart; returns
+    the measurements."""
     lmp = new_lammps()
     omega = speed / (overlap * D)
     dt = omega_dt / omega
     b = impact_parameter * D
-    gap = 0.05 * D
+    gap = gap * D
     xc = np.sqrt(D * D - b * b)
     lmp.commands_string(HEADER + f"""
 region box block -1 1 -1 1 -1 1
@@ -76,19 +77,14 @@ run 0
 @pytest.mark.parametrize("eta", [0.0, 0.2, 0.5, 1.0])
 @pytest.mark.parametrize("impact_parameter", [0.0, 0.5])
 def test_collision_restitution_momentum_tangential(speed, eta, impact_parameter):
+    # one collision: off eta by where in a step the contact begins (the
+    # mean over those places is eta, below)
     result = collide(speed, eta, impact_parameter)
-    assert abs(result["restitution"] - eta) < 0.01
+    assert abs(result["restitution"] - eta) < 0.015
     assert result["momentum_error"] < 1e-12
     # central forces keep the angular momentum of the pair: the tangential
     # relative velocity at separation equals the one at first contact
     assert abs(result["tangential_ratio"] - 1.0) < 1e-9
-
-
-def test_coarse_time_step_restitution_error_is_bounded():
-    # the documented default (omega0 dt = 0.2, overlap 0.1): head-on within 0.03
-    for eta in (0.2, 0.5):
-        result = collide(1.0e3, eta, 0.0, omega_dt=0.2, overlap=0.1)
-        assert abs(result["restitution"] - eta) < 0.03
 
 
 def test_core_stays_hard_at_20_km_s():
@@ -310,3 +306,54 @@ def test_approach_diagnostics_within_contact_range():
     # in contact and closing
     approaching, energy, in_contact = approach_stats(0.99 * D, -10.0)
     assert approaching == 1 and in_contact == 1
+
+
+def verlet_restitution(zeta, omega_dt, entry):
+    """Head-on restitution of two equal elements as velocity Verlet
+    integrates the contact (units omega = 1, speed 1, d = 0): the contact
+    begins ``entry`` (0..1) of a step before the end of a drift."""
+    dt, r, u, a, inside = omega_dt, entry * omega_dt, -1.0, 0.0, False
+    while True:
+        uhalf = u + 0.5 * dt * a
+        r += dt * uhalf
+        a = (-r - 2.0 * zeta * uhalf) if r < 0.0 else 0.0
+        u = uhalf + 0.5 * dt * a
+        inside = inside or r < 0.0
+        if inside and r > 0.0 and u > 0.0:
+            return u
+
+
+def calibrated_zeta(eta, omega_dt, phases=64):
+    """zeta whose mean restitution over ``phases`` entry points is eta."""
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        mean = np.mean([verlet_restitution(mid, omega_dt, (k + 0.5) / phases)
+                        for k in range(phases)])
+        lo, hi = (mid, hi) if mean > eta else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("omega_dt", [0.1, 0.2, 0.4])
+@pytest.mark.parametrize("eta", [0.2, 0.5])
+def test_restitution_calibrated_for_the_time_step(omega_dt, eta):
+    # head on, the contact starting at 16 places within a step: the mean
+    # restitution is eta (zeta calibrated for velocity Verlet at this step;
+    # the continuous-time zeta gives 0.18 for eta = 0.2 at omega dt = 0.2),
+    # and each collision is the one-dimensional Verlet map's
+    speed, overlap, phases = 1.0e3, 0.01, 16
+    omega = speed / (overlap * D)
+    step_travel = speed * omega_dt / omega
+    zeta = calibrated_zeta(eta, omega_dt)
+    measured, expected = [], []
+    for k in range(phases):
+        gap = 0.05 * D + (k + 0.5) / phases * step_travel / 2
+        measured.append(collide(speed, eta, 0.0, omega_dt=omega_dt, overlap=overlap,
+                                gap=gap / D)["restitution"])
+        # the gap left (in steps of travel) at the start of the step in
+        # which the contact begins
+        travel = 2 * gap / step_travel
+        entry = travel - np.floor(travel)
+        expected.append(verlet_restitution(zeta, omega_dt, entry))
+    assert abs(np.mean(measured) - eta) < 0.005
+    np.testing.assert_allclose(measured, expected, atol=1e-6)

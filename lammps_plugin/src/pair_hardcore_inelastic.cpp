@@ -34,11 +34,52 @@ namespace {
 constexpr double PI = 3.14159265358979323846;
 
 // damping ratio of a linear spring-dashpot whose restitution is eta
+// (continuous time)
 double damping_ratio(double restitution)
 {
   if (restitution <= 0.0) return 1.0;    // critical damping: no rebound
   const double lne = log(restitution);
   return -lne / sqrt(PI * PI + lne * lne);
+}
+
+// head-on restitution of the contact as LAMMPS integrates it: velocity
+// Verlet, the dashpot acting on the half-step velocity, in units where
+// omega = 1 (so dt = omega dt); averaged over where in a step the contact
+// begins
+double discrete_restitution(double zeta, double wdt)
+{
+  constexpr int PHASES = 64;    // within 3e-4 of the mean over 256
+  const int maxsteps = static_cast<int>(100.0 / wdt) + 100;
+  double sum = 0.0;
+  for (int k = 0; k < PHASES; k++) {
+    double u = 1.0;                               // d(overlap)/dt, approaching
+    double delta = -(k + 0.5) / PHASES * wdt;    // the contact begins in step 1
+    double a = 0.0;
+    for (int n = 0; n < maxsteps; n++) {
+      const double uhalf = u + 0.5 * wdt * a;
+      delta += wdt * uhalf;
+      a = (delta > 0.0) ? -(delta + 2.0 * zeta * uhalf) : 0.0;
+      u = uhalf + 0.5 * wdt * a;
+      if (n > 0 && delta < 0.0 && u < 0.0) break;    // separated
+    }
+    sum += -u;
+  }
+  return sum / PHASES;
+}
+
+// damping ratio whose discrete restitution at omega dt = wdt is eta: the
+// continuous-time ratio gives 0.18 for eta = 0.2 at omega dt = 0.2
+double calibrated_damping_ratio(double restitution, double wdt)
+{
+  if (restitution <= 0.0 || restitution >= 1.0 || wdt < 1.0e-3)
+    return damping_ratio(restitution);
+  double lo = 0.0, hi = 1.0;    // restitution falls as zeta grows
+  for (int it = 0; it < 40; it++) {
+    const double mid = 0.5 * (lo + hi);
+    if (discrete_restitution(mid, wdt) > restitution) lo = mid;
+    else hi = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 }    // namespace
 
@@ -446,10 +487,11 @@ double PairHardcoreInelastic::init_one(int i, int j)
     d[i][j] = 0.5 * (d[i][i] + d[j][j]);
     eta[i][j] = 0.5 * (eta[i][i] + eta[j][j]);
   }
-  zeta[i][j] = damping_ratio(eta[i][j]);
   omega[i][j] = vmax / (overlap * d[i][j]);
-
   const double wdt = omega[i][j] * update->dt;
+  // for the time step of this run (init_one runs again before every run)
+  zeta[i][j] = calibrated_damping_ratio(eta[i][j], wdt);
+
   if (wdt > OMEGA_DT_STABLE)
     error->all(FLERR,
                "pair_style hardcore/inelastic: timestep " + num(update->dt) +
