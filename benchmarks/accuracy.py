@@ -410,52 +410,51 @@ def sweep_cases(full):
 
     The contact's softness is a first-order error (it falls about linearly
     with ``contact_overlap``), so the reference is the stiffest contact
-    affordable: ``finest``, overlap 0.025 at w0 dt 0.05 (4x stiffer and 8x
-    the steps of overlap 0.1 at w0 dt 0.1); ``ref`` (overlap 0.05) shows how
-    far the next-stiffest is from it. The finer scene (2x finer lattice,
-    4216 elements, ~30x the cost per member) runs ``finest`` with half the
-    members."""
+    affordable: ``finest``, overlap 0.025 at w0 dt 0.05; ``ref`` (overlap
+    0.05 at w0 dt 0.05) shows how far the next-stiffest is from it. Rows
+    around the defaults (w0 dt 0.2 at overlap 0.05) and the previous
+    defaults (0.1 at 0.1); cost-only rows change the neighbour lists of the
+    defaults. The finer scene (2x finer lattice, 4216 elements, ~30x the
+    cost per member) runs ``finest`` with half the members."""
     finest, ref = case(0.05, 0.025), case(0.05, 0.05)
+    default = case(0.2, 0.05)
+
+    def cost_only(**lists):
+        return dict(default, **lists)
+
     paper = [("finest", finest, None),
              ("ref", ref, None),
              ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
              ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
-             ("w0dt0.3-ov0.1", case(0.3, 0.1), None),
              ("w0dt0.1-ov0.05", case(0.1, 0.05), None),
-             ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
-             ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
+             ("w0dt0.2-ov0.05", default, None),
              ("w0dt0.3-ov0.05", case(0.3, 0.05), None),
+             ("w0dt0.1-ov0.025", case(0.1, 0.025), None),
              ("w0dt0.2-ov0.025", case(0.2, 0.025), None),
              ("w0dt0.3-ov0.025", case(0.3, 0.025), None),
-             ("w0dt0.1-ov0.2", case(0.1, 0.2), None),
              ("w0dt0.2-ov0.2", case(0.2, 0.2), None),
-             ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
-             ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS),
-             ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
-             ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
-             ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
-             ("autostop", case(0.1, 0.1, auto_stop=True), None)]
+             ("vmax1.0", case(0.2, 0.05, vmax_safety=1.0), None),
+             ("skin0.5", cost_only(skin_over_l0=0.5), COST_ONLY_MEMBERS),
+             ("skin2.0", cost_only(skin_over_l0=2.0), COST_ONLY_MEMBERS),
+             ("bin", cost_only(neighbor_style="bin"), COST_ONLY_MEMBERS),
+             ("autostop", case(0.2, 0.05, auto_stop=True), None)]
     fine = [("finest", finest, FINE_FINEST_MEMBERS),
             ("ref", ref, None),
             ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
-            ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
-            ("w0dt0.12-ov0.05", case(0.12, 0.05), None),
-            ("w0dt0.2-ov0.05", case(0.2, 0.05), None),
-            ("w0dt0.3-ov0.05", case(0.3, 0.05), None),
-            ("skin1.0", case(0.1, 0.1, skin_over_l0=1.0), COST_ONLY_MEMBERS),
-            ("skin2.0", case(0.1, 0.1, skin_over_l0=2.0), COST_ONLY_MEMBERS),
-            ("bin", case(0.1, 0.1, neighbor_style="bin"), COST_ONLY_MEMBERS),
-            ("bin-skin1.0", case(0.1, 0.1, neighbor_style="bin", skin_over_l0=1.0),
-             COST_ONLY_MEMBERS)]
+            ("w0dt0.2-ov0.05", default, None),
+            ("w0dt0.2-ov0.025", case(0.2, 0.025), None),
+            ("skin0.5", cost_only(skin_over_l0=0.5), COST_ONLY_MEMBERS),
+            ("skin2.0", cost_only(skin_over_l0=2.0), COST_ONLY_MEMBERS),
+            ("nsq", cost_only(neighbor_style="nsq"), COST_ONLY_MEMBERS)]
     if full:
-        fine += [("w0dt0.1-ov0.05", case(0.1, 0.05), None),
-                 ("vmax1.0", case(0.1, 0.1, vmax_safety=1.0), None),
-                 ("skin0.2", case(0.1, 0.1, skin_over_l0=0.2), COST_ONLY_MEMBERS)]
+        fine += [("w0dt0.3-ov0.05", case(0.3, 0.05), None),
+                 ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
+                 ("autostop", case(0.2, 0.05, auto_stop=True), None)]
     scenes = [("paper", 1, paper, "finest"), ("fine", 2, fine, "finest")]
     # 3x finer (27,729 elements, in the issue's 5,000-50,000 range; ~15x the
     # 2x scene's cost per member): the defaults against `ref`, a few
     # members, with --full or --scenes fine3
-    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.05", case(0.2, 0.05), FINE3_MEMBERS)]
+    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.05", default, FINE3_MEMBERS)]
     scenes.append(("fine3", 3, fine3, "ref"))
     return scenes
 
@@ -469,7 +468,8 @@ def default_numerics():
     from workflow.scene import NumericsSpec
     spec = NumericsSpec(duration=1.0)
     return {k: getattr(spec, k) for k in ("contact_w0_dt", "contact_overlap", "vmax_safety",
-                                          "skin_over_l0", "neighbor_style", "auto_stop")}
+                                          "skin_over_l0", "neighbor_style", "nsq_max_atoms",
+                                          "auto_stop")}
 
 
 def is_default(overrides, base=None):
@@ -511,7 +511,7 @@ def fmt(x, se=None, digits=3):
 
 SCENE_STYLE = {"paper": ("o", "C0"), "fine": ("s", "C1"), "fine3": ("D", "C2")}
 SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice", "fine3": "3x finer lattice"}
-COST_ONLY_KEYS = ("skin_over_l0", "neighbor_style")
+COST_ONLY_KEYS = ("skin_over_l0", "neighbor_style", "nsq_max_atoms")
 
 
 def scene_title(scene, res):
@@ -593,11 +593,13 @@ def plot(results, path, base=None):
     plt.close(fig)
 
 
-def effective_w0_dt(overrides, dt, refine):
+def effective_w0_dt(overrides, dt, refine, base=None):
     """w0 dt the run actually used (the rule rounds the run to whole
-    snapshot intervals, which can shorten dt a little)."""
-    w0 = (overrides.get("vmax_safety", 1.5) * 3162.0
-          / (overrides.get("contact_overlap", 0.1) * 0.018 / refine))
+    snapshot intervals, which can shorten dt a little); keys left out had
+    the values of ``base``."""
+    base = base or default_numerics()
+    get = lambda k: overrides.get(k, base[k])
+    w0 = get("vmax_safety") * 3162.0 / (get("contact_overlap") * 0.018 / refine)
     return w0 * dt
 
 
@@ -630,7 +632,7 @@ def scene_table(scene, res, base=None):
                      + (f", the others within {db} bonds broken and {dn} fragments"
                         if eq < n else "")] + ["-"] * (len(OBS) - 1)
             ks = "-"
-        eff = effective_w0_dt(ov, res["runs"][name][0]["dt"], c0.get("refine", 1))
+        eff = effective_w0_dt(ov, res["runs"][name][0]["dt"], c0.get("refine", 1), base)
         runs = res["runs"][name]
         if not all(r.get("t_end", 2e-3) >= 2e-3 * (1 - 1e-9) for r in runs):
             t = np.mean([r["t_end"] for r in runs])

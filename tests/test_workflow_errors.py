@@ -114,7 +114,7 @@ def test_good_direct_material():
 
 
 def test_user_dt_warnings():
-    _, _, _, num, _ = check(edited("numerics.dt", 1.5e-7))   # w0 dt ~ 0.4
+    _, _, _, num, _ = check(edited("numerics.dt", 7.5e-8))   # w0 dt ~ 0.4
     assert any("w0 dt" in w for w in num.warnings)
     _, _, _, num, _ = check(edited("numerics.dt", 1e-8))
     assert num.warnings == [] and num.dt == 1e-8

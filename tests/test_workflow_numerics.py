@@ -19,7 +19,7 @@ def paper():
 def test_reference_time_step(paper):
     scene, (_, _, snap, num, _) = paper
     t_spring = 2 * math.pi * math.sqrt(0.0108 / 3.375e8)
-    w0 = 1.5 * 3162.0 / (0.1 * 0.018)
+    w0 = 1.5 * 3162.0 / (scene.numerics.contact_overlap * 0.018)
     assert num.t_spring_min == pytest.approx(t_spring)
     assert num.w0_max == pytest.approx(w0)
     assert num.dt_limits["spring"] == pytest.approx(t_spring / 50)

@@ -61,19 +61,19 @@ class NumericsSpec:
     duration: float
     dt: float | None = None
     steps_per_spring_period: float = 50.0
-    contact_w0_dt: float = 0.1
+    contact_w0_dt: float = 0.2    # docs/benchmarks.md (accuracy)
     vmax_safety: float = 1.5
-    contact_overlap: float = 0.1
+    contact_overlap: float = 0.05    # docs/benchmarks.md (accuracy)
     max_move_fraction: float = 0.05
-    skin_over_l0: float = 0.5    # chosen by docs/benchmarks.md (accuracy)
+    skin_over_l0: float = 1.0    # docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
-    warn_w0_dt: float = 0.2
+    warn_w0_dt: float = 0.3
     warn_steps_per_period: float = 10.0
     warn_move_fraction: float = 0.1
     seed: int = 12345
     perturbation: float = 0.0
     neighbor_style: str = "auto"
-    nsq_max_atoms: int = 5000
+    nsq_max_atoms: int = 2000    # docs/benchmarks.md (accuracy)
     damping_dt_fraction: float = 0.05
     halt_move_fraction: float = 0.1
     energy_tolerance: float = 0.02

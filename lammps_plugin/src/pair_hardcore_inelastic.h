@@ -32,7 +32,7 @@ class PairHardcoreInelastic : public Pair {
 
   // omega0 * dt above these is an error / a warning
   static constexpr double OMEGA_DT_STABLE = 0.5;
-  static constexpr double OMEGA_DT_ACCURATE = 0.2;
+  static constexpr double OMEGA_DT_ACCURATE = 0.3;
 
  protected:
   double vmax;           // approach speed the core is sized for (velocity units)
