@@ -258,8 +258,11 @@ def block_scene(steps_per_period, nsteps=100_000, eta=1.0):
     dt = t_spring / steps_per_period
     return dict(title="undamped vibrating block", materials=data["materials"],
                 bodies={"block": {"material": "aluminium", "elements": [10, 10, 10]}},
+                # the spring integrator is measured: a contact soft enough
+                # (overlap 0.2 at the workflow's vmax for a body at rest)
+                # that the coarsest step stays inside its stability limit
                 numerics={"duration": nsteps * dt, "dt": dt, "seed": 7,
-                          "perturbation": 1e-3},
+                          "perturbation": 1e-3, "contact_overlap": 0.2},
                 output={"thermo_interval": 200 * dt, "snapshot_interval": nsteps * dt})
 
 
