@@ -261,8 +261,10 @@ def block_scene(steps_per_period, nsteps=100_000, eta=1.0):
                 # the spring integrator is measured: a contact soft enough
                 # (overlap 0.2 at the workflow's vmax for a body at rest)
                 # that the coarsest step stays inside its stability limit
+                # (auto-stop off: a block that breaks nothing would settle)
                 numerics={"duration": nsteps * dt, "dt": dt, "seed": 7,
-                          "perturbation": 1e-3, "contact_overlap": 0.2},
+                          "perturbation": 1e-3, "contact_overlap": 0.2,
+                          "auto_stop": False},
                 output={"thermo_interval": 200 * dt, "snapshot_interval": nsteps * dt})
 
 
@@ -279,6 +281,9 @@ def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 
         gen = generate_run(block_scene(p, nsteps, eta), out)
         res = run_dir_lammps(out)
         th = read_thermo(out / "thermo.txt")
+        if int(th["step"].iloc[-1]) != gen.numerics.nsteps:
+            raise RuntimeError(f"{out}: ended at step {th['step'].iloc[-1]} of "
+                               f"{gen.numerics.nsteps}")
         e = (th["ke_J"] + th["pe_J"]).to_numpy()
         rows.append(dict(steps_per_period=p, eta=eta, dt=gen.numerics.dt,
                          nsteps=gen.numerics.nsteps,
@@ -300,7 +305,7 @@ def bar_scene(steps_per_period, n=120, speed=10.0):
                         "striker": {"material": "aluminium", "elements": [1, 1, 1]}},
                 impact={"projectile": "striker", "target": "bar", "speed": speed,
                         "azimuth_deg": 0.0, "gap": 1.0},
-                numerics={"duration": dur, "seed": 7,
+                numerics={"duration": dur, "seed": 7, "auto_stop": False,
                           "steps_per_spring_period": float(steps_per_period)},
                 output={"thermo_interval": dur / 2000, "snapshot_interval": dur / 2000})
 
