@@ -451,6 +451,7 @@ def sweep_cases(full):
             ("w0dt0.1-ov0.1", case(0.1, 0.1), None),
             ("w0dt0.2-ov0.05", default, None),
             ("w0dt0.2-ov0.025", case(0.2, 0.025), None),
+            ("w0dt0.3-ov0.025", case(0.3, 0.025), None),
             ("skin0.5", cost_only(skin_over_l0=0.5), COST_ONLY_MEMBERS),
             ("skin2.0", cost_only(skin_over_l0=2.0), COST_ONLY_MEMBERS),
             ("nsq", cost_only(neighbor_style="nsq"), COST_ONLY_MEMBERS)]

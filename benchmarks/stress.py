@@ -80,9 +80,19 @@ def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
     return dict(name=name, group=group, scene=s, params=params, np=np_)
 
 
-# time step / the rule's: up to the contact's limit (w0 dt 0.5 = 2.5x the
-# default 0.2) and beyond it (refused)
-DT_FACTORS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
+def _contact_limit_factor():
+    """Time step / the rule's at which the contact reaches the pair style's
+    stability limit (w0 dt 0.5) when the contact sets the rule's step."""
+    from workflow.scene import NumericsSpec
+    return 0.5 / NumericsSpec(duration=1.0).contact_w0_dt
+
+
+# time step / the rule's: up to the contact's limit (just inside it) and
+# beyond it (refused): with the default w0 dt 0.3, 1 to 1.65 run, 2 and 3
+# are refused
+LIMIT_FACTOR = 0.99 * _contact_limit_factor()
+DT_FACTORS = (1.0, round(1 + (LIMIT_FACTOR - 1) / 2, 3), round(LIMIT_FACTOR, 3),
+              round(1.2 * LIMIT_FACTOR, 3), round(1.8 * LIMIT_FACTOR, 3))
 
 
 def matrix(quick=False):
@@ -92,9 +102,8 @@ def matrix(quick=False):
                 make_case("v20000", "speed", speed=20000.0),
                 make_case("angle85_eta1_tau0", "angle", angle=85.0, eta=1.0, tau=0.0),
                 make_case("flaws0.5_f0.98", "flaws", flaws=0.5, f=0.98),
-                # the largest step the contact allows at the default contact
-                # limit (w0 dt 0.2 x 2.5 = 0.5)
-                make_case("dt2.5", "dt", dt_factor=2.5)]
+                # the largest step the contact allows (w0 dt just below 0.5)
+                make_case("dt_limit", "dt", dt_factor=round(LIMIT_FACTOR, 3))]
     cases = [make_case("base", "base")]
     for v in (100.0, 500.0, 1000.0, 7000.0, 12000.0, 20000.0):
         cases.append(make_case(f"v{v:g}", "speed", speed=v))
@@ -275,13 +284,17 @@ def autostop_measurement(workdir, np_=2):
                          settle_time=gen.numerics.settle_time,
                          settle_epair=gen.numerics.settle_epair,
                          catalog={k: summ[k] for k in ("n_fragments", "largest_fraction",
-                                                       "n_by_size")})
+                                                       "n_by_size")},
+                         future_contacts=summ["future_contacts"])
     # other criteria, replayed on the thermo log of the full run
     run = Path(workdir) / "paper_auto_False"
     blk = common.parse_log((run / "log.lammps").read_text())["runs"][0]
     rows = np.array(blk.thermo_rows)
     h = blk.thermo_header
-    t, ep, nb = rows[:, h.index("Time")], rows[:, h.index("c_epair")], rows[:, h.index("v_bonds_broken")]
+    t, nb = rows[:, h.index("Time")], rows[:, h.index("v_bonds_broken")]
+    # the settle criterion's energy: contact energy and approach energy
+    # within contact range, each at most x E_break (the larger of the two)
+    ep = np.maximum(rows[:, h.index("c_epair")], rows[:, h.index("c_epair[2]")])
     breaks = np.loadtxt(run / "breaks.txt", usecols=1, ndmin=1)
     e_break = out[True]["settle_epair"] / 10.0 if out[True]["settle_epair"] else 0.0
     dth = t[1] - t[0]
@@ -310,15 +323,22 @@ def autostop_report(a):
     lines = ["### Auto-stop on the reference case", "",
              "`inputs/paper_test_case.toml` on 2 ranks, with the default auto-stop "
              f"(settle time {on['settle_time']:.3g} s = 4 sound transits of the target, "
-             f"contact energy at most 10 E_break = {on['settle_epair']:.4g} J) and with "
-             "`auto_stop = false`:", "",
-             "| run | end | steps | simulated s | loop time s | n_fragments | largest_fraction | n_by_size |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"contact energy and approach energy within contact range each at most "
+             f"10 E_break = {on['settle_epair']:.4g} J) and with "
+             "`auto_stop = false`. *Future contacts*: pairs of fragments whose bounding "
+             "spheres still meet on straight paths after the last step (`summary.json`; "
+             "an upper bound on the collisions to come):", "",
+             "| run | end | steps | simulated s | loop time s | n_fragments | largest_fraction | "
+             "n_by_size | future contacts | fastest approach m/s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in (("auto-stop", on), ("full 2e-3 s", off)):
         c = r["catalog"]
+        fc = r.get("future_contacts") or {}
+        fast = fc.get("max_approach_speed_m_s")
         lines.append(f"| {name} | {r['end']} | {r['steps']} | {r['t']:.4g} | {r['loop_s']:.2f} | "
                      f"{c['n_fragments']} | {c['largest_fraction']:.6f} | "
-                     f"{json.dumps(c['n_by_size'], separators=(',', ':'))} |")
+                     f"{json.dumps(c['n_by_size'], separators=(',', ':'))} | "
+                     f"{fc.get('pairs', '-')} | {_fmt(fast, '.3g')} |")
     lines += ["", f"Auto-stop ends the run at {on['t']:.3g} s instead of {off['t']:.3g} s: "
               f"**{100 * (1 - on['t'] / off['t']):.0f} % of the simulated time saved** "
               f"({100 * (1 - on['loop_s'] / off['loop_s']):.0f} % of the loop time on this "
@@ -329,8 +349,8 @@ def autostop_report(a):
               f"{100 * a['late_contact_fraction']:.0f} % of the thermo steps (resting and slow "
               f"contacts between fragments, up to {a['late_epair_max']:.3g} J, while no bond "
               "breaks after the time above). Replayed on the thermo log of the full run, "
-              "the stop time of other criteria (settle time; pair energy at most x E_break "
-              f"at every thermo step, E_break = 0.5 k (lbar - l0)^2 = {a['e_break']:.4g} J) "
+              "the stop time of other criteria (settle time; contact and approach energy "
+              f"at most x E_break at every thermo step, E_break = 0.5 k (lbar - l0)^2 = {a['e_break']:.4g} J) "
               "and the bonds that would break after it:", "",
               "| settle time s | x = 0 | x = 1 | x = 10 | x = 100 |", "|---|---|---|---|---|"]
     for settle in sorted({r["settle"] for r in a["replay"]}):
