@@ -420,9 +420,9 @@ def sweep_cases(full):
     with ``contact_overlap``), so the reference is the stiffest contact
     affordable: ``finest``, overlap 0.025 at w0 dt 0.05; ``ref`` (overlap
     0.05 at w0 dt 0.05) shows how far the next-stiffest is from it. Rows
-    around the defaults (w0 dt 0.2 at overlap 0.05) and the previous
-    defaults (0.1 at 0.1); cost-only rows change the neighbour lists of the
-    defaults. The finer scene (2x finer lattice, 4216 elements, ~30x the
+    around the defaults (w0 dt 0.2 at overlap 0.025) and the previous
+    defaults (0.1 at 0.1); cost-only rows change the neighbour lists of
+    w0 dt 0.2 at overlap 0.05. The finer scene (2x finer lattice, 4216 elements, ~30x the
     cost per member) runs ``finest`` with half the members."""
     finest, ref = case(0.05, 0.025), case(0.05, 0.05)
     default = case(0.2, 0.05)
@@ -463,7 +463,7 @@ def sweep_cases(full):
     # 3x finer (27,729 elements, in the issue's 5,000-50,000 range; ~15x the
     # 2x scene's cost per member): the defaults against `ref`, a few
     # members, with --full or --scenes fine3
-    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.05", default, FINE3_MEMBERS)]
+    fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.025", case(0.2, 0.025), FINE3_MEMBERS)]
     scenes.append(("fine3", 3, fine3, "ref"))
     return scenes
 

@@ -114,10 +114,10 @@ def test_good_direct_material():
 
 
 def test_user_dt_warnings():
-    _, _, _, num, _ = check(edited("numerics.dt", 7.5e-8))   # w0 dt ~ 0.4
+    _, _, _, num, _ = check(edited("numerics.dt", 3.75e-8))   # w0 dt ~ 0.4
     assert any("w0 dt" in w for w in num.warnings)
-    _, _, _, num, _ = check(edited("numerics.dt", 1e-8))
-    assert num.warnings == [] and num.dt == 1e-8
+    _, _, _, num, _ = check(edited("numerics.dt", 5e-9))
+    assert num.warnings == [] and num.dt == 5e-9
 
 
 def test_bad_toml(tmp_path):

@@ -63,7 +63,7 @@ class NumericsSpec:
     steps_per_spring_period: float = 50.0
     contact_w0_dt: float = 0.2    # docs/benchmarks.md (accuracy)
     vmax_safety: float = 1.5
-    contact_overlap: float = 0.05    # docs/benchmarks.md (accuracy)
+    contact_overlap: float = 0.025    # docs/benchmarks.md (accuracy)
     max_move_fraction: float = 0.05
     skin_over_l0: float = 1.0    # docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
