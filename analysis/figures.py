@@ -203,6 +203,10 @@ def _summary_text(summary):
         f"wall time           {summary['wall_time_s']:.1f} s" if summary["wall_time_s"] is not None
         else "wall time           n/a",
     ]
+    fc = summary.get("future_contacts")
+    if fc is not None:
+        lines.append(f"future contacts     {fc['pairs']} fragment pairs"
+                     + (f", <= {fc['max_approach_speed_m_s']:.3g} m/s" if fc["pairs"] else ""))
     return "\n".join(lines)
 
 

@@ -460,7 +460,7 @@ def sweep_cases(full):
                  ("w0dt0.2-ov0.1", case(0.2, 0.1), None),
                  ("autostop", case(0.2, 0.05, auto_stop=True), None)]
     scenes = [("paper", 1, paper, "finest"), ("fine", 2, fine, "finest")]
-    # 3x finer (27,729 elements, in the 5,000-50,000 range; ~15x the
+    # 3x finer (14,229 elements, in the 5,000-50,000 range; ~10x the
     # 2x scene's cost per member): the defaults against `ref`, a few
     # members, with --full or --scenes fine3
     fine3 = [("ref", ref, FINE3_MEMBERS), ("w0dt0.2-ov0.025", case(0.2, 0.025), FINE3_MEMBERS)]
@@ -661,8 +661,9 @@ def report(saved, png_rel):
     drift, waves, coll = saved["drift"], saved["waves"], saved["collisions"]
     d = default_numerics()
     L = ["## Run time against error (`make bench-accuracy`)", "",
-         f"{saved.get('command', 'python -m benchmarks.accuracy')}: "
-         f"{saved['total_s'] / 60:.0f} min. " + stamp_line(saved["stamp"]), ""]
+         f"{saved.get('command', 'python -m benchmarks.accuracy')} "
+         f"({saved['total_s'] / 60:.0f} min in all, with the additions below). "
+         + stamp_line(saved["stamp"]), ""]
     if saved.get("added"):
         L += ["Settings added to this sweep afterwards, on the same machine: "
               + "; ".join(saved["added"]) + ".", ""]

@@ -88,8 +88,8 @@ def _contact_limit_factor():
 
 
 # time step / the rule's: up to the contact's limit (just inside it) and
-# beyond it (refused): with the default w0 dt 0.3, 1 to 1.65 run, 2 and 3
-# are refused
+# beyond it (refused): with the default w0 dt 0.2, 1 to 2.475 run, 2.97
+# and 4.455 are refused
 LIMIT_FACTOR = 0.99 * _contact_limit_factor()
 DT_FACTORS = (1.0, round(1 + (LIMIT_FACTOR - 1) / 2, 3), round(LIMIT_FACTOR, 3),
               round(1.2 * LIMIT_FACTOR, 3), round(1.8 * LIMIT_FACTOR, 3))

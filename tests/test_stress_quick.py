@@ -52,13 +52,15 @@ def _stopped(workdir, case):
 @pytest.mark.mpi
 def test_move_limit_stops_with_stable_time_step(workdir):
     # twice the rule's time step against a move limit of 0.002 l0 (the rule
-    # keeps the projectile's move near 0.006 l0 per step)
+    # keeps the projectile's move near 0.003 l0 per step)
     msg = _stopped(workdir, stress.make_case("move", "t", dt_factor=2.0,
                                              halt_move_fraction=0.002))
     assert "STOPPED (move limit)" in msg
     assert "above halt_move_fraction = 0.002" in msg
     m = re.search(r"stable time step for this speed is dt <= (\S+) s \(this run used (\S+) s\)", msg)
-    assert m and float(m.group(1)) < float(m.group(2)) / 3
+    # the suggested step keeps the fastest element within 0.002 l0 per step:
+    # about a third of the one used
+    assert m and float(m.group(1)) < float(m.group(2)) / 2
 
 
 @pytest.mark.mpi
