@@ -280,8 +280,11 @@ void BondHarmonicBreak::remove_from_atom(int i, tagint partner)
 void BondHarmonicBreak::finish_breaks()
 {
   int nlocal_breaks = breaks.size() / RECORD_SIZE;
-  int nall_breaks = 0;
-  MPI_Allreduce(&nlocal_breaks, &nall_breaks, 1, MPI_INT, MPI_SUM, world);
+  // every step: on one rank the reduction is skipped (for small systems
+  // its latency is a few percent of the bond loop)
+  int nall_breaks = nlocal_breaks;
+  if (comm->nprocs > 1)
+    MPI_Allreduce(&nlocal_breaks, &nall_breaks, 1, MPI_INT, MPI_SUM, world);
   if (nall_breaks == 0) return;
 
   nbroken_total += nall_breaks;

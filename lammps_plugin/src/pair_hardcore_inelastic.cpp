@@ -290,8 +290,8 @@ void PairHardcoreInelastic::update_contact_list()
     }
     stale = nfar > 0;
   }
-  int stale_any = 0;
-  MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
+  int stale_any = stale;
+  if (comm->nprocs > 1) MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
   if (!stale_any) return;
 
   const int *type = atom->type;
