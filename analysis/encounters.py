@@ -13,11 +13,12 @@ fragments can touch in the future only if their bounding spheres meet:
     t^* = -\\frac{\\mathbf p \\cdot \\mathbf w}{|\\mathbf w|^2}, \\quad
     d_{min}^2 = |\\mathbf p|^2 - \\frac{(\\mathbf p \\cdot \\mathbf w)^2}{|\\mathbf w|^2},
 
-and the pair is a *future contact* when it approaches
-(:math:`\\mathbf p \\cdot \\mathbf w < 0`) and :math:`d_{min} < R_A + R_B`.
-This is an upper bound on the contacts to come (the spheres are larger than
-the fragments); zero means that no collision, and so no further break, can
-happen. Auto-stop (``inputs/impact.in``) only sees pairs within contact
+and the pair is a *future contact* when its spheres overlap now, or when
+it approaches (:math:`\\mathbf p \\cdot \\mathbf w < 0`) and
+:math:`d_{min} < R_A + R_B`. This is an upper bound on the contacts to come
+(the spheres are larger than the fragments); zero means that no two
+fragments can touch again (a fragment's own stored elastic energy could
+still break a bond). Auto-stop (``inputs/impact.in``) only sees pairs within contact
 range; this check covers every pair of fragments, from the last snapshot.
 """
 
@@ -51,7 +52,7 @@ def bounding_radii(labels, positions, core_radii, com_positions):
     return radii
 
 
-def future_contacts(com_positions, com_velocities, radii, block=512):
+def future_contacts(com_positions, com_velocities, radii, block=None):
     """Pairs of fragments whose bounding spheres will still meet.
 
     Parameters
@@ -59,8 +60,9 @@ def future_contacts(com_positions, com_velocities, radii, block=512):
     com_positions, com_velocities : ndarray, shape (F, 3)
     radii : ndarray, shape (F,)
         Bounding radii.
-    block : int
-        Rows per vectorised block (memory ``~ 8 block F`` doubles).
+    block : int, optional
+        Rows per vectorised block (memory ``~ 14 block F`` doubles); by
+        default about 2e7 doubles per block.
 
     Returns
     -------
@@ -68,12 +70,13 @@ def future_contacts(com_positions, com_velocities, radii, block=512):
         ``pairs`` (count), ``earliest_s`` (the earliest time at which two
         spheres meet, 0 if some already overlap while approaching; None
         without pairs) and ``max_approach_speed_m_s`` (the largest relative
-        speed among them; None without pairs).
+        speed |V_B - V_A| among them; None without pairs).
     """
     X = np.asarray(com_positions, dtype=np.float64)
     V = np.asarray(com_velocities, dtype=np.float64)
     R = np.asarray(radii, dtype=np.float64)
     n = len(X)
+    block = block or max(1, int(2e7 // (14 * max(n, 1))))
     count, earliest, fastest = 0, np.inf, 0.0
     for start in range(0, n, block):
         rows = np.arange(start, min(start + block, n))
@@ -87,13 +90,15 @@ def future_contacts(com_positions, com_velocities, radii, block=512):
         with np.errstate(divide="ignore", invalid="ignore"):
             dmin2 = np.where(closing, pp - pw * pw / np.where(ww > 0, ww, 1.0), np.inf)
         reach = R[rows, None] + R[None, :]
-        hit = closing & (dmin2 < reach * reach)
+        overlapping = upper & (pp <= reach * reach)
+        hit = overlapping | (closing & (dmin2 < reach * reach))
         if not hit.any():
             continue
         count += int(hit.sum())
         # first time the spheres meet: |p + w t| = reach, the smaller root
         a, b, c = ww[hit], pw[hit], pp[hit] - reach[hit] ** 2
-        t = np.where(c <= 0.0, 0.0, (-b - np.sqrt(np.maximum(b * b - a * c, 0.0))) / a)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(c <= 0.0, 0.0, (-b - np.sqrt(np.maximum(b * b - a * c, 0.0))) / a)
         earliest = min(earliest, float(t.min()))
         fastest = max(fastest, float(np.sqrt(a.max())))
     return dict(pairs=count, earliest_s=earliest if count else None,

@@ -695,8 +695,11 @@ def report(saved, png_rel):
     if physics and "paper" in results:
         res = results["paper"]
         L += ["#### Disruption of the reference case: numerics or model?", "",
-              "Physical and geometric settings (defaults' numerics) against the numerical "
-              "ones above:", "",
+              "Physical and geometric settings (at the sweep's base numerics, the defaults "
+              "when it ran: "
+              + ", ".join(f"{k} = {v}" for k, v in (saved.get("base_numerics") or d).items()
+                          if k in ("contact_w0_dt", "contact_overlap"))
+              + ") against the numerical ones above:", "",
               "| setting | largest_fraction | n_fragments | KE ratio | members |",
               "|---|---|---|---|---|"]
         rows = [(n, c) for n, c in res["compare"].items() if not twin_of(n, res)]

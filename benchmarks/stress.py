@@ -294,7 +294,8 @@ def autostop_measurement(workdir, np_=2):
     t, nb = rows[:, h.index("Time")], rows[:, h.index("v_bonds_broken")]
     # the settle criterion's energy: contact energy and approach energy
     # within contact range, each at most x E_break (the larger of the two)
-    ep = np.maximum(rows[:, h.index("c_epair")], rows[:, h.index("c_epair[2]")])
+    epair = rows[:, h.index("c_epair")]
+    ep = np.maximum(epair, rows[:, h.index("c_epair[2]")])
     breaks = np.loadtxt(run / "breaks.txt", usecols=1, ndmin=1)
     e_break = out[True]["settle_epair"] / 10.0 if out[True]["settle_epair"] else 0.0
     dth = t[1] - t[0]
@@ -310,9 +311,10 @@ def autostop_measurement(workdir, np_=2):
             replay.append(dict(settle=settle, x=x, stop=stop,
                                later=int((breaks > stop).sum()) if stop is not None else 0))
     late = t >= 1.2e-3
+    # the contact energy alone: how often fragments still touch late in the run
     return dict(runs=out, replay=replay, last_break=float(breaks.max()) if len(breaks) else 0.0,
-                e_break=e_break, late_contact_fraction=float((ep[late] > 0).mean()),
-                late_epair_max=float(ep[late].max()))
+                e_break=e_break, late_contact_fraction=float((epair[late] > 0).mean()),
+                late_epair_max=float(epair[late].max()))
 
 
 def autostop_report(a):
@@ -344,8 +346,8 @@ def autostop_report(a):
               f"({100 * (1 - on['loop_s'] / off['loop_s']):.0f} % of the loop time on this "
               f"noisy machine); the catalog is {'**identical**' if same else '**DIFFERENT**'}. "
               f"The last bond breaks at {a['last_break']:.3g} s.", "",
-              "The criterion asked for first, no contact at all (pair energy zero), never "
-              f"holds here: between 1.2 and 2 ms the pair energy is non-zero at "
+              "The criterion asked for first, no contact at all (contact energy zero), never "
+              f"holds here: between 1.2 and 2 ms the contact energy is non-zero at "
               f"{100 * a['late_contact_fraction']:.0f} % of the thermo steps (resting and slow "
               f"contacts between fragments, up to {a['late_epair_max']:.3g} J, while no bond "
               "breaks after the time above). Replayed on the thermo log of the full run, "

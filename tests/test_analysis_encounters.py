@@ -33,9 +33,12 @@ def test_closest_approach_against_the_sum_of_radii():
     assert pair([10.0, 1.01, 0], [-1.0, 0, 0])["pairs"] == 0
 
 
-def test_overlapping_spheres_that_still_close_count_from_now():
-    out = pair([0.8, 0, 0], [-1.0, 0, 0])
-    assert out["pairs"] == 1 and out["earliest_s"] == 0.0
+def test_overlapping_spheres_count_from_now_whatever_their_motion():
+    # closing, separating or at rest relative to each other: tumbling
+    # fragments inside each other's spheres can still touch
+    for vb in ([-1.0, 0, 0], [2.0, 0, 0], [1.0, 0, 0]):
+        out = pair([0.8, 0, 0], vb)
+        assert out["pairs"] == 1 and out["earliest_s"] == 0.0, vb
 
 
 def test_each_pair_once_across_blocks():

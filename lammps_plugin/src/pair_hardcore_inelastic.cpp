@@ -212,8 +212,9 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
 }
 
 /* ----------------------------------------------------------------------
-   on energy steps only: pairs within contact range (closer than
-   d + contact_skin; d without a contact list) that approach each other,
+   on energy steps only: pairs of LAMMPS's list within contact range
+   (closer than d + contact_skin; d without a contact list) that approach
+   each other,
    and their summed approach energy 0.5 m_red v_n^2: what auto-stop needs
    to know whether a contact still to come could break bonds. Per rank;
    compute pair sums them over ranks.
@@ -230,11 +231,12 @@ void PairHardcoreInelastic::approach_diagnostics()
   const int newton_pair = force->newton_pair;
   double approaching = 0.0, energy = 0.0, in_contact = 0.0;
 
-  const int nvisit = candidate_atoms();
-  for (int n = 0; n < nvisit; n++) {
-    const int *jlist;
-    int jnum;
-    const int i = candidates(n, jlist, jnum);
+  // LAMMPS's full list, not the contact list: a pair may have closed to
+  // within d + contact_skin since the contact list was built
+  for (int ii = 0; ii < list->inum; ii++) {
+    const int i = list->ilist[ii];
+    const int *jlist = list->firstneigh[i];
+    const int jnum = list->numneigh[i];
     const int itype = type[i];
     const double mi = rmass ? rmass[i] : mass[itype];
     for (int jj = 0; jj < jnum; jj++) {
