@@ -294,6 +294,10 @@ def replace_section(path, name, body):
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(new)
+        # mkstemp makes the file private; keep the mode a plain file gets
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
