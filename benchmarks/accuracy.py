@@ -474,11 +474,10 @@ FINE3_MEMBERS = 4
 
 def default_numerics():
     """The workflow's current defaults of the swept numerics."""
-    from workflow.scene import NumericsSpec
-    spec = NumericsSpec(duration=1.0)
-    return {k: getattr(spec, k) for k in ("contact_w0_dt", "contact_overlap", "vmax_safety",
-                                          "skin_over_l0", "neighbor_style", "nsq_max_atoms",
-                                          "auto_stop")}
+    from workflow.scene import numerics_defaults
+    d = numerics_defaults()
+    return {k: d[k] for k in ("contact_w0_dt", "contact_overlap", "vmax_safety",
+                              "skin_over_l0", "neighbor_style", "nsq_max_atoms", "auto_stop")}
 
 
 def is_default(overrides, base=None):

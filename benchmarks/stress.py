@@ -83,8 +83,8 @@ def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
 def _contact_limit_factor():
     """Time step / the rule's at which the contact reaches the pair style's
     stability limit (w0 dt 0.5) when the contact sets the rule's step."""
-    from workflow.scene import NumericsSpec
-    return 0.5 / NumericsSpec(duration=1.0).contact_w0_dt
+    from workflow.scene import numerics_defaults
+    return 0.5 / numerics_defaults()["contact_w0_dt"]
 
 
 # time step / the rule's: up to the contact's limit (just inside it) and

@@ -61,11 +61,11 @@ TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10
 
 def _numerics_defaults():
     """The project's numerics factors (``[numerics]`` defaults)."""
-    from dataclasses import fields
-    from workflow.scene import NumericsSpec
+    from workflow.scene import numerics_defaults
     names = ("vmax_safety", "contact_overlap", "contact_w0_dt", "skin_over_l0",
              "comm_margin", "steps_per_spring_period")
-    return {f.name: f.default for f in fields(NumericsSpec) if f.name in names}
+    d = numerics_defaults()
+    return {k: d[k] for k in names}
 
 
 # ---------------------------------------------------------------- scene

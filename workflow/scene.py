@@ -5,7 +5,7 @@ Every invalid value raises :class:`~workflow.errors.SceneError` naming the
 key (dotted path, e.g. ``materials.al.eta``), its value and the allowed range,
 before anything is generated or run.
 """
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 import math
 import tomllib
 
@@ -81,6 +81,11 @@ class NumericsSpec:
     settle_time: float | None = None
     settle_transits: float = 4.0
     settle_contact_energy: float = 10.0
+
+
+def numerics_defaults():
+    """The ``[numerics]`` defaults by key (``duration`` has none)."""
+    return {f.name: f.default for f in fields(NumericsSpec) if f.default is not MISSING}
 
 
 @dataclass(frozen=True)
