@@ -22,7 +22,7 @@ def test_generate_writes_run_directory(tmp_path):
                          cwd=REPO, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert "527 elements, 1354 bonds" in res.stdout
-    assert sorted(p.name for p in out.iterdir()) == sorted(
+    assert sorted(p.name for p in out.iterdir() if p.name != ".lock") == sorted(
         ["scene.toml", "derived.json", "derivation.txt", "system.data",
          "settings.in", "impact.in"])
     assert (out / "scene.toml").read_text() == (REPO / "inputs/paper_test_case.toml").read_text()

@@ -74,7 +74,7 @@ CASES = [
     (edited("materials.aluminium.density", 0), r"materials\.aluminium\.density = 0\.0: must be > 0"),
     (edited("bodies.target.size", [0.1, 0.2, 0.3]), r"bodies\.target\.size\[2\] = 0\.3: eq\. \(4\) needs size/elements = l0 = 0\.02 m"),
     (edited("numerics.duration", 0.0), r"numerics\.duration = 0\.0: must be > 0"),
-    (edited("impact.speed", -3162.0), r"impact\.speed = -3162\.0: must be > 0"),
+    (edited("impact.speed", -3162.0), r"impact\.speed = -3162\.0: must be in \(0, 1e\+06\]"),
     # names and types
     (edited("bodies.target.material", "steel"), r"bodies\.target\.material = 'steel': must name"),
     (edited("materials.aluminium.table", "Unobtainium"), r"table = 'Unobtainium': must be one of"),

@@ -66,7 +66,7 @@ def test_settings_file(paper):
               if ln.startswith("variable")}
     assert set(values) == {"dt", "nsteps", "thermo_every", "snapshot_every", "skin",
                            "neighbor_style", "comm_cutoff", "vmax", "overlap", "seed",
-                           "check_every", "l0_min", "halt_move_fraction",
+                           "check_every", "checkpoint_every", "l0_min", "halt_move_fraction",
                            "stable_step_length", "dt_rule", "energy_tolerance",
                            "auto_stop", "settle_samples", "settle_epair"}
     assert float(values["dt"]) == num.dt

@@ -9,6 +9,8 @@ import io
 
 import numpy as np
 
+from .atomic import atomic_write_text
+from .lammps_text import comment, identifier
 from .snapshot import Snapshot
 
 ATOM_STYLE = "bond"
@@ -25,9 +27,15 @@ def _rows(fmt, columns):
     return buf.getvalue()
 
 
-def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
-               type_names=None, margin=0.0):
-    """Write ``snap`` as a LAMMPS data file.
+def write_data(path, snap, **options):
+    """Write ``snap`` as a LAMMPS data file (atomically); ``options`` as
+    for :func:`data_text`."""
+    atomic_write_text(path, data_text(snap, **options))
+
+
+def data_text(snap, title="", bond_coeffs=None, pair_coeffs=None,
+              type_names=None, margin=0.0):
+    """``snap`` as the text of a LAMMPS data file.
 
     ``bond_coeffs`` ({bond type: sequence}) and ``pair_coeffs``
     ({(i, j): sequence}) are written as ``Bond Coeffs`` / ``PairIJ Coeffs``
@@ -44,11 +52,12 @@ def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
     lo = snap.positions.min(axis=0) - margin
     hi = snap.positions.max(axis=0) + margin
     hi = np.where(hi > lo, hi, lo + 1e-9)
-    names = type_names or {}
+    names = {t: identifier(f"atom type {t} name", n) for t, n in (type_names or {}).items()}
     ids = np.arange(1, snap.N + 1)
-    out = [f"LAMMPS data file: {title or 'lattice-spring system'} "
-           "(written by workflow.datafile; Bond Coeffs: k l0 lbar tau f, "
-           "PairIJ Coeffs: d eta)", "",
+    # LAMMPS skips the first line whatever it holds; the title is escaped
+    # all the same so that no reader of the file can take it for more lines
+    out = [f"LAMMPS data file (workflow.datafile; Bond Coeffs: k l0 lbar tau f, "
+           f"PairIJ Coeffs: d eta): {comment(title or 'lattice-spring system')}", "",
            f"{snap.N} atoms", f"{len(snap.bonds)} bonds",
            f"{snap.ntypes} atom types", f"{nbt} bond types", ""]
     out += [f"{lo[i]!r} {hi[i]!r} {a}lo {a}hi" for i, a in enumerate("xyz")]
@@ -70,8 +79,7 @@ def write_data(path, snap, title="", bond_coeffs=None, pair_coeffs=None,
     if len(snap.bonds):
         text += "\nBonds\n\n" + _rows(_FMT["Bonds"], [
             np.arange(1, len(snap.bonds) + 1), snap.bond_types, snap.bonds + 1])
-    with open(path, "w") as fh:
-        fh.write(text)
+    return text
 
 
 _SECTIONS = {"Masses", "Atoms", "Velocities", "Bonds", "Bond Coeffs",

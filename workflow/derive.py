@@ -3,6 +3,8 @@
 Each value carries its derivation as text, saved as ``derivation.txt`` in the
 run directory so that a user can check it by hand.
 """
+import math
+
 from .errors import SceneError, bad
 from .materials import (TABLE, TABLE_SOURCE, PBAR_DEFAULT, Material,
                         breakup_ratio, core_ratio, element_mass,
@@ -120,8 +122,28 @@ def derive_material(spec):
     :class:`~workflow.scene.MaterialSpec`; raises SceneError if the result
     is not a valid lattice (``r0 >= l0/2``, ``lbar <= l0``)."""
     mat = _from_table(spec) if spec.mode == "table" else _direct(spec)
+    _check_finite(spec, mat)
     _check_lattice(spec, mat)
     return mat
+
+
+def _check_finite(spec, mat):
+    """Every derived value a finite number (positive, tau >= 0): extreme but
+    finite inputs (vs = 1e300, l0 = 1e-300) overflow or underflow here."""
+    path = f"materials.{spec.name}"
+    values = dict(m=mat.m, k=mat.k, l0=mat.l0, r0=mat.r0, lbar=mat.lbar, tau=mat.tau,
+                  vs=sound_speed(mat.m, mat.k, mat.l0) if mat.m > 0 else float("nan"))
+    for key, value in values.items():
+        ok = math.isfinite(value) and (value >= 0 if key == "tau" else value > 0)
+        # the lattice's own scale: a km-sized element or an attometre one is a typo
+        if ok and key in ("l0", "r0", "lbar"):
+            ok = 1e-12 <= value <= 1e4
+        if not ok:
+            given = ", ".join(f"{k} = {v!r}" for k, v in spec.values.items()
+                              if isinstance(v, (int, float)) and not isinstance(v, bool))
+            raise SceneError(f"{path}: derived {key} = {value!r} is out of range "
+                             f"(lengths 1e-12 to 1e4 m, everything finite and > 0) "
+                             f"for the values given ({given})")
 
 
 def derive_materials(scene):

@@ -61,7 +61,10 @@ import math
 
 import numpy as np
 
-from .errors import bad
+from scipy.spatial import cKDTree
+
+from .errors import SceneError, bad
+from .limits import DEFAULT_LIMITS
 
 W0_DT_MAX = 0.5   # hardcore/inelastic stops with an error above this
 
@@ -87,6 +90,7 @@ class Numerics:
     pair: dict
     user_dt: bool
     check_every: int = 1
+    checkpoint_every: int = 0
     halt_move_fraction: float = 0.1
     stable_step_length: float = 0.0
     l0_min: float = 0.0
@@ -121,7 +125,30 @@ def contact_pairs(placed):
     return out
 
 
-def choose_numerics(scene, placed, snap):
+def _derived(what, value, cause):
+    """A derived value that must be a positive finite number; else a
+    SceneError naming what it was derived from."""
+    if not (math.isfinite(value) and value > 0):
+        raise SceneError(f"{what} = {value!r} is not a positive finite number: "
+                         f"{cause} are out of range")
+    return value
+
+
+def time_to_reach(scene, placed):
+    """A lower bound of the time before the projectile first touches the
+    target (their closest elements' distance less the contact distance, at
+    the impact speed); None without an impact."""
+    imp = scene.impact
+    if imp is None:
+        return None
+    by_name = {b.name: b for b in placed}
+    proj, targ = by_name[imp.projectile], by_name[imp.target]
+    gap = float(cKDTree(targ.positions).query(proj.positions, k=1)[0].min())
+    gap -= proj.material.r0 + targ.material.r0
+    return max(gap, 0.0) / imp.speed
+
+
+def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     """The :class:`Numerics` of a scene (placed bodies, COM-frame snapshot)."""
     nm, out = scene.numerics, scene.output
     mats = {b.material.name: b.material for b in placed}
@@ -130,6 +157,8 @@ def choose_numerics(scene, placed, snap):
     for n, t in t_spring.items():
         steps.append(f"T_spring({n}) = 2 pi sqrt(m_red/k), m_red = m/2: "
                      f"2 pi sqrt({0.5 * mats[n].m:.6g}/{mats[n].k:.6g}) = {t:.6g} s")
+    for n, t in t_spring.items():
+        _derived(f"T_spring({n})", t, f"the mass and spring constant of materials.{n}")
     t_min = min(t_spring.values())
     speeds = np.linalg.norm(snap.velocities, axis=1)
     v_fast = float(speeds.max()) if snap.N else 0.0
@@ -162,7 +191,8 @@ def choose_numerics(scene, placed, snap):
                  f"{limits['contact']:.6g} s; motion {nm.max_move_fraction:g} l0/"
                  f"v_fast ({v_fast:.6g} m/s) = {limits['motion']:.6g} s; damping "
                  f"{nm.damping_dt_fraction:g} tau_min = {limits['damping']:.6g} s")
-    dt_rule = min(limits.values())
+    dt_rule = _derived("the time step of the rule", min(limits.values()),
+                       "the materials' parameters or [numerics] factors")
     warnings = []
     if nm.dt is not None:
         dt0 = nm.dt
@@ -187,6 +217,15 @@ def choose_numerics(scene, placed, snap):
         steps.append(f"dt = {dt0:g} s given by the user (rule: {dt_rule:.6g} s)")
     else:
         dt0 = dt_rule
+    if nm.duration / dt0 > size_limits.max_steps:
+        raise bad("numerics.duration", nm.duration,
+                  f"needs {nm.duration / dt0:.3g} steps of {dt0:.3g} s; at most "
+                  f"{size_limits.max_steps:,} (raise with --max-steps)")
+    for key, iv, most in (("thermo_interval", out.thermo_interval, size_limits.max_thermo_lines),
+                          ("snapshot_interval", out.snapshot_interval, size_limits.max_snapshots)):
+        if iv is not None and nm.duration / max(iv, dt0) > most:
+            raise bad(f"output.{key}", iv, f"gives {nm.duration / max(iv, dt0):.3g} "
+                      f"outputs in numerics.duration; at most {most:,}")
     thermo_iv = out.thermo_interval or nm.duration / 1000
     thermo_every = max(1, math.floor(thermo_iv / dt0 * (1 + 1e-9)))
     if out.snapshot_interval:
@@ -205,6 +244,18 @@ def choose_numerics(scene, placed, snap):
         steps.append(f"nsteps = {nsteps}, simulated time {duration:.6g} s")
     steps.append(f"thermo every {thermo_every} steps ({thermo_every * dt:.4g} s), "
                  f"snapshots every {snapshot_every} steps ({snapshot_every * dt:.4g} s)")
+    ck_iv = out.checkpoint_interval if out.checkpoint_interval is not None else duration / 10
+    if ck_iv > 0:    # on thermo steps, where a resumed run picks up its outputs
+        checkpoint_every = max(1, round(ck_iv / (dt * thermo_every))) * thermo_every
+        steps.append(f"checkpoints every {checkpoint_every} steps ({checkpoint_every * dt:.4g} s)")
+    else:
+        checkpoint_every = 0
+        steps.append("no checkpoints (output.checkpoint_interval = 0)")
+    reach = time_to_reach(scene, placed)
+    if reach is not None and reach > duration:
+        warnings.append(f"numerics.duration = {duration:.4g} s: the projectile cannot "
+                        f"reach the target in that time (it needs at least {reach:.4g} s "
+                        f"at impact.speed = {scene.impact.speed:g} m/s)")
     skin = max(nm.skin_over_l0 * l0_min, 4 * vmax * dt)
     lbar_max = max(m.lbar for m in mats.values())
     d_max = max(p["d"] for p in pair.values())
@@ -250,7 +301,7 @@ def choose_numerics(scene, placed, snap):
                     overlap=nm.contact_overlap, v_ref=v_ref, v_fast=v_fast,
                     w0_max=w0, t_spring_min=t_min, dt_rule=dt_rule,
                     dt_limits=limits, pair=pair, user_dt=nm.dt is not None,
-                    check_every=thermo_every,
+                    check_every=thermo_every, checkpoint_every=checkpoint_every,
                     halt_move_fraction=nm.halt_move_fraction,
                     stable_step_length=stable_len, l0_min=l0_min,
                     energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,

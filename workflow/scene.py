@@ -10,6 +10,8 @@ import math
 import tomllib
 
 from .errors import SceneError, bad
+from .lammps_text import identifier, title
+from .limits import DEFAULT_LIMITS
 from .materials import TABLE
 
 _REQUIRED = object()
@@ -92,6 +94,7 @@ def numerics_defaults():
 class OutputSpec:
     thermo_interval: float | None = None
     snapshot_interval: float | None = None
+    checkpoint_interval: float | None = None    # default: a tenth of the duration
 
 
 @dataclass(frozen=True)
@@ -167,6 +170,18 @@ def vector3(key, v):
     return tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(v))
 
 
+def bounded3(limit, unit):
+    """A list of 3 numbers each within +-limit: positions and velocities of
+    an impact scene, far from where sums of squares overflow."""
+    def check(key, v):
+        out = vector3(key, v)
+        for i, x in enumerate(out):
+            if abs(x) > limit:
+                raise bad(f"{key}[{i}]", x, f"must be in [-{limit:g}, {limit:g}] {unit}")
+        return out
+    return check
+
+
 def positive3(key, v):
     out = vector3(key, v)
     for i, x in enumerate(out):
@@ -190,10 +205,13 @@ def boolean(key, v):
     return v
 
 
-def seed_int(key, v):
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise bad(key, v, "must be an integer >= 0")
-    return v
+def interval_int(lo, hi):
+    """A check for an integer in [lo, hi]."""
+    def check(key, v):
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise bad(key, v, f"must be an integer in [{lo}, {hi}]")
+        return v
+    return check
 
 
 def _table(key, v):
@@ -223,6 +241,10 @@ def _parse(path, raw, schema):
 
 
 # ---------------------------------------------------------------- schemas
+# Bounds of the geometry: a km-scale scene at up to 1000 km/s stays many
+# orders of magnitude inside double precision in every derived quantity.
+MAX_DISTANCE = 1.0e6    # m
+MAX_SPEED = 1.0e6       # m/s
 _TABLE_MATERIAL = {
     "table": (one_of(*TABLE), _REQUIRED),
     "density": (positive, _REQUIRED),
@@ -253,9 +275,9 @@ _DIRECT_MATERIAL = {
 _BODY = {
     "material": (string, _REQUIRED),
     "elements": (counts3, _REQUIRED),
-    "center": (vector3, None),
-    "orientation": (vector3, None),
-    "velocity": (vector3, None),
+    "center": (bounded3(MAX_DISTANCE, "m"), None),
+    "orientation": (bounded3(360.0, "deg"), None),
+    "velocity": (bounded3(MAX_SPEED, "m/s"), None),
     "flaws": (interval(0, 1, hi_open=True), None),
     "size": (positive3, None),
 }
@@ -264,7 +286,7 @@ _BODY = {
 _IMPACT = {
     "projectile": (string, _REQUIRED),
     "target": (string, _REQUIRED),
-    "speed": (positive, _REQUIRED),
+    "speed": (interval(0, MAX_SPEED, lo_open=True), _REQUIRED),
     "azimuth_deg": (interval(-180, 180), None),
     "elevation_deg": (interval(-90, 90), None),
     "placement": (one_of("line_of_flight", "given"), None),
@@ -284,10 +306,10 @@ _NUMERICS = {
     "warn_w0_dt": (interval(0, 0.5, lo_open=True), None),
     "warn_steps_per_period": (positive, None),
     "warn_move_fraction": (interval(0, 1, lo_open=True), None),
-    "seed": (seed_int, None),
+    "seed": (interval_int(0, 2**31 - 1), None),
     "perturbation": (interval(0, 0.01), None),
     "neighbor_style": (one_of("auto", "bin", "nsq"), None),
-    "nsq_max_atoms": (seed_int, None),
+    "nsq_max_atoms": (interval_int(0, 10**9), None),
     "damping_dt_fraction": (interval(0, 1, lo_open=True), None),
     "halt_move_fraction": (interval(0, 1, lo_open=True), None),
     "energy_tolerance": (interval(0, 10, lo_open=True), None),
@@ -299,9 +321,10 @@ _NUMERICS = {
 _OUTPUT = {
     "thermo_interval": (positive, None),
     "snapshot_interval": (positive, None),
+    "checkpoint_interval": (nonneg, None),
 }
 _TOP = {
-    "title": (string, ""),
+    "title": (title, ""),
     "materials": (_table, _REQUIRED),
     "bodies": (_table, _REQUIRED),
     "impact": (_table, None),
@@ -313,6 +336,7 @@ _TOP = {
 # ---------------------------------------------------------------- parsing
 def _material(name, raw):
     path = f"materials.{name}"
+    identifier(f"materials: name {name!r} ({path})", name)
     raw = _table(path, raw)
     if "table" in raw:
         v = _parse(path, raw, _TABLE_MATERIAL)
@@ -326,6 +350,7 @@ def _material(name, raw):
 
 def _body(name, raw, materials):
     path = f"bodies.{name}"
+    identifier(f"bodies: name {name!r} ({path})", name)
     v = _parse(path, raw, _BODY)
     if v["material"] not in materials:
         raise bad(f"{path}.material", v["material"],
@@ -335,7 +360,22 @@ def _body(name, raw, materials):
     return BodySpec(name=name, given=given, **v)
 
 
-def parse_scene(data, source=""):
+def _check_size(bodies, limits):
+    """The element count, before any array is allocated."""
+    total = 0
+    for b in bodies.values():
+        n = b.elements[0] * b.elements[1] * b.elements[2]
+        if n > limits.max_elements:
+            raise bad(f"bodies.{b.name}.elements", list(b.elements),
+                      f"{n:,} elements; at most {limits.max_elements:,} "
+                      "(raise with --max-elements)")
+        total += n
+    if total > limits.max_elements:
+        raise SceneError(f"bodies: {total:,} elements in all; at most "
+                         f"{limits.max_elements:,} (raise with --max-elements)")
+
+
+def parse_scene(data, source="", limits=DEFAULT_LIMITS):
     """Validate a scene given as a dict (as returned by ``tomllib``)."""
     top = _parse("", data, _TOP)
     if not top["materials"]:
@@ -344,6 +384,7 @@ def parse_scene(data, source=""):
     if not top["bodies"]:
         raise SceneError("bodies: at least one body is required")
     bodies = {n: _body(n, r, materials) for n, r in top["bodies"].items()}
+    _check_size(bodies, limits)
     impact = None
     if "impact" in top:
         iv = _parse("impact", top["impact"], _IMPACT)
@@ -377,15 +418,25 @@ def parse_scene(data, source=""):
                  source=source)
 
 
-def load_scene(path):
-    """Read and validate the scene file at ``path``."""
+def load_scene(path, limits=DEFAULT_LIMITS):
+    """Read and validate the scene file at ``path`` (UTF-8 TOML)."""
     try:
         with open(path, "rb") as fh:
-            text = fh.read().decode()
+            raw = fh.read(limits.max_scene_bytes + 1)
     except OSError as exc:
-        raise SceneError(f"scene file {path}: {exc.strerror}") from None
+        raise SceneError(f"scene file {path}: {exc.strerror or exc}") from None
+    if len(raw) > limits.max_scene_bytes:
+        raise SceneError(f"scene file {path}: larger than {limits.max_scene_bytes:,} "
+                         "bytes; a scene is a few hundred")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"scene file {path}: not UTF-8 text (byte {exc.start}: "
+                         f"{raw[exc.start:exc.start + 1]!r})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"scene file {path}: not valid TOML: {exc}") from None
-    return parse_scene(data, source=text)
+    except RecursionError:
+        raise SceneError(f"scene file {path}: not valid TOML: nested too deeply") from None
+    return parse_scene(data, source=text, limits=limits)

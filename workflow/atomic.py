@@ -1,0 +1,50 @@
+"""Atomic file output: the one writer of every file the project rewrites.
+
+A file is written to a temporary name in its own directory, flushed to disk
+and renamed over the target, so that a reader (or a run killed midway) sees
+either the old file or the new one, never half of either. A full disk or a
+read-only directory raises :class:`OSError` before the target is touched.
+"""
+import json
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json",
+           "set_default_mode"]
+
+
+def set_default_mode(path):
+    """Give ``path`` the mode a newly created file gets (0666 minus the
+    umask); :func:`tempfile.mkstemp` creates files readable by the owner only."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
+def atomic_write_bytes(path, data: bytes):
+    """Write ``data`` to ``path`` through a temporary file in the same
+    directory, ``fsync`` and :func:`os.replace`."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        set_default_mode(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path, text: str):
+    """Text version of :func:`atomic_write_bytes` (UTF-8, ``\\n`` line ends)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path, obj):
+    """``obj`` as indented JSON (no NaN: JSON has none)."""
+    atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
