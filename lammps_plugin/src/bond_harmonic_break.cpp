@@ -384,6 +384,7 @@ void BondHarmonicBreak::allocate()
 
 void BondHarmonicBreak::settings(int narg, char **arg)
 {
+  check_not_hybrid();
   std::string path = record_path;
   bool append = false;
   int iarg = 0;
@@ -450,11 +451,20 @@ void BondHarmonicBreak::coeff(int narg, char **arg)
   int ilo, ihi;
   utils::bounds(FLERR, arg[0], 1, atom->nbondtypes, ilo, ihi, error);
 
-  const double k_one = utils::numeric(FLERR, arg[1], false, lmp);
-  const double r0_one = utils::numeric(FLERR, arg[2], false, lmp);
-  const double rbreak_one = utils::numeric(FLERR, arg[3], false, lmp);
-  const double tau_one = utils::numeric(FLERR, arg[4], false, lmp);
-  const double weaken_one = utils::numeric(FLERR, arg[5], false, lmp);
+  // utils::numeric refuses "nan" and "inf" but reads 1e400 as inf
+  const char *const names[5] = {"k", "l0", "lbar", "tau", "f"};
+  double values[5];
+  for (int m = 0; m < 5; m++) {
+    values[m] = utils::numeric(FLERR, arg[m + 1], false, lmp);
+    if (!std::isfinite(values[m]))
+      error->all(FLERR, std::string("bond_coeff harmonic/break: ") + names[m] + " = " + arg[m + 1] +
+                     " is not a finite number");
+  }
+  const double k_one = values[0];
+  const double r0_one = values[1];
+  const double rbreak_one = values[2];
+  const double tau_one = values[3];
+  const double weaken_one = values[4];
 
   if (!(k_one > 0.0))
     error->all(FLERR, "bond_coeff harmonic/break: k = " + num(k_one) + " must be > 0");
@@ -487,11 +497,66 @@ void BondHarmonicBreak::coeff(int narg, char **arg)
 }
 
 /* ----------------------------------------------------------------------
+   Bond::init() would only say "All bond coeffs are not set": name the
+   types, and the usual cause
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::init()
+{
+  const std::string missing = unset_types();
+  if (!missing.empty())
+    error->all(FLERR,
+               "bond_style harmonic/break: no coefficients for bond type(s) " + missing + " of " +
+                   std::to_string(atom->nbondtypes) +
+                   ": give bond_coeff (or a Bond Coeffs section in the data file) after the last "
+                   "bond_style command, which discards earlier coefficients");
+  Bond::init();
+}
+
+/* ----------------------------------------------------------------------
+   unset bond types as "2 3 ...", empty when all are set
+------------------------------------------------------------------------- */
+
+std::string BondHarmonicBreak::unset_types() const
+{
+  std::string list;
+  int nunset = 0;
+  for (int i = 1; i <= atom->nbondtypes; i++) {
+    if (allocated && setflag[i]) continue;
+    if (++nunset <= 10) list += (list.empty() ? "" : " ") + std::to_string(i);
+    else if (nunset == 11) list += " ...";
+  }
+  return list;
+}
+
+/* ----------------------------------------------------------------------
+   as a sub-style of bond_style hybrid, force->bond is the hybrid style:
+   f_HARMONIC_BREAK, the ghost cut-off check and the restart data (hybrid
+   keeps no coefficients, broken count or record path) would not reach
+   this instance
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::check_not_hybrid()
+{
+  if (force->bond != this)
+    error->all(FLERR,
+               std::string("bond_style harmonic/break cannot be a sub-style of bond_style hybrid "
+                           "(its break count f_HARMONIC_BREAK, record and restart data need it to "
+                           "be the only bond style): use it alone, for all bond types"));
+}
+
+/* ----------------------------------------------------------------------
    derived per-type values, the internal fixes, and checks of the set-up
 ------------------------------------------------------------------------- */
 
 void BondHarmonicBreak::init_style()
 {
+  check_not_hybrid();    // also after read_restart, which skips settings()
+  // breaks are bookkept once per call: rRESPA would call the style several
+  // times per step, and weakening would lag the inner steps
+  if (utils::strmatch(update->integrate_style, "^respa"))
+    error->all(FLERR, std::string("bond_style harmonic/break does not support run_style respa"));
+
   damping_any = weakening_any = 0;
   for (int i = 1; i <= atom->nbondtypes; i++) {
     damp_rate[i] = tau[i] > 0.0 ? 2.0 / tau[i] : 0.0;
@@ -536,20 +601,35 @@ void BondHarmonicBreak::init_style()
 
 void BondHarmonicBreak::find_count_vectors()
 {
+  const std::string definition = std::string(COUNT_FIX_ID) + " all property/atom i_" +
+      COUNT_NAME + " i_" + FRESH_NAME + " ghost yes";
   int flag = -1, cols = -1, flag2 = -1, cols2 = -1;
   count_index = atom->find_custom(COUNT_NAME, flag, cols);
   fresh_index = atom->find_custom(FRESH_NAME, flag2, cols2);
+  int ifix = modify->find_fix(COUNT_FIX_ID);
   if (count_index < 0 && fresh_index < 0) {
-    modify->add_fix(std::string(COUNT_FIX_ID) + " all property/atom i_" + COUNT_NAME + " i_" +
-                    FRESH_NAME + " ghost yes");
+    // add_fix would replace a property/atom fix of this ID without a word,
+    // and refuse one of another style with a message naming neither
+    if (ifix >= 0)
+      error->all(FLERR,
+                 std::string("Fix ID ") + COUNT_FIX_ID +
+                     " is reserved for the per-atom counts of bond_style harmonic/break ('fix " +
+                     definition + "'); the fix of style " + modify->fix[ifix]->style +
+                     " with this ID does not define them: give it another ID");
+    modify->add_fix(definition);
     count_index = atom->find_custom(COUNT_NAME, flag, cols);
     fresh_index = atom->find_custom(FRESH_NAME, flag2, cols2);
+    ifix = modify->find_fix(COUNT_FIX_ID);
   }
   if (count_index < 0 || fresh_index < 0 || flag != 0 || cols != 0 || flag2 != 0 || cols2 != 0)
     error->all(FLERR,
-               std::string("bond_style harmonic/break with f < 1 keeps per-atom counts in "
-                           "'fix ") + COUNT_FIX_ID + " all property/atom i_" + COUNT_NAME +
-                   " i_" + FRESH_NAME + " ghost yes'; an existing definition differs");
+               "bond_style harmonic/break with f < 1 keeps per-atom counts in 'fix " + definition +
+                   "'; an existing definition differs");
+  // without ghost values the counts of new ghosts would be stale after a
+  // neighbour list build
+  if (ifix >= 0 && modify->fix[ifix]->comm_border == 0)
+    error->all(FLERR, std::string("bond_style harmonic/break: fix ") + COUNT_FIX_ID +
+                          " needs the keyword 'ghost yes': 'fix " + definition + "'");
 }
 
 /* ----------------------------------------------------------------------
@@ -567,7 +647,10 @@ void BondHarmonicBreak::ensure_state_fix()
   }
   fix_state = dynamic_cast<FixHarmonicBreak *>(modify->fix[ifix]);
   if (!fix_state)
-    error->all(FLERR, std::string("Fix ID ") + STATE_FIX_ID + " is reserved for harmonic/break");
+    error->all(FLERR, std::string("Fix ID ") + STATE_FIX_ID +
+                          " is reserved for the internal fix of bond_style harmonic/break; the "
+                          "fix of style " + modify->fix[ifix]->style +
+                          " with this ID needs another ID");
 }
 
 /* ---------------------------------------------------------------------- */
@@ -575,15 +658,34 @@ void BondHarmonicBreak::ensure_state_fix()
 double BondHarmonicBreak::max_breakup_length() const
 {
   double longest = 0.0;
-  for (int i = 1; i <= atom->nbondtypes; i++) longest = std::max(longest, rbreak[i]);
+  for (int i = 1; i <= atom->nbondtypes; i++)
+    if (allocated && setflag[i]) longest = std::max(longest, rbreak[i]);
   return longest;
 }
 
-/* ---------------------------------------------------------------------- */
+/* ----------------------------------------------------------------------
+   pair styles ask for it in their init_style(), which LAMMPS calls before
+   Bond::init() checks the coefficients; init() stops the run then
+------------------------------------------------------------------------- */
 
 double BondHarmonicBreak::equilibrium_distance(int i)
 {
+  if (!allocated || !setflag[i]) return 0.0;
   return r0[i];
+}
+
+/* ----------------------------------------------------------------------
+   write_data and write_restart with 'noinit' skip init(); they call this
+   style on rank 0 only, hence error->one
+------------------------------------------------------------------------- */
+
+void BondHarmonicBreak::check_written_coeffs(const char *command)
+{
+  const std::string missing = unset_types();
+  if (!missing.empty())
+    error->one(FLERR, std::string("bond_style harmonic/break: ") + command +
+                          " needs coefficients for every bond type; bond type(s) " + missing +
+                          " have none");
 }
 
 /* ----------------------------------------------------------------------
@@ -592,6 +694,7 @@ double BondHarmonicBreak::equilibrium_distance(int i)
 
 void BondHarmonicBreak::write_restart(FILE *fp)
 {
+  check_written_coeffs("write_restart");
   const int n = atom->nbondtypes;
   fwrite(&k[1], sizeof(double), n, fp);
   fwrite(&r0[1], sizeof(double), n, fp);
@@ -648,6 +751,7 @@ void BondHarmonicBreak::read_restart(FILE *fp)
 
 void BondHarmonicBreak::write_data(FILE *fp)
 {
+  check_written_coeffs("write_data");
   for (int i = 1; i <= atom->nbondtypes; i++)
     fprintf(fp, "%d %.15g %.15g %.15g %.15g %.15g\n", i, k[i], r0[i], rbreak[i], tau[i],
             weaken[i]);

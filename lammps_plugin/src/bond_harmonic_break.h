@@ -25,6 +25,7 @@ class BondHarmonicBreak : public Bond {
   void compute(int, int) override;
   void settings(int, char **) override;
   void coeff(int, char **) override;
+  void init() override;
   void init_style() override;
   double equilibrium_distance(int) override;
   void write_restart(FILE *) override;
@@ -81,6 +82,9 @@ class BondHarmonicBreak : public Bond {
   void open_record();
   void ensure_state_fix();
   void find_count_vectors();
+  void check_not_hybrid();
+  std::string unset_types() const;
+  void check_written_coeffs(const char *command);
 };
 
 }    // namespace LAMMPS_NS

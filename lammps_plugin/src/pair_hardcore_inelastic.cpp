@@ -377,6 +377,10 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
       error->all(FLERR, std::string("pair_style hardcore/inelastic: ") + arg[iarg] +
                      " needs a value");
     const double value = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+    // utils::numeric refuses "nan" and "inf" but reads 1e400 as inf
+    if (!std::isfinite(value))
+      error->all(FLERR, std::string("pair_style hardcore/inelastic: ") + arg[iarg] + " = " +
+                     arg[iarg + 1] + " is not a finite number");
     if (strcmp(arg[iarg], "vmax") == 0) vmax = value;
     else if (strcmp(arg[iarg], "overlap") == 0) overlap = value;
     else if (strcmp(arg[iarg], "maxoverlap") == 0) maxoverlap = value;
@@ -422,6 +426,9 @@ void PairHardcoreInelastic::coeff(int narg, char **arg)
 
   const double d_one = utils::numeric(FLERR, arg[2], false, lmp);
   const double eta_one = utils::numeric(FLERR, arg[3], false, lmp);
+  if (!std::isfinite(d_one))
+    error->all(FLERR, std::string("pair_coeff hardcore/inelastic: d = ") + arg[2] +
+                          " is not a finite number");
   if (!(d_one > 0.0))
     error->all(FLERR, "pair_coeff hardcore/inelastic: d = " + num(d_one) + " must be > 0");
   if (!(eta_one >= 0.0 && eta_one <= 1.0))
@@ -463,7 +470,7 @@ void PairHardcoreInelastic::init_style()
   contact_skin = 0.0;
   if (contact_skin_user >= 0.0) {
     contact_skin = contact_skin_user;
-  } else if (force->bond && atom->nbondtypes > 0) {
+  } else if (bond_rest_lengths_known()) {
     double dmax = 0.0;
     for (int i = 1; i <= atom->ntypes; i++)
       for (int j = i; j <= atom->ntypes; j++)
@@ -478,6 +485,22 @@ void PairHardcoreInelastic::init_style()
   }
   if (contact_skin >= neighbor->skin) contact_skin = 0.0;    // LAMMPS's list is as tight
   contact_ncalls = -1;
+}
+
+/* ----------------------------------------------------------------------
+   whether the bond style can be asked for rest lengths now: LAMMPS calls
+   this init_style() before Bond::init() checks the bond coefficients, and
+   a bond style without them has no arrays to read (Bond::init() then
+   stops the run)
+------------------------------------------------------------------------- */
+
+bool PairHardcoreInelastic::bond_rest_lengths_known() const
+{
+  const Bond *bond = force->bond;
+  if (!bond || atom->nbondtypes <= 0 || !bond->allocated || !bond->setflag) return false;
+  for (int b = 1; b <= atom->nbondtypes; b++)
+    if (!bond->setflag[b]) return false;
+  return true;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -521,10 +544,12 @@ double PairHardcoreInelastic::init_one(int i, int j)
 void PairHardcoreInelastic::write_restart(FILE *fp)
 {
   write_restart_settings(fp);
+  // write_restart noinit may come before any pair_coeff: all pairs unset
+  const int unset = 0;
   for (int i = 1; i <= atom->ntypes; i++)
     for (int j = i; j <= atom->ntypes; j++) {
-      fwrite(&setflag[i][j], sizeof(int), 1, fp);
-      if (setflag[i][j]) {
+      fwrite(allocated ? &setflag[i][j] : &unset, sizeof(int), 1, fp);
+      if (allocated && setflag[i][j]) {
         fwrite(&d[i][j], sizeof(double), 1, fp);
         fwrite(&eta[i][j], sizeof(double), 1, fp);
       }
@@ -583,16 +608,39 @@ void PairHardcoreInelastic::read_restart_settings(FILE *fp)
 
 void PairHardcoreInelastic::write_data(FILE *fp)
 {
+  check_written_coeffs();
   for (int i = 1; i <= atom->ntypes; i++) fprintf(fp, "%d %.15g %.15g\n", i, d[i][i], eta[i][i]);
 }
 
-/* ---------------------------------------------------------------------- */
+/* ----------------------------------------------------------------------
+   pairs not set are mixed here as in init_one(): with 'noinit' that has
+   not run
+------------------------------------------------------------------------- */
 
 void PairHardcoreInelastic::write_data_all(FILE *fp)
 {
+  check_written_coeffs();
   for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++)
-      fprintf(fp, "%d %d %.15g %.15g\n", i, j, d[i][j], eta[i][j]);
+    for (int j = i; j <= atom->ntypes; j++) {
+      const bool set = setflag[i][j];
+      fprintf(fp, "%d %d %.15g %.15g\n", i, j, set ? d[i][j] : 0.5 * (d[i][i] + d[j][j]),
+              set ? eta[i][j] : 0.5 * (eta[i][i] + eta[j][j]));
+    }
+}
+
+/* ----------------------------------------------------------------------
+   write_data noinit skips Pair::init(), which checks the I,I coefficients;
+   it calls this style on rank 0 only, hence error->one
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::check_written_coeffs()
+{
+  std::string missing;
+  for (int i = 1; i <= atom->ntypes; i++)
+    if (!allocated || !setflag[i][i]) missing += " " + std::to_string(i);
+  if (!missing.empty())
+    error->one(FLERR, "pair_style hardcore/inelastic: write_data needs pair_coeff I I for every "
+                      "atom type; none for type(s)" + missing);
 }
 
 /* ----------------------------------------------------------------------

@@ -63,6 +63,8 @@ class PairHardcoreInelastic : public Pair {
   int candidates(int n, const int *&jlist, int &jnum) const;
   void approach_diagnostics();
   void overlap_error(int i, int j, double ratio);
+  bool bond_rest_lengths_known() const;
+  void check_written_coeffs();
 };
 
 }    // namespace LAMMPS_NS
