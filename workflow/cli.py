@@ -184,6 +184,7 @@ def main(argv=None):
         if debug:
             raise
         status, text = _classify(exc)
+        text = " ".join(text.split("\n"))     # one line, whatever the message holds
         print(f"error: {text}", file=sys.stderr)
         return int(status)
 

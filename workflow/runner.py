@@ -29,6 +29,9 @@ from .rundir import REPO
 from .runstate import RUN_JSON, RunLock, read_state, write_state
 
 STOP_FILE = "STOP"
+#: Space kept free for the last word: deleted if run.json cannot be written.
+RESERVE_FILE = ".reserve"
+RESERVE_BYTES = 256 * 1024
 #: Seconds a stop request may take before the process group is ended.
 STOP_GRACE_S = 60.0
 _CHECKPOINT = re.compile(r"checkpoint\.(\d+)\.restart(\.part)?$")
@@ -49,11 +52,20 @@ def find_driver():
 
 
 def find_mpirun():
-    """Path of ``mpirun``, checked before anything is written."""
+    """Path of a working ``mpirun``, checked before anything is written."""
     path = shutil.which("mpirun")
     if path is None:
         raise EnvironmentProblem("mpirun not found on PATH: install OpenMPI "
                                  "(`make deps` does) or put it on PATH")
+    try:
+        proc = subprocess.run([path, "--version"], capture_output=True, text=True,
+                              timeout=60, env=mpi_env(), errors="replace")
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise EnvironmentProblem(f"{path} does not start: {exc}") from None
+    if proc.returncode != 0:
+        last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise EnvironmentProblem(f"{path} --version failed (exit status "
+                                 f"{proc.returncode}): {last[0]}")
     return path
 
 
@@ -362,6 +374,17 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     info.setdefault("started", seg["started"])
     info.pop("error", None), info.pop("limit", None), info.pop("signal", None)
     write_state(run_dir, info, "running", detail=f"LAMMPS started {seg['started']}")
+    reserve = run_dir / RESERVE_FILE
+    try:
+        with open(reserve, "wb") as fh:
+            fh.write(b"\0" * RESERVE_BYTES)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        reserve.unlink(missing_ok=True)
+        write_state(run_dir, info, "failed", error="no space for the run's outputs")
+        raise OSError(exc.errno, f"{exc.strerror} (no room for the run's outputs)",
+                      str(run_dir)) from None
     print("running: " + " ".join(shlex.quote(c) for c in cmd), file=stream, flush=True)
 
     tail = deque(maxlen=40)
@@ -371,7 +394,7 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
             proc = subprocess.Popen(
                 cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                 errors="replace", env=mpi_env(), cwd=run_dir, start_new_session=True,
-                preexec_fn=_set_parent_death_signal, pass_fds=(lock.fd,))
+                preexec_fn=_set_parent_death_signal)
         except OSError as exc:
             write_state(run_dir, info, "failed", error=f"mpirun did not start: {exc}")
             raise EnvironmentProblem(f"mpirun did not start: {exc}") from None
@@ -433,14 +456,23 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
                        + (f" (signal {signal.Signals(-status).name})" if status < 0 else "")
                        + "; a rank died or LAMMPS failed without an ERROR line")
         if full:
-            message += " (the disk is full)"
+            message = f"the disk is full: {message}"
         fields = dict(error=message)
     try:
         write_state(run_dir, info, state, detail=message, **fields)
-    except OSError as exc:
-        print(f"error: cannot write {run_dir / RUN_JSON}: {exc.strerror or exc}",
-              file=stream, flush=True)
-        return ExitStatus.FILESYSTEM
+    except OSError:
+        # the disk filled up under the run: free the reserve, say so
+        reserve.unlink(missing_ok=True)
+        state, code = "failed", ExitStatus.FILESYSTEM
+        if not (message or "").startswith("the disk is full"):
+            message = f"the disk is full: {message}" if message else "the disk is full"
+        try:
+            write_state(run_dir, info, state, detail=message, error=message)
+        except OSError as exc:
+            print(f"error: cannot write {run_dir / RUN_JSON}: {exc.strerror or exc}",
+                  file=stream, flush=True)
+            return ExitStatus.FILESYSTEM
+    reserve.unlink(missing_ok=True)
     if state == "settled":
         print(message, file=stream, flush=True)
     elif state == "killed":

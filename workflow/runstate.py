@@ -64,6 +64,7 @@ def run_outputs(run_dir):
     paths = [run_dir / f for f in GENERATED + PRODUCED + ANALYSIS]
     paths += sorted(run_dir.glob(CHECKPOINT_GLOB))
     paths += sorted(run_dir.glob(".*.tmp"))    # left by a killed atomic write
+    paths += [run_dir / ".reserve"]
     paths.append(run_dir / PARTIAL_DIR)
     return [p for p in paths if p.exists() or p.is_symlink()]
 
@@ -74,8 +75,9 @@ class RunLocked(RuntimeError):
 
 class RunLock:
     """An exclusive ``flock`` on ``DIR/.lock``, held for as long as the
-    workflow (and, through the inherited descriptor, ``mpirun``) lives; the
-    kernel frees it when they die, however they die."""
+    workflow lives; the kernel frees it when it dies, however it dies. A
+    rank that outlives a killed workflow for a moment is found by its
+    command line (:func:`live_processes`), and taking the lock waits for it."""
 
     def __init__(self, run_dir):
         self.path = Path(run_dir) / LOCK

@@ -226,7 +226,8 @@ def _parse(path, raw, schema):
     raw = _table(path, raw)
     unknown = sorted(set(raw) - set(schema))
     if unknown:
-        raise SceneError(f"{path}: unknown key(s) {', '.join(unknown)}; "
+        shown = [k if k.isidentifier() else repr(k) for k in unknown[:10]]
+        raise SceneError(f"{path}: unknown key(s) {', '.join(shown)}; "
                          f"allowed: {', '.join(schema)}")
     out = {}
     for key, (check, default) in schema.items():
@@ -336,7 +337,7 @@ _TOP = {
 # ---------------------------------------------------------------- parsing
 def _material(name, raw):
     path = f"materials.{name}"
-    identifier(f"materials: name {name!r} ({path})", name)
+    identifier("materials: table name", name)
     raw = _table(path, raw)
     if "table" in raw:
         v = _parse(path, raw, _TABLE_MATERIAL)
@@ -350,7 +351,7 @@ def _material(name, raw):
 
 def _body(name, raw, materials):
     path = f"bodies.{name}"
-    identifier(f"bodies: name {name!r} ({path})", name)
+    identifier("bodies: table name", name)
     v = _parse(path, raw, _BODY)
     if v["material"] not in materials:
         raise bad(f"{path}.material", v["material"],

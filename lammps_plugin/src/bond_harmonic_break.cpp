@@ -50,7 +50,8 @@ BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
     damp_rate(nullptr), damp_coeff(nullptr), weaken_power(nullptr), damping_any(0),
     weakening_any(0), weakening_live(0), uniform_mass(0),
     record_append(false), record_fp(nullptr), fix_state(nullptr), count_index(-1),
-    fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), count_delta(nullptr),
+    fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), restart_time(0.0),
+    restart_step(-1), count_delta(nullptr),
     nmax_delta(0), nbroken_total(0)
 {
   writedata = 1;
@@ -242,7 +243,7 @@ void BondHarmonicBreak::break_bond(int n, int i1, int i2, double r)
   if (!records) return;
 
   double **x = atom->x;
-  const double time = update->atime + (update->ntimestep - update->atimestep) * update->dt;
+  const double time = simulation_time();
   breaks.push_back((double) update->ntimestep);
   breaks.push_back(time);
   breaks.push_back((double) std::min(tag[i1], tag[i2]));
@@ -251,6 +252,21 @@ void BondHarmonicBreak::break_bond(int n, int i1, int i2, double r)
   breaks.push_back(r);
   break_atoms.push_back(i1);
   break_atoms.push_back(i2);
+}
+
+/* ---------------------------------------------------------------------- */
+
+/* ----------------------------------------------------------------------
+   simulated time of the current step for the break record: read_restart
+   of the 29 Sep 2021 release restores the step but starts the time again
+   at zero, so a run read from a restart counts on from the restart's time
+------------------------------------------------------------------------- */
+
+double BondHarmonicBreak::simulation_time() const
+{
+  if (restart_step >= 0 && update->atime == 0.0 && update->atimestep == restart_step)
+    return restart_time + (update->ntimestep - restart_step) * update->dt;
+  return update->atime + (update->ntimestep - update->atimestep) * update->dt;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -703,6 +719,9 @@ void BondHarmonicBreak::write_restart(FILE *fp)
   fwrite(&weaken[1], sizeof(double), n, fp);
   fwrite(&nbroken_total, sizeof(bigint), 1, fp);
   fwrite(&fresh_step, sizeof(bigint), 1, fp);
+  const double now = simulation_time();
+  fwrite(&now, sizeof(double), 1, fp);
+  fwrite(&update->ntimestep, sizeof(bigint), 1, fp);
   // the record continues in the same file after read_restart
   const int length = record_path.size();
   fwrite(&length, sizeof(int), 1, fp);
@@ -723,8 +742,12 @@ void BondHarmonicBreak::read_restart(FILE *fp)
     utils::sfread(FLERR, &weaken[1], sizeof(double), n, fp, nullptr, error);
     utils::sfread(FLERR, &nbroken_total, sizeof(bigint), 1, fp, nullptr, error);
     utils::sfread(FLERR, &fresh_step, sizeof(bigint), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &restart_time, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &restart_step, sizeof(bigint), 1, fp, nullptr, error);
   }
   MPI_Bcast(&fresh_step, 1, MPI_LMP_BIGINT, 0, world);
+  MPI_Bcast(&restart_time, 1, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&restart_step, 1, MPI_LMP_BIGINT, 0, world);
   int length = 0;
   if (comm->me == 0) utils::sfread(FLERR, &length, sizeof(int), 1, fp, nullptr, error);
   MPI_Bcast(&length, 1, MPI_INT, 0, world);

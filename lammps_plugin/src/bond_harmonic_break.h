@@ -64,6 +64,8 @@ class BondHarmonicBreak : public Bond {
   int *count;           // per-atom broken-bond count (owned + ghost)
   int *fresh;           // the part of count that broke at step fresh_step
   bigint fresh_step;    // last step with breaks
+  double restart_time;  // simulated time and step of the restart file read,
+  bigint restart_step;  //   if any (-1: none), see simulation_time()
   int *count_delta;     // increments of this step, owned + ghost
   int nmax_delta;
 
@@ -77,6 +79,7 @@ class BondHarmonicBreak : public Bond {
   double breakup_length(int type, int n) const;
   void break_bond(int n, int i1, int i2, double r);
   void remove_from_atom(int i, tagint partner);
+  double simulation_time() const;
   void finish_breaks();
   void write_record(const std::vector<double> &all);
   void open_record();

@@ -11,6 +11,12 @@
 
 #include <mpi.h>
 
+#ifdef __linux__
+#include <csignal>
+#include <sys/prctl.h>
+#include <unistd.h>
+#endif
+
 #include <cstring>
 #include <string>
 #include <vector>
@@ -62,6 +68,13 @@ std::vector<char *> take_conversion(int argc, char **argv, Conversion &conversio
 
 int main(int argc, char **argv)
 {
+#ifdef __linux__
+  // a rank never outlives the mpirun (or shell) that started it: if that
+  // dies, even by SIGKILL, the kernel sends this process SIGTERM
+  const pid_t parent = getppid();
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
+  if (getppid() != parent) return 1;
+#endif
   MPI_Init(&argc, &argv);
   MPI_Comm world = MPI_COMM_WORLD;
 

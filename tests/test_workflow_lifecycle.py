@@ -1,0 +1,241 @@
+"""A run directory never lies, processes die together, checkpoints resume.
+
+Kill tests: SIGTERM and SIGKILL to the workflow and SIGKILL to one LAMMPS
+rank, at moments drawn from a seeded generator; afterwards no process of
+the run is left, run.json says what happened and `resume` completes it.
+"""
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import scenes
+from workflow.errors import ExitStatus
+from workflow.runstate import live_processes, read_state
+
+REPO = scenes.REPO
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+           OMPI_MCA_rmaps_base_oversubscribe="1")
+# ~1,000 elements, 2e-3 s: about 100,000 steps, several seconds on 2 cores
+LONG = scenes.edited(scenes.load(), **{
+    "bodies.target.elements": [10, 10, 10], "numerics.duration": 2.0e-3,
+    "numerics.auto_stop": False, "output.checkpoint_interval": 2.0e-4})
+MOMENTS = random.Random(20261215)
+
+pytestmark = [pytest.mark.lammps]
+
+
+def workflow(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout, env=ENV)
+
+
+def start(scene, out, np_=1):
+    return subprocess.Popen([sys.executable, "-m", "workflow", "run", str(scene), "--out",
+                             str(out), "--np", str(np_), "--progress", "0.5", "--no-analysis"],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=ENV)
+
+
+def wait_for_step(out, step, timeout=60):
+    """Wait until thermo.txt has passed ``step``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            rows = [ln for ln in (out / "thermo.txt").read_text().splitlines()
+                    if ln and not ln.startswith("#")]
+            if rows and int(rows[-1].split()[0]) > step:
+                return
+        except (FileNotFoundError, ValueError, IndexError):
+            pass
+        time.sleep(0.1)
+    pytest.fail(f"{out}: the run did not reach step {step}")
+
+
+def no_process_left(out, timeout=15):
+    deadline = time.monotonic() + timeout
+    while live_processes(out):
+        if time.monotonic() > deadline:
+            pids = live_processes(out)
+            for pid in pids:
+                os.kill(pid, signal.SIGKILL)
+            pytest.fail(f"processes {pids} outlived the workflow")
+        time.sleep(0.2)
+
+
+def checkpoint_step(out):
+    derived = json.loads((out / "derived.json").read_text())
+    return derived["numerics"]["checkpoint_every"]
+
+
+def check_continuous(out):
+    """thermo.txt, both dumps and the break record after a resume: every
+    step once, in order, to the planned end; breaks unique."""
+    derived = json.loads((out / "derived.json").read_text())["numerics"]
+    rows = np.array([[float(x) for x in ln.split()] for ln in (out / "thermo.txt").read_text()
+                     .splitlines() if ln and not ln.startswith("#")])
+    steps = rows[:, 0].astype(int)
+    assert steps[0] == 0 and steps[-1] == derived["nsteps"]
+    assert set(np.diff(steps)) == {derived["thermo_every"]}
+    assert np.allclose(rows[:, 1], steps * derived["dt"], rtol=1e-12, atol=0)
+    for dump in ("dump.atoms", "dump.bonds"):
+        lines = (out / dump).read_text().splitlines()
+        ts = [int(lines[i + 1]) for i, ln in enumerate(lines) if ln == "ITEM: TIMESTEP"]
+        assert ts == list(range(0, derived["nsteps"] + 1, derived["snapshot_every"])), dump
+    breaks = [ln.split() for ln in (out / "breaks.txt").read_text().splitlines()
+              if ln and not ln.startswith("#")]
+    pairs = [(b[2], b[3]) for b in breaks]
+    assert len(pairs) == len(set(pairs))
+    bsteps = [int(b[0]) for b in breaks]
+    assert bsteps == sorted(bsteps)
+    assert np.allclose([float(b[1]) for b in breaks], np.array(bsteps) * derived["dt"],
+                       rtol=1e-9, atol=0)
+    assert int(rows[-1, 6]) == len(breaks)
+
+
+@pytest.fixture(scope="module")
+def long_scene(tmp_path_factory):
+    return scenes.write(tmp_path_factory.mktemp("scene") / "long.toml", LONG)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_stops_cleanly_and_resume_completes(long_scene, tmp_path, sig):
+    out = tmp_path / "run"
+    proc = start(long_scene, out)
+    wait_for_step(out, 0)
+    wait_for_step(out, MOMENTS.randint(1, 3) * checkpoint_step(out) // 2)
+    proc.send_signal(sig)
+    text = proc.communicate(timeout=120)[0]
+    assert proc.returncode == ExitStatus.INTERRUPTED, text
+    assert "Traceback" not in text
+    no_process_left(out)
+    info = read_state(out)
+    assert info["state"] == "killed" and info["signal"] == signal.Signals(sig).name
+    assert info["checkpoints"], info
+    assert not (out / "STOP").exists()
+    res = workflow("resume", out, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert read_state(out)["state"] == "complete"
+    check_continuous(out)
+    assert (out / "log.1.lammps").exists()
+
+
+def test_sigkill_of_the_workflow_leaves_no_process(long_scene, tmp_path):
+    out = tmp_path / "run"
+    proc = start(long_scene, out, np_=2)
+    wait_for_step(out, 0)
+    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.2, 2.5)))
+    proc.kill()
+    proc.wait()
+    no_process_left(out)
+    info = read_state(out)
+    assert info["state"] == "killed" and "died" in info["detail"]
+    res = workflow("resume", out, "--no-analysis", "--np", "2")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    check_continuous(out)
+
+
+def test_sigkill_of_one_rank_fails_the_run_cleanly(long_scene, tmp_path):
+    out = tmp_path / "run"
+    proc = start(long_scene, out, np_=2)
+    wait_for_step(out, 0)
+    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.2, 2.5)))
+    ranks = [p for p in live_processes(out)
+             if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
+    assert len(ranks) == 2, ranks
+    os.kill(ranks[-1], signal.SIGKILL)
+    text = proc.communicate(timeout=60)[0]
+    assert proc.returncode == ExitStatus.LAMMPS_FAILED, text
+    assert "Traceback" not in text
+    no_process_left(out)
+    info = read_state(out)
+    assert info["state"] == "failed" and info["error"]
+    res = workflow("resume", out, "--no-analysis", "--np", "2")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    check_continuous(out)
+
+
+def test_extend_lengthens_a_finished_run(tmp_path):
+    scene = scenes.write(tmp_path / "s.toml", scenes.edited(
+        scenes.load(), **{"numerics.auto_stop": False}))
+    out = tmp_path / "run"
+    res = workflow("run", scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stderr
+    before = read_state(out)
+    res = workflow("resume", out, "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT and "--extend" in res.stderr
+    res = workflow("resume", out, "--extend", "8e-6", "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    after = read_state(out)
+    assert after["state"] == "complete"
+    assert after["steps"] > before["steps"] and after["segments"][-1]["kind"] == "extend"
+    lines = (out / "dump.atoms").read_text().splitlines()
+    ts = [int(lines[i + 1]) for i, ln in enumerate(lines) if ln == "ITEM: TIMESTEP"]
+    assert ts == sorted(set(ts)) and ts[-1] == after["steps"]
+
+
+def test_resumed_catalog_equals_the_unbroken_one(tmp_path):
+    """Not chaotic: a slow projectile bounces off without breaking a bond."""
+    data = scenes.edited(scenes.load(), **{
+        "impact.speed": 20.0, "impact.azimuth_deg": 0.0, "impact.gap": 1.0,
+        "numerics.duration": 6e-4, "numerics.auto_stop": False,
+        "output.snapshot_interval": 1e-4, "output.checkpoint_interval": 1e-4,
+        "bodies.target.flaws": 0.0, "bodies.target.elements": [5, 5, 5]})
+    scene = scenes.write(tmp_path / "slow.toml", data)
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert workflow("run", scene, "--out", whole).returncode == 0
+    res = workflow("run", scene, "--out", cut, "--no-analysis")
+    assert res.returncode == 0
+    info = read_state(cut)
+    # as if killed after the older of the two checkpoints kept
+    (cut / "final.restart").unlink()
+    kept = sorted(int(n.split(".")[1]) for n in os.listdir(cut) if n.startswith("checkpoint."))
+    assert len(kept) == 2 and kept[0] < info["steps"]
+    (cut / f"checkpoint.{kept[1]}.restart").unlink()
+    from workflow.atomic import atomic_write_json
+    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    res = workflow("resume", cut)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    a = np.genfromtxt(whole / "fragments.csv", delimiter=",", names=True)
+    b = np.genfromtxt(cut / "fragments.csv", delimiter=",", names=True)
+    assert len(a) == len(b) == 2
+    assert read_state(whole)["steps"] == read_state(cut)["steps"]
+    summary = json.loads((whole / "summary.json").read_text())
+    assert summary["bonds_broken"] == 0
+    for name in a.dtype.names:
+        if name.endswith("_deg"):   # +-180 deg are one direction
+            diff = (a[name] - b[name] + 180.0) % 360.0 - 180.0
+            assert np.allclose(diff, 0.0, atol=1e-6), name
+        else:
+            assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-9), name
+
+
+def test_no_settling_before_the_bodies_meet(tmp_path):
+    """A projectile far upstream: generate warns it cannot arrive, and
+    auto-stop waits (the run lasts its duration instead of 'settling')."""
+    data = scenes.edited(scenes.load(), **{"impact.gap": 40.0, "numerics.duration": 6e-6,
+                                           "numerics.settle_time": 1e-6})
+    scene = scenes.write(tmp_path / "far.toml", data)
+    out = tmp_path / "run"
+    res = workflow("run", scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert "cannot reach the target" in res.stderr
+    assert read_state(out)["state"] == "complete"
+
+
+def test_two_runs_cannot_share_a_directory(long_scene, tmp_path):
+    out = tmp_path / "run"
+    proc = start(long_scene, out)
+    wait_for_step(out, 10)
+    res = workflow("run", long_scene, "--out", out, "--force", "--no-analysis")
+    assert res.returncode == ExitStatus.BUSY, res.stderr
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    assert read_state(out)["state"] == "killed"
