@@ -53,8 +53,11 @@ def _positive_int(text):
 
 
 def _ranks(text):
-    value = _positive_int(text)
-    if value > 4096:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= 4096:
         raise argparse.ArgumentTypeError(f"{value} must be in [1, 4096]")
     return value
 

@@ -121,7 +121,11 @@ def derive_material(spec):
     """A :class:`~workflow.materials.Material` from a validated
     :class:`~workflow.scene.MaterialSpec`; raises SceneError if the result
     is not a valid lattice (``r0 >= l0/2``, ``lbar <= l0``)."""
-    mat = _from_table(spec) if spec.mode == "table" else _direct(spec)
+    try:
+        mat = _from_table(spec) if spec.mode == "table" else _direct(spec)
+    except (OverflowError, ZeroDivisionError) as exc:
+        raise SceneError(f"materials.{spec.name}: the derived parameters overflow or divide "
+                         f"by zero ({exc}); the values given are far out of range") from None
     _check_finite(spec, mat)
     _check_lattice(spec, mat)
     return mat
@@ -135,14 +139,17 @@ def _check_finite(spec, mat):
                   vs=sound_speed(mat.m, mat.k, mat.l0) if mat.m > 0 else float("nan"))
     for key, value in values.items():
         ok = math.isfinite(value) and (value >= 0 if key == "tau" else value > 0)
-        # the lattice's own scale: a km-sized element or an attometre one is a typo
+        # the lattice's own scale: a km-sized element or an attometre one is a
+        # typo, and values near the ends of double precision lose their digits
         if ok and key in ("l0", "r0", "lbar"):
             ok = 1e-12 <= value <= 1e4
+        elif ok and key in ("m", "k", "vs"):
+            ok = 1e-100 <= value <= 1e100
         if not ok:
             given = ", ".join(f"{k} = {v!r}" for k, v in spec.values.items()
                               if isinstance(v, (int, float)) and not isinstance(v, bool))
             raise SceneError(f"{path}: derived {key} = {value!r} is out of range "
-                             f"(lengths 1e-12 to 1e4 m, everything finite and > 0) "
+                             f"(lengths 1e-12 to 1e4 m, m, k and vs 1e-100 to 1e100, all finite and > 0) "
                              f"for the values given ({given})")
 
 

@@ -41,11 +41,8 @@ KEEP_CHECKPOINTS = 2
 # ---------------------------------------------------------------- environment
 def find_driver():
     """Path of the project's LAMMPS driver (build/lmp)."""
-    try:
-        from .lammps_styles import driver_path
-        path = Path(driver_path())
-    except (ImportError, OSError):
-        path = REPO / "build" / "lmp"
+    from .lammps_styles import build_dir
+    path = build_dir() / "lmp"
     if not path.is_file() or not os.access(path, os.X_OK):
         raise EnvironmentProblem(f"LAMMPS driver {path} not found: run `make build`")
     return path

@@ -248,8 +248,8 @@ MAX_DISTANCE = 1.0e6    # m
 MAX_SPEED = 1.0e6       # m/s
 _TABLE_MATERIAL = {
     "table": (one_of(*TABLE), _REQUIRED),
-    "density": (positive, _REQUIRED),
-    "vs": (positive, _REQUIRED),
+    "density": (interval(0, 1e5, lo_open=True), _REQUIRED),   # kg/m^3
+    "vs": (interval(0, 1e5, lo_open=True), _REQUIRED),        # m/s
     "l0": (positive, _REQUIRED),
     "eta": (interval(0, 1), _REQUIRED),
     "f": (interval(0, 1, lo_open=True), 1.0),
