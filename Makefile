@@ -4,7 +4,7 @@ NP      ?= 2
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test paper bench bench-styles bench-scaling bench-accuracy stress clean
+.PHONY: all deps build test paper bench bench-styles bench-scaling bench-accuracy bench-sorting stress reliability clean
 all: build
 
 deps:
@@ -22,7 +22,7 @@ test: build
 paper: build
 	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force --pictures
 
-bench: bench-styles bench-scaling bench-accuracy
+bench: bench-styles bench-scaling bench-accuracy bench-sorting
 
 bench-styles: build
 	$(PY) -m benchmarks.styles --out docs/benchmarks.md
@@ -32,6 +32,12 @@ bench-scaling: build
 
 bench-accuracy: build
 	$(PY) -m benchmarks.accuracy --out docs/benchmarks.md
+
+bench-sorting: build
+	$(PY) -m benchmarks.sorting --out docs/benchmarks.md
+
+reliability: build
+	$(PY) tools/reliability.py --out docs/reliability.md
 
 stress: build
 	$(PY) -m benchmarks.stress --out docs/benchmarks.md
