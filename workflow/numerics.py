@@ -16,7 +16,7 @@ of the scene's ``[numerics]`` table):
   unstable beyond ``dt = tau``, decay rate off by about ``dt/tau``); no limit
   when no material is damped (``tau = 0``).
 
-``dt`` is the smallest of the three, then shortened so that the run length
+``dt`` is the smallest of the four, then shortened so that the run length
 is a whole number of snapshot intervals (the last step is in the dumps) and
 the snapshot interval a whole number of thermo intervals. A user ``dt``
 replaces the rule; it is an error if ``w0 dt > 0.5`` (the pair style refuses
