@@ -16,7 +16,8 @@ the reference case (``inputs/paper_test_case.toml``, auto-stop off):
 * a run to 10x the reference duration with sorting off: the cost per step
   in each tenth of the run (it must stay flat), and the same with
   LAMMPS's default for as long as ``--wall-limit`` allows;
-* a projectile placed 100 m from the target (``placement = 'given'``).
+* a projectile placed 100 m from the target along each axis
+  (``placement = 'given'``).
 
 Cost per step per window comes from the thermo table's ``CPU`` column in
 ``log.lammps``; peak memory is the largest ``VmHWM`` of the ranks, sampled
@@ -54,8 +55,9 @@ def _scene(duration_factor=1.0, far=False):
         imp["placement"] = "given"
         for key in ("gap", "impact_parameter"):
             imp.pop(key, None)
-        imp["azimuth_deg"] = 0.0
-        data["bodies"]["projectile"]["center"] = [-100.0, 0.0, 0.0]
+        # 100 m from the target along each axis, flying at it
+        imp["azimuth_deg"], imp["elevation_deg"] = 45.0, 35.264389682754654
+        data["bodies"]["projectile"]["center"] = [-100.0, -100.0, -100.0]
         data["numerics"]["duration"] = 2e-5
     return data
 
@@ -137,6 +139,7 @@ def measure(name, data, sort_every, wall_limit, work):
     error = next((ln for ln in (out / "log.lammps").read_text(errors="replace").splitlines()
                   if ln.startswith("ERROR")), None)
     return dict(name=name, sort_every=sort_every, elements=gen.derived["system"]["atoms"],
+                lammps=info.get("lammps_version"),
                 nsteps=num.nsteps, steps=info.get("steps"), state=info["state"],
                 exit_status=int(status), wall_s=wall, loop_s_per_step=loop,
                 windows=_windows(out / "log.lammps"), peak_bytes=peak[0], error=error,
@@ -169,10 +172,22 @@ def render(results, stamp):
                          + f" (last/first {r['windows'][-1][0] / r['windows'][0][0]:.2f})")
     off, on = by.get("reference"), by.get("reference, LAMMPS default")
     if off and on and off["loop_s_per_step"] and on["loop_s_per_step"]:
-        lines += ["", f"On the reference case sorting costs {on['loop_s_per_step'] / off['loop_s_per_step']:.2f}x "
-                  "the loop time of no sorting (527 elements fit in cache either way); far "
-                  "fragments make it worse the longer a run lasts, and a body 100 m away "
-                  "cannot be sorted at all. Sorting stays off."]
+        lines += ["", f"Over the reference duration sorting costs "
+                  f"{on['loop_s_per_step'] / off['loop_s_per_step']:.2f}x the loop time of no "
+                  "sorting (at 527 elements the whole system fits in cache either way)."]
+    long_off, long_on = by.get("10x reference"), by.get("10x reference, LAMMPS default")
+    if long_off and long_on and long_off["windows"] and long_on["windows"]:
+        lines.append(f"Over 10x the duration the cost per step without sorting stays flat "
+                     f"(last tenth / first {long_off['windows'][-1][0] / long_off['windows'][0][0]:.2f}); "
+                     f"with LAMMPS's default it grows {long_on['windows'][-1][0] / long_on['windows'][0][0]:.0f}x "
+                     f"by step {long_on['windows'][-1][1]:,} and the memory to "
+                     f"{long_on['peak_bytes'] / 2**20:.0f} MiB, as the sort bins fill the growing box.")
+    far = by.get("body 100 m away, LAMMPS default")
+    if far:
+        lines.append("A body 100 m away with LAMMPS's default: "
+                     + (f"`{far['error']}`." if far["error"] else f"{far['state']}."))
+    lines.append("Sorting stays off: on a short run it changes the loop time by a few percent "
+                 "either way, on long ones its cost has no bound.")
     return "\n".join(lines) + "\n"
 
 
@@ -198,7 +213,7 @@ def main(argv=None):
             print(f"  {r['state']}, {r['steps']} of {r['nsteps']} steps, {r['wall_s']:.1f} s, "
                   f"peak {r['peak_bytes'] / 2**20:.0f} MiB {r['error'] or ''}", flush=True)
             results.append(r)
-    stamp = dict(machine_stamp(), load=loadavg())
+    stamp = dict(machine_stamp(results[0].get("lammps")), load=loadavg())
     replace_section(args.out, SECTION, render(results, stamp))
     print(f"wrote section {SECTION} of {args.out}")
 
