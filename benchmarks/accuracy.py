@@ -36,7 +36,7 @@ import tomllib
 
 import numpy as np
 
-from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section, to_toml,
+from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section,
                                run_lammps, stamp_line)
 
 SECTION = "accuracy"
@@ -83,9 +83,7 @@ def generate_run(data, out):
     if out.exists():
         shutil.rmtree(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    scene = out.parent / f"{out.name}.toml"
-    scene.write_text(to_toml(data))
-    return generate(scene, out, force=True)
+    return generate(data, out, force=True)
 
 
 def run_dir_lammps(out, np_=1):

@@ -8,7 +8,6 @@ invocation (:func:`run_interleaved`) and reports ratios.
 """
 from dataclasses import dataclass, field
 import datetime as _dt
-import json
 import os
 from pathlib import Path
 import platform
@@ -312,33 +311,3 @@ def loadavg():
         return "/".join(f"{x:.1f}" for x in os.getloadavg())
     except OSError:
         return "?"
-
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"no TOML form for {v!r}")
-
-
-def to_toml(data):
-    """TOML text of a scene dict (top-level scalars, tables, sub-tables)."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-
-    def table(prefix, d):
-        scal = {k: v for k, v in d.items() if not isinstance(v, dict)}
-        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
-        if scal or not subs:
-            lines.append(f"\n[{prefix}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scal.items())
-        for k, v in subs.items():
-            table(f"{prefix}.{k}", v)
-    for k, v in data.items():
-        if isinstance(v, dict):
-            table(k, v)
-    return "\n".join(lines) + "\n"

@@ -28,13 +28,12 @@ import copy
 import io
 from pathlib import Path
 import re
-import subprocess
 import tempfile
 import threading
 import time
 import tomllib
 
-from .common import loadavg, machine_stamp, replace_section, stamp_line, to_toml
+from .common import loadavg, machine_stamp, replace_section, stamp_line
 
 SECTION = "sorting"
 REPO = Path(__file__).resolve().parent.parent
@@ -110,10 +109,8 @@ def measure(name, data, sort_every, wall_limit, work):
     from workflow.runner import run_lammps
     from workflow.runstate import read_state
 
-    scene = Path(work) / f"{name}.toml"
-    scene.write_text(to_toml(data))
     out = Path(work) / name
-    gen = generate(scene, out, force=True)
+    gen = generate(data, out, force=True)
     num = gen.numerics
     stop, peak = threading.Event(), [0]
     watcher = threading.Thread(target=_peak_memory, args=(out, stop, peak), daemon=True)

@@ -41,7 +41,6 @@ import time
 import numpy as np
 
 from . import common
-from .common import to_toml
 
 SECTION = "stress"
 MOMENTUM_TOL = 1e-9
@@ -139,10 +138,9 @@ def matrix(quick=False):
 
 # ---------------------------------------------------------------- one case
 
-def _rule_dt(scene_path):
+def _rule_dt(scene):
     from workflow.rundir import plan
-    from workflow.scene import load_scene
-    return plan(load_scene(scene_path))[3].dt_rule
+    return plan(scene).numerics.dt_rule
 
 
 def run_case(case, workdir):
@@ -154,15 +152,12 @@ def run_case(case, workdir):
     out = Path(workdir) / case["name"]
     out.mkdir(parents=True, exist_ok=True)
     scene = copy.deepcopy(case["scene"])
-    path = out.parent / f"{case['name']}.toml"
     if case["params"]["dt_factor"] != 1.0:
-        path.write_text(to_toml(scene))
-        scene["numerics"]["dt"] = case["params"]["dt_factor"] * _rule_dt(path)
-    path.write_text(to_toml(scene))
+        scene["numerics"]["dt"] = case["params"]["dt_factor"] * _rule_dt(scene)
     rec = dict(name=case["name"], group=case["group"], **case["params"])
     t0 = time.perf_counter()
     try:
-        gen = generate(path, out, force=True)
+        gen = generate(scene, out, force=True)
     except SceneError as exc:
         msg = str(exc)
         rec.update(outcome="detected" if "too large" in msg else "FAILED",
@@ -267,10 +262,8 @@ def autostop_measurement(workdir, np_=2):
     out = {}
     for auto in (True, False):
         data["numerics"]["auto_stop"] = auto
-        path = Path(workdir) / f"paper_auto_{auto}.toml"
-        path.write_text(to_toml(data))
         run = Path(workdir) / f"paper_auto_{auto}"
-        gen = generate(path, run, force=True)
+        gen = generate(data, run, force=True)
         with open(os.devnull, "w") as devnull:
             status = run_lammps(run, np_, gen.numerics.nsteps, gen.numerics.dt,
                                 progress_every=1e9, stream=devnull)

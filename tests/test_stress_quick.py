@@ -10,6 +10,7 @@ import subprocess
 import pytest
 
 from benchmarks import stress
+from workflow.scene import scene_toml
 
 pytestmark = [pytest.mark.lammps, pytest.mark.stress]
 
@@ -77,7 +78,7 @@ def test_nan_energy_stops(workdir):
     from workflow.runner import lammps_command, mpi_env
     case = stress.make_case("nan", "t")
     scene = workdir / "nan.toml"
-    scene.write_text(stress.to_toml(case["scene"]))
+    scene.write_text(scene_toml(case["scene"]))
     out = workdir / "nan"
     generate(scene, out, force=True)
     # an infinite velocity: positions become inf, bond lengths NaN
@@ -96,7 +97,7 @@ def test_damping_limit_in_rule(tmp_path):
     from workflow.scene import load_scene
     case = stress.make_case("damp", "t", tau=0.01)
     path = tmp_path / "damp.toml"
-    path.write_text(stress.to_toml(case["scene"]))
+    path.write_text(scene_toml(case["scene"]))
     num = plan(load_scene(path))[3]
     tau = 0.01 * 0.02 / 2500.0
     assert num.dt_limits["damping"] == pytest.approx(0.05 * tau)

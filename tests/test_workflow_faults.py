@@ -2,7 +2,6 @@
 per kind, nothing written earlier damaged, every write checked."""
 import contextlib
 import os
-from pathlib import Path
 import shutil
 import subprocess
 import sys

@@ -23,7 +23,7 @@ from pathlib import Path
 import shutil
 
 from .errors import SceneError
-from .runner import (checkpoints, find_driver, promote_checkpoints, read_thermo,
+from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
 from .runstate import FINAL_STATES, read_state
 

@@ -6,7 +6,6 @@ thermo.txt, dump.atoms, dump.bonds, breaks.txt, final.restart, run.json.
 """
 from dataclasses import dataclass
 import json
-import os
 from pathlib import Path
 import shutil
 
@@ -21,7 +20,7 @@ from .lammps_text import comment, lammps_path
 from .limits import DEFAULT_LIMITS
 from .runstate import GENERATED, PRODUCED, RunLock, run_outputs
 from .numerics import choose_numerics
-from .scene import load_scene
+from .scene import Scene, load_scene, parse_scene, scene_toml
 
 REPO = Path(__file__).resolve().parent.parent
 DECK = REPO / "inputs" / "impact.in"
@@ -190,55 +189,88 @@ def settings_text(scene, num, data_title=""):
     return "\n".join(out) + "\n"
 
 
+@dataclass(frozen=True)
+class Plan:
+    """Everything a run directory will hold, validated, nothing written:
+    the scene, its derivations and the text of every generated file
+    (``files``: name -> text, in the order they are written)."""
+    scene: object
+    materials: dict
+    placed: list
+    snapshot: object
+    numerics: object
+    derived: dict
+    files: dict
+
+    def __iter__(self):    # (materials, placed, snapshot, numerics, derived)
+        return iter((self.materials, self.placed, self.snapshot, self.numerics,
+                     self.derived))
+
+    def __getitem__(self, i):
+        return tuple(self)[i]
+
+
+def _as_scene(scene, limits):
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, dict):
+        return parse_scene(scene, source=scene_toml(scene), limits=limits)
+    return load_scene(scene, limits)
+
+
 def plan(scene, limits=DEFAULT_LIMITS):
-    """Every derivation and check of a validated scene, nothing written:
-    ``(materials, placed, snapshot, numerics, derived)``."""
+    """Every derivation and check of a scene, and the text of every file of
+    its run directory, without touching the disk. ``scene``: a validated
+    :class:`~workflow.scene.Scene`, a dict (as ``tomllib`` gives) or the
+    path of a scene file. Unpacks as ``(materials, placed, snapshot,
+    numerics, derived)``."""
+    scene = _as_scene(scene, limits)
     materials = derive_materials(scene)
     placed, snap = build_system(scene, materials)
     num = choose_numerics(scene, placed, snap, limits)
     derived = _derived_dict(scene, materials, placed, snap, num)
-    return materials, placed, snap, num, derived
+    bond_coeffs = {b.index: (b.material.k, b.material.l0, b.material.lbar,
+                             b.material.tau, b.material.f) for b in placed}
+    pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
+    files = {
+        "scene.toml": scene.source,
+        "system.data": data_text(snap, title=scene.title, bond_coeffs=bond_coeffs,
+                                 pair_coeffs=pair_coeffs,
+                                 type_names={b.index: b.name for b in placed},
+                                 margin=max(m.l0 for m in materials.values())),
+        "settings.in": settings_text(scene, num),
+        "impact.in": DECK.read_text(),
+        "derivation.txt": _derivation_text(scene, materials, placed, derived, num),
+        "derived.json": json.dumps(derived, indent=2, default=float) + "\n",
+    }
+    return Plan(scene, materials, placed, snap, num, derived, files)
 
 
-def generate(scene_path, out, force=False, limits=DEFAULT_LIMITS, lock=None,
+def generate(scene, out, force=False, limits=DEFAULT_LIMITS, lock=None,
              keep_lock=False):
-    """Validate the scene and write the run directory (no LAMMPS run).
-    Everything is checked before any file is written; each file is written
-    atomically, and if one cannot be written (disk full, read-only) those
-    already written are removed again, so the directory never holds half a
-    run. The directory's lock is held while writing: ``lock`` if the caller
-    holds it already (and keeps it), else taken here and released, unless
-    ``keep_lock`` (then it is ``Generated.lock``, for the run that follows)."""
-    scene = load_scene(scene_path, limits)
-    materials, placed, snap, num, derived = plan(scene, limits)
+    """Write the run directory of ``scene`` (a path, a dict, a Scene or a
+    :class:`Plan`; no LAMMPS run). Everything is checked before any file is
+    written; each file is written atomically, and if one cannot be written
+    (disk full, read-only) those already written are removed again, so the
+    directory never holds half a run. The directory's lock is held while
+    writing: ``lock`` if the caller holds it already (and keeps it), else
+    taken here and released, unless ``keep_lock`` (then it is
+    ``Generated.lock``, for the run that follows)."""
+    p = scene if isinstance(scene, Plan) else plan(scene, limits)
     owns_lock = lock is None
     out, lock = prepare_out(out, force, lock)
     written = []
-
-    def put(name, text):
-        atomic_write_text(out / name, text)
-        written.append(out / name)
-
     try:
-        bond_coeffs = {b.index: (b.material.k, b.material.l0, b.material.lbar,
-                                 b.material.tau, b.material.f) for b in placed}
-        pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
-        put("scene.toml", scene.source)
-        put("system.data", data_text(snap, title=scene.title,
-                                     bond_coeffs=bond_coeffs, pair_coeffs=pair_coeffs,
-                                     type_names={b.index: b.name for b in placed},
-                                     margin=max(m.l0 for m in materials.values())))
-        put("settings.in", settings_text(scene, num))
-        put("impact.in", DECK.read_text())
-        put("derivation.txt", _derivation_text(scene, materials, placed, derived, num))
-        put("derived.json", json.dumps(derived, indent=2, default=float) + "\n")
+        for name, text in p.files.items():
+            atomic_write_text(out / name, text)
+            written.append(out / name)
     except BaseException:
-        for p in written:
-            p.unlink(missing_ok=True)
+        for f in written:
+            f.unlink(missing_ok=True)
         if owns_lock:
             lock.release()
         raise
     if owns_lock and not keep_lock:
         lock.release()
-    return Generated(out=out, scene=scene, materials=materials, placed=placed,
-                     snapshot=snap, numerics=num, derived=derived, lock=lock)
+    return Generated(out=out, scene=p.scene, materials=p.materials, placed=p.placed,
+                     snapshot=p.snapshot, numerics=p.numerics, derived=p.derived, lock=lock)

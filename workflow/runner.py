@@ -11,7 +11,6 @@ SIGTERM. ``run.json`` says at every moment what the directory holds
 """
 from collections import deque
 import ctypes
-import errno
 import os
 from pathlib import Path
 import re
@@ -24,7 +23,7 @@ import tempfile
 import threading
 import time
 
-from .errors import EnvironmentProblem, ExitStatus, SceneError
+from .errors import EnvironmentProblem, ExitStatus
 from .rundir import REPO
 from .runstate import RUN_JSON, RunLock, read_state, write_state
 

@@ -6,6 +6,7 @@ key (dotted path, e.g. ``materials.al.eta``), its value and the allowed range,
 before anything is generated or run.
 """
 from dataclasses import MISSING, dataclass, field, fields
+import json
 import math
 import tomllib
 
@@ -441,3 +442,37 @@ def load_scene(path, limits=DEFAULT_LIMITS):
     except RecursionError:
         raise SceneError(f"scene file {path}: not valid TOML: nested too deeply") from None
     return parse_scene(data, source=text, limits=limits)
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return "nan" if v != v else ("inf" if v > 0 else "-inf")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)    # JSON string escapes are TOML basic-string escapes
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise SceneError(f"a scene value of type {type(v).__name__} has no TOML form: {v!r:.60}")
+
+
+def scene_toml(data):
+    """TOML text of a scene dict (top-level values, tables, sub-tables), so
+    that a scene given as a dict is kept in its run directory as a file."""
+    lines = [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in data.items()
+             if not isinstance(v, dict)]
+
+    def table(prefix, d):
+        values = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        tables = {k: v for k, v in d.items() if isinstance(v, dict)}
+        if values or not tables:
+            lines.append(f"\n[{prefix}]")
+            lines.extend(f"{json.dumps(k)} = {_toml_value(v)}" for k, v in values.items())
+        for k, v in tables.items():
+            table(f"{prefix}.{json.dumps(k)}", v)
+    for k, v in data.items():
+        if isinstance(v, dict):
+            table(json.dumps(k), v)
+    return "\n".join(lines) + "\n"
