@@ -2,8 +2,9 @@
 
 Entry points:
 
-* :func:`run_analysis` (``python -m analysis DIR [--pictures]``): rebuild all
-  outputs of one run directory.
+* :func:`run_analysis` (``python -m analysis DIR [--pictures] [--partial]``):
+  rebuild all outputs of one run directory (a final run; ``--partial``
+  analyses one that is not, into ``DIR/partial/``).
 * :class:`FragmentAnalysis`: fragment catalog of one snapshot.
 * :func:`fit_power_law`: maximum-likelihood power-law fit of fragment sizes.
 * readers in :mod:`analysis.io`.
@@ -11,7 +12,7 @@ Entry points:
 
 from .fragments import CATALOG_COLUMNS, FragmentAnalysis, find_fragments, fragments_after_breaks
 from .io import (
-    RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
+    RunFileError, RunNotFinal, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
     read_log_thermo, read_thermo,
 )
 from .pipeline import SUMMARY_KEYS, run_analysis
@@ -21,6 +22,6 @@ __all__ = [
     "run_analysis", "SUMMARY_KEYS", "CATALOG_COLUMNS",
     "FragmentAnalysis", "find_fragments", "fragments_after_breaks",
     "fit_power_law", "PowerLawFit",
-    "RunFileError", "read_atom_dump", "read_bond_dump", "read_breaks", "read_data_file",
+    "RunFileError", "RunNotFinal", "read_atom_dump", "read_bond_dump", "read_breaks", "read_data_file",
     "read_json", "read_log_thermo", "read_thermo",
 ]

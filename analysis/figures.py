@@ -22,7 +22,7 @@ from .io import atomic_write_bytes
 __all__ = [
     "new_figure", "save_figure",
     "plot_energy", "plot_speeds", "plot_mass", "plot_azimuth", "plot_elevation", "plot_speed_mass",
-    "write_figures", "write_sheet",
+    "write_figures", "write_sheet", "mark_not_final",
 ]
 
 DPI = 110
@@ -51,16 +51,19 @@ def _plain_log_ticks(axis):
 def plot_energy(ax, thermo, e0):
     """Kinetic (and total) energy over the initial total energy vs time.
 
-    ``e0 = ke + pe`` at step 0 (MODEL.md section 4, Figure 1 of the source).
+    ``e0 = ke + pe`` at step 0 (MODEL.md section 4, Figure 1 of the source);
+    when it is 0 the energies are drawn in J.
     """
     t = thermo["time_s"].to_numpy()
     scale, unit = (1e6, "\u00b5s") if t.max() < 1e-4 else (1e3, "ms")
-    ax.plot(t * scale, thermo["ke_J"].to_numpy() / e0, color="C0", label="kinetic / E₀")
+    norm, per = (e0, " / E₀") if e0 != 0 else (1.0, "")
+    ax.plot(t * scale, thermo["ke_J"].to_numpy() / norm, color="C0", label=f"kinetic{per}")
     etot = thermo["ke_J"].to_numpy() + thermo["pe_J"].to_numpy()
-    ax.plot(t * scale, etot / e0, color="C1", ls="--", lw=1, label="(kinetic + potential) / E₀")
+    ax.plot(t * scale, etot / norm, color="C1", ls="--", lw=1, label=f"(kinetic + potential){per}")
     ax.set_xlabel(f"time t ({unit})")
-    ax.set_ylabel("energy / initial total energy E₀ (-)")
-    ax.set_ylim(bottom=0)
+    ax.set_ylabel("energy / initial total energy E₀ (-)" if e0 != 0 else "energy (J; initial total energy E₀ = 0)")
+    if e0 > 0:
+        ax.set_ylim(bottom=0)
     ax.set_xlim(left=0)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title("energy history")
@@ -137,13 +140,17 @@ def plot_speed_mass(ax, catalog):
     m = catalog["mass_kg"].to_numpy()
     s = catalog["speed_m_s"].to_numpy()
     ok = s > 0
+    ax.set_xlabel("fragment mass (kg)")
+    ax.set_ylabel("fragment speed (m/s)")
+    ax.set_title("speed vs mass")
+    if not ok.any():    # e.g. a single fragment: at rest in the centre-of-mass frame
+        ax.text(0.5, 0.5, "no fragment moves\n(all at rest in the centre-of-mass frame)",
+                ha="center", va="center", transform=ax.transAxes)
+        return
     ax.scatter(m[ok], s[ok], s=10, color="C0", alpha=0.7, lw=0)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("fragment mass (kg)")
-    ax.set_ylabel("fragment speed (m/s)")
     _plain_log_ticks(ax.yaxis)
-    ax.set_title("speed vs mass")
 
 
 def _angles_figure(catalog):
@@ -155,21 +162,35 @@ def _angles_figure(catalog):
     return fig
 
 
-def write_figures(run_dir, thermo, e0, catalog, fit, element_mass):
-    """Write the five figures of a run; returns their file names."""
+def mark_not_final(fig, note):
+    """Write ``note`` (``NOT FINAL (...)``) in red across the top of ``fig``
+    and leave room for it; nothing when ``note`` is None."""
+    if note:
+        fig.suptitle(note, color="red", fontsize=10, fontweight="bold")
+        fig.tight_layout(rect=(0, 0, 1, 0.93))
+
+
+def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
+    """Write the five figures of a run; returns their file names.
+
+    ``note``, when given, is written in red above each figure (the mark of
+    a run that is not final)."""
     out = {}
 
     def one(name, draw):
         fig = new_figure()
         draw(fig.add_subplot())
         fig.tight_layout()
+        mark_not_final(fig, note)
         save_figure(fig, run_dir / name)
         out[name] = name
 
     one("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0))
     one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
     one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
-    save_figure(_angles_figure(catalog), run_dir / "fig_angles.png")
+    fig = _angles_figure(catalog)
+    mark_not_final(fig, note)
+    save_figure(fig, run_dir / "fig_angles.png")
     out["fig_angles.png"] = "fig_angles.png"
     one("fig_speed_mass.png", lambda ax: plot_speed_mass(ax, catalog))
     return sorted(out)
@@ -196,13 +217,17 @@ def _summary_text(summary):
         by_size,
         f"median speed        {summary['median_speed_m_s']:.3g} m/s",
         f"90th pct speed      {summary['speed_p90_m_s']:.3g} m/s",
-        f"final KE / E0       {summary['kinetic_energy_ratio_final']:.3f}",
+        f"final KE / E0       {summary['kinetic_energy_ratio_final']:.3f}"
+        if summary["kinetic_energy_ratio_final"] is not None else "final KE / E0       n/a (E0 = 0)",
         f"bonds               {summary['bonds_initial']} initial, {summary['bonds_broken']} broken",
         f"N(>=m) exponent     {pl_text}",
         f"steps               {summary['steps']}",
         f"wall time           {summary['wall_time_s']:.1f} s" if summary["wall_time_s"] is not None
         else "wall time           n/a",
     ]
+    if summary.get("run_state") is not None or summary.get("final") is False:
+        lines.append(f"run state           {summary.get('run_state') or 'no run.json'}"
+                     + ("" if summary.get("final", True) else " (NOT FINAL)"))
     fc = summary.get("future_contacts")
     if fc is not None:
         lines.append(f"future contacts     {fc['pairs']} fragment pairs"
@@ -210,8 +235,9 @@ def _summary_text(summary):
     return "\n".join(lines)
 
 
-def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass):
-    """One PNG page: the five figures and the summary numbers."""
+def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass, note=None):
+    """One PNG page: the five figures and the summary numbers; ``note``
+    (the mark of a run that is not final) follows the title, in red."""
     fig = new_figure((18.0, 9.5))
     gs = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 0.95])
     plot_energy(fig.add_subplot(gs[0, 0]), thermo, e0)
@@ -224,6 +250,9 @@ def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass):
     tax.axis("off")
     tax.text(0.0, 1.0, _summary_text(summary), va="top", ha="left", family="monospace", fontsize=10,
              transform=tax.transAxes)
-    fig.suptitle(title, fontsize=14)
+    if note:
+        fig.suptitle(f"{title} \u2014 {note}", fontsize=14, color="red")
+    else:
+        fig.suptitle(title, fontsize=14)
     fig.tight_layout()
     save_figure(fig, path, dpi=90)

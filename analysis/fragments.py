@@ -102,12 +102,15 @@ def fragments_after_breaks(ids, initial_bonds, breaks):
         broken bonds removed.
     """
     ids = np.asarray(ids, dtype=np.int64)
-    bonds = np.sort(np.asarray(initial_bonds, dtype=np.int64).reshape(-1, 2), axis=1)
-    broken = np.sort(np.asarray(breaks, dtype=np.int64).reshape(-1, 2), axis=1)
-    key = bonds[:, 0] * (ids.max() + 1) + bonds[:, 1]
-    kb = broken[:, 0] * (ids.max() + 1) + broken[:, 1]
-    left = bonds[~np.isin(key, kb)]
-    labels, sizes = find_fragments(len(ids), _ids_to_index(ids, left))
+    n = len(ids)
+    # work with indices 0..n-1: a key i * n + j cannot overflow, whatever the ids
+    bonds = np.sort(_ids_to_index(ids, initial_bonds), axis=1)
+    broken = np.asarray(breaks, dtype=np.int64).reshape(-1, 2)
+    broken = broken[np.isin(broken, ids).all(axis=1)]    # a break of unknown atoms removes no bond
+    broken = np.sort(_ids_to_index(ids, broken), axis=1)
+    key = bonds[:, 0] * n + bonds[:, 1]
+    kb = broken[:, 0] * n + broken[:, 1]
+    labels, sizes = find_fragments(n, bonds[~np.isin(key, kb)])
     return len(sizes)
 
 

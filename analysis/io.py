@@ -1,8 +1,11 @@
 """Readers for the files of a run directory, and atomic writers.
 
 Every reader fails with :class:`RunFileError` (a :class:`ValueError`) naming
-the file when the file is truncated or malformed, and with
-:class:`FileNotFoundError` naming the file when it is missing.
+the file and the problem when the file is truncated or malformed, whatever
+its content (bytes that are not UTF-8, numbers too large, ``nan``/``inf``
+where a finite value is needed, negative or non-integer ids, counts that
+disagree, an empty file), and with :class:`FileNotFoundError` naming the file
+when it is missing; nothing else escapes (``tests/test_analysis_fuzz.py``).
 
 Files read (all text, SI units):
 
@@ -29,7 +32,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +41,7 @@ import pandas as pd
 
 __all__ = [
     "RunFileError",
+    "RunNotFinal",
     "AtomTrajectory",
     "BondSnapshots",
     "DataFile",
@@ -63,6 +66,53 @@ class RunFileError(ValueError):
     def __init__(self, path, problem):
         self.path = Path(path)
         super().__init__(f"{path}: {problem}")
+
+
+class RunNotFinal(RunFileError):
+    """The run directory holds a run that is not final (its ``run.json``
+    state is not ``complete`` or ``settled``, or there is no ``run.json``):
+    its catalog would not be final. ``state`` is the state read (None
+    without ``run.json``), ``info`` the content of ``run.json``."""
+
+    def __init__(self, run_dir, problem, state=None, info=None):
+        super().__init__(run_dir, problem)
+        self.state = state
+        self.info = info or {}
+
+
+#: Largest atom id, step or type accepted: integers above 2**53 do not
+#: survive a float64 column, and LAMMPS's own are 64-bit at most.
+MAX_INT = 2 ** 53
+
+
+def _one_line(text, limit=60):
+    """``text`` stripped and shortened for a message, as a repr."""
+    return repr(text.strip()[:limit])
+
+
+def _not_utf8(path, exc):
+    return RunFileError(path, f"not a text file: it holds bytes that are not UTF-8 "
+                              f"({exc.reason}; a corrupted or binary file?)")
+
+
+def _check_numbers(path, values, what, integer=False, lo=None, hi=None):
+    """Raise RunFileError unless every value of ``values`` is finite (and an
+    integer in ``[lo, hi]`` when asked); ``what`` names the column."""
+    values = np.asarray(values, dtype=np.float64)
+    if not values.size:
+        return
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise RunFileError(path, f"{what}: non-finite value {values[bad][0]!r} (nan or inf; the run blew up?)")
+    if integer:
+        bad = values != np.round(values)
+        if bad.any():
+            raise RunFileError(path, f"{what}: {values[bad][0]!r} is not an integer")
+    if lo is not None and (values < lo).any():
+        raise RunFileError(path, f"{what}: {values[values < lo][0]:.17g} is below {lo}")
+    hi = MAX_INT if (hi is None and integer) else hi
+    if hi is not None and (values > hi).any():
+        raise RunFileError(path, f"{what}: {values[values > hi][0]:.17g} is above {hi}")
 
 
 def _require(path) -> Path:
@@ -114,8 +164,15 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
         lines than announced, or a data line with the wrong number of fields
         (a file cut in the middle of a line).
     """
+    try:
+        return _scan_dump_text(path, count_item, rows_item, keep_rows)
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+
+
+def _scan_dump_text(path, count_item, rows_item, keep_rows):
     blocks = []
-    with open(path, "r") as fh:
+    with open(path, "r", encoding="utf-8") as fh:
         lineno = 0
 
         def next_line(what):
@@ -129,15 +186,20 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
         def expect_item(name):
             line = next_line(f"'ITEM: {name}'")
             if not line.startswith(f"ITEM: {name}"):
-                raise RunFileError(path, f"line {lineno}: expected 'ITEM: {name}', found {line.strip()[:60]!r}")
+                raise RunFileError(path, f"line {lineno}: expected 'ITEM: {name}', found {_one_line(line)}")
             return line
 
-        def read_int(what):
+        def read_count(what):
+            # one non-negative integer alone on its line, as LAMMPS writes it
+            # (and as MDAnalysis reads it: int(line))
             line = next_line(what)
             try:
-                return int(line.split()[0])
-            except (ValueError, IndexError):
-                raise RunFileError(path, f"line {lineno}: expected {what}, found {line.strip()[:60]!r}") from None
+                value = int(line)
+            except ValueError:
+                raise RunFileError(path, f"line {lineno}: expected {what}, found {_one_line(line)}") from None
+            if not 0 <= value <= MAX_INT:
+                raise RunFileError(path, f"line {lineno}: {what} {value} is out of range 0..{MAX_INT}")
+            return value
 
         while True:
             first = fh.readline()
@@ -145,26 +207,41 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
             if not first:
                 break
             if not first.strip():
-                continue
+                # LAMMPS writes no blank line; one at the very end is harmless,
+                # one between snapshots would misalign MDAnalysis's frames
+                for line in fh:
+                    if line.strip():
+                        raise RunFileError(path, f"line {lineno}: blank line between snapshots")
+                break
             if not first.startswith("ITEM: TIMESTEP"):
-                raise RunFileError(path, f"line {lineno}: expected 'ITEM: TIMESTEP', found {first.strip()[:60]!r}")
-            step = read_int("a time step number")
+                raise RunFileError(path, f"line {lineno}: expected 'ITEM: TIMESTEP', found {_one_line(first)}")
+            step = read_count("a time step number")
             expect_item(count_item)
-            n_rows = read_int("a row count")
-            expect_item("BOX BOUNDS")
+            n_rows = read_count("a row count")
+            header = expect_item("BOX BOUNDS")
+            if len(header.split()) not in (3, 6):
+                raise RunFileError(path, f"line {lineno}: only orthogonal boxes are read "
+                                         f"('ITEM: BOX BOUNDS' and three boundary flags), found {_one_line(header)}")
             box = np.zeros((3, 2))
             for d in range(3):
                 line = next_line("a box bounds line")
                 try:
-                    box[d] = [float(v) for v in line.split()[:2]]
+                    lo_hi = [float(v) for v in line.split()]
                 except ValueError:
-                    raise RunFileError(path, f"line {lineno}: bad box bounds {line.strip()[:60]!r}") from None
+                    lo_hi = []
+                if len(lo_hi) != 2 or not np.all(np.isfinite(lo_hi)):
+                    raise RunFileError(path, f"line {lineno}: bad box bounds {_one_line(line)} "
+                                             "(two finite numbers expected)")
+                box[d] = lo_hi
             header = expect_item(rows_item)
             columns = tuple(header.split()[2:])
             if not columns:
                 raise RunFileError(path, f"line {lineno}: no column names after 'ITEM: {rows_item}'")
+            if len(set(columns)) != len(columns):
+                raise RunFileError(path, f"line {lineno}: a column name is repeated in {_one_line(header)}")
             keep = keep_rows(len(blocks), step)
             rows = [] if keep else None
+            last = None
             for r in range(n_rows):
                 line = fh.readline()
                 lineno += 1
@@ -176,9 +253,7 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
                     )
                 if keep:
                     rows.append(line)
-                elif r == n_rows - 1:
-                    rows_last = line
-            last = rows[-1] if (keep and rows) else (rows_last if n_rows else None)
+                last = line
             if last is not None and (len(last.split()) != len(columns) or not last.endswith("\n")):
                 raise RunFileError(
                     path,
@@ -194,11 +269,18 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
 def _rows_to_array(path, block, dtype=float):
     if block.n_rows == 0:
         return np.zeros((0, len(block.columns)), dtype=dtype)
+    width = len(block.columns)
+    for k, line in enumerate(block.rows):
+        if len(line.split()) != width:
+            raise RunFileError(path, f"snapshot at step {block.step}: row {k + 1} has {len(line.split())} "
+                                     f"fields, {width} expected ({' '.join(block.columns)})")
     try:
-        arr = np.loadtxt(io.StringIO("".join(block.rows)), dtype=dtype, ndmin=2)
-    except ValueError as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            arr = np.loadtxt(io.StringIO("".join(block.rows)), dtype=dtype, ndmin=2, comments=None)
+    except (ValueError, OverflowError) as exc:
         raise RunFileError(path, f"snapshot at step {block.step}: unreadable rows ({exc})") from None
-    if arr.shape != (block.n_rows, len(block.columns)):
+    if arr.shape != (block.n_rows, width):
         raise RunFileError(path, f"snapshot at step {block.step}: rows do not match the columns {block.columns}")
     return arr
 
@@ -256,11 +338,21 @@ class AtomTrajectory:
         velocities : ndarray, shape (N, 3), float64
             m/s.
         """
-        ts = self.universe.trajectory[index]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ts = self.universe.trajectory[index]
+        except Exception as exc:  # MDAnalysis raises assorted types on a malformed row
+            raise RunFileError(self.path, f"snapshot at step {self.steps[index]}: MDAnalysis cannot read it "
+                                          f"({type(exc).__name__}: {exc})") from None
         if not ts.has_velocities:
             raise RunFileError(self.path, "no vx vy vz columns: velocities are needed")
         positions = ts.positions.astype(np.float64) + self.box_lo[index]
-        return positions, ts.velocities.astype(np.float64)
+        velocities = ts.velocities.astype(np.float64)
+        # MDAnalysis keeps float32: a value beyond 3.4e38 becomes inf
+        _check_numbers(self.path, positions, f"snapshot at step {self.steps[index]}: positions")
+        _check_numbers(self.path, velocities, f"snapshot at step {self.steps[index]}: velocities")
+        return positions, velocities
 
 
 def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
@@ -292,11 +384,21 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
     for b in blocks[1:]:
         if b.n_rows != first.n_rows:
             raise RunFileError(path, f"number of atoms changes from {first.n_rows} to {b.n_rows} at step {b.step}")
+        if b.columns != first.columns:
+            raise RunFileError(path, f"the columns change at step {b.step}: 'ITEM: ATOMS {' '.join(b.columns)}' "
+                                     f"after 'ITEM: ATOMS {' '.join(first.columns)}'")
     cols = first.columns
     for needed in ("id", "type", "x", "y", "z", "vx", "vy", "vz"):
         if needed not in cols:
             raise RunFileError(path, f"column {needed!r} missing from 'ITEM: ATOMS {' '.join(cols)}'")
+    if first.n_rows == 0:
+        raise RunFileError(path, f"the snapshot at step {first.step} has no atoms")
     table = _rows_to_array(path, first)
+    where = f"snapshot at step {first.step}"
+    _check_numbers(path, table[:, cols.index("id")], f"{where}: atom ids", integer=True, lo=1)
+    _check_numbers(path, table[:, cols.index("type")], f"{where}: atom types", integer=True, lo=1, hi=2 ** 31 - 1)
+    for c in ("x", "y", "z", "vx", "vy", "vz"):
+        _check_numbers(path, table[:, cols.index(c)], f"{where}: column {c}")
     ids = table[:, cols.index("id")].astype(np.int64)
     order = np.argsort(ids)
     ids = ids[order]
@@ -305,11 +407,16 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
     types = table[order, cols.index("type")].astype(np.int64)
     if "mass" in cols:
         masses = table[order, cols.index("mass")].astype(np.float64)
+        _check_numbers(path, masses, f"{where}: masses")
+        if np.any(masses <= 0):
+            raise RunFileError(path, f"{where}: a mass is not positive ({masses[masses <= 0][0]!r})")
     elif type_masses is not None:
         try:
             masses = np.array([type_masses[int(t)] for t in types], dtype=np.float64)
         except KeyError as exc:
             raise RunFileError(path, f"no mass column and no mass for type {exc}") from None
+        if not np.all(np.isfinite(masses)) or np.any(masses <= 0):
+            raise RunFileError(path, "no mass column, and the masses by type are not all positive")
     else:
         raise RunFileError(path, "no 'mass' column, and no masses by type were given")
 
@@ -405,6 +512,10 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
         if len(b.columns) < 2:
             raise RunFileError(path, f"snapshot at step {b.step}: need two atom-id columns, found {b.columns}")
         arr = _rows_to_array(path, b)
+        _check_numbers(path, arr[:, :2], f"snapshot at step {b.step}: atom ids", integer=True, lo=1)
+        if arr.shape[1] > 2:
+            _check_numbers(path, arr[:, 2], f"snapshot at step {b.step}: bond types", integer=True,
+                           lo=-(2 ** 31), hi=2 ** 31 - 1)
         pair = np.sort(arr[:, :2].astype(np.int64), axis=1)
         btype = arr[:, 2].astype(np.int64) if arr.shape[1] > 2 else np.ones(len(arr), dtype=np.int64)
         keep = btype > 0
@@ -423,17 +534,55 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
 BREAK_COLUMNS = ["step", "time", "id1", "id2", "x", "y", "z", "length"]
 
 
-def _read_columns(path, names, comment="#"):
-    """Whitespace-separated table with fixed column names; every row full."""
+def _bad_cell(path, names, comment):
+    """The first value of a table that is not a finite number, as a
+    message (None if the problem is elsewhere: a ragged row, say)."""
     try:
-        df = pd.read_csv(path, sep=r"\s+", comment=comment, header=None, names=names, dtype=float)
+        with open(path, encoding="utf-8") as fh:
+            data_rows = 0
+            for line in fh:
+                words = line.split(comment, 1)[0].split()
+                if not words:
+                    continue
+                data_rows += 1
+                for j, w in enumerate(words):
+                    try:
+                        ok = np.isfinite(float(w))
+                    except ValueError:
+                        ok = False
+                    if not ok:
+                        col = f"column {names[j]}" if j < len(names) else f"field {j + 1}"
+                        return f"data row {data_rows}, {col}: {_one_line(w, 30)} is not a finite number"
+    except (OSError, UnicodeDecodeError):
+        return None
+    return None
+
+
+def _read_columns(path, names, comment="#"):
+    """Whitespace-separated table with fixed column names; every row full
+    and every value finite."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            # no names: pandas would take a surplus first field as the index
+            df = pd.read_csv(path, sep=r"\s+", comment=comment, header=None, dtype=float,
+                             encoding="utf-8", quoting=3)    # csv.QUOTE_NONE
     except pd.errors.EmptyDataError:
         return pd.DataFrame({n: pd.Series(dtype=float) for n in names})
-    except (ValueError, pd.errors.ParserError) as exc:
-        raise RunFileError(path, f"malformed table ({exc})") from None
-    bad = df.isna().any(axis=1).to_numpy()
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+    except (ValueError, OverflowError, pd.errors.ParserError) as exc:
+        problem = _bad_cell(path, names, comment) or f"malformed table ({' '.join(str(exc).split())[:200]})"
+        raise RunFileError(path, problem) from None
+    if df.shape[1] != len(names):
+        raise RunFileError(path, f"rows have {df.shape[1]} fields, {len(names)} expected ({' '.join(names)})")
+    df.columns = names
+    bad = ~np.isfinite(df.to_numpy()).all(axis=1)    # a short row, or nan / inf
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
+        cell = _bad_cell(path, names, comment)
+        if cell:
+            raise RunFileError(path, cell)
         where = "last row" if first == len(df) - 1 else f"data row {first + 1}"
         raise RunFileError(path, f"truncated or short {where}: {len(names)} columns expected ({' '.join(names)})")
     with open(path, "rb") as fh:
@@ -467,6 +616,8 @@ def read_breaks(path) -> pd.DataFrame:
     """
     path = _require(path)
     df = _read_columns(path, BREAK_COLUMNS)
+    _check_numbers(path, df["step"], "column step", integer=True, lo=0)
+    _check_numbers(path, df[["id1", "id2"]], "columns id1 id2 (atom ids)", integer=True, lo=1)
     return df.astype({"step": np.int64, "id1": np.int64, "id2": np.int64})
 
 
@@ -495,17 +646,23 @@ def read_thermo(path) -> pd.DataFrame:
         non-numeric row, or no rows.
     """
     path = _require(path)
-    with open(path) as fh:
-        header = fh.readline()
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline()
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
     if not header.startswith("#"):
         raise RunFileError(path, "first line must be the '# step time_s ...' header")
     names = header.lstrip("#").split()
     missing = [c for c in THERMO_REQUIRED if c not in names]
     if missing:
-        raise RunFileError(path, f"header lacks column(s) {missing}: {header.strip()}")
+        raise RunFileError(path, f"header lacks column(s) {missing}: {header.strip()[:200]}")
+    if len(set(names)) != len(names):
+        raise RunFileError(path, f"a column name is repeated in the header: {header.strip()[:200]}")
     df = _read_columns(path, names)
     if df.empty:
         raise RunFileError(path, "no data rows")
+    _check_numbers(path, df["step"], "column step", integer=True, lo=0)
     return df.astype({"step": np.int64})
 
 
@@ -537,15 +694,25 @@ def read_log_thermo(path) -> pd.DataFrame:
         (the run did not finish), or a required column missing.
     """
     path = _require(path)
+    try:
+        return _read_log_thermo(path)
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+
+
+def _read_log_thermo(path):
     tables = []
     names = None
     rows = []
-    with open(path) as fh:
-        for line in fh:
+    with open(path, encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
             words = line.split()
             if names is None:
                 if words and words[0] == "Step":
                     names, rows = words, []
+                    if len(set(names)) != len(names):
+                        raise RunFileError(path, f"line {lineno}: a column name is repeated in the thermo "
+                                                 f"header {_one_line(line)}")
                 continue
             if line.startswith("Loop time of"):
                 tables.append(pd.DataFrame(rows, columns=names))
@@ -560,10 +727,15 @@ def read_log_thermo(path) -> pd.DataFrame:
         raise RunFileError(path, "truncated: a thermo block is not closed by 'Loop time of' (run did not finish)")
     if not tables:
         raise RunFileError(path, "no thermo block ('Step ...' header) found")
+    tables = [t for t in tables if len(t)] or tables[:1]
     df = pd.concat(tables, ignore_index=True).rename(columns=_LOG_NAMES)
     missing = [c for c in THERMO_REQUIRED if c not in df.columns]
     if missing:
         raise RunFileError(path, f"thermo output lacks {missing} (needs Step Time KinEng PotEng)")
+    if df.empty:
+        raise RunFileError(path, "no thermo rows: the thermo blocks are empty")
+    for c in THERMO_REQUIRED:
+        _check_numbers(path, df[c], f"thermo column {c}", integer=(c == "step"), lo=0 if c == "step" else None)
     df = df.drop_duplicates(subset="step", keep="first").reset_index(drop=True)
     return df.astype({"step": np.int64})
 
@@ -634,50 +806,94 @@ def read_data_file(path) -> DataFile:
         ``Bonds`` section with fewer lines than the header announces.
     """
     path = _require(path)
-    with open(path) as fh:
-        lines = fh.read().splitlines()
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
     counts = {}
     sections = {}
     current = None
-    for line in lines[1:]:  # first line is a title
+    for lineno, line in enumerate(lines[1:], 2):  # first line is a title
         text = line.split("#")[0].strip()
         if not text:
             continue
         if text in _DATA_SECTIONS:
             current = text
+            if current in sections:
+                raise RunFileError(path, f"line {lineno}: a second {current} section")
             sections[current] = []
             continue
         if current is None:
             words = text.split()
             if len(words) == 2 and words[1] in ("atoms", "bonds"):
-                counts[words[1]] = int(words[0])
+                try:
+                    n = int(words[0])
+                except ValueError:
+                    n = -1
+                if not 0 <= n <= MAX_INT:
+                    raise RunFileError(path, f"line {lineno}: bad count {_one_line(text)}")
+                counts[words[1]] = n
         else:
-            sections[current].append(text.split())
+            sections[current].append((lineno, text.split()))
     if "atoms" not in counts:
         raise RunFileError(path, "header lacks the 'N atoms' line")
     n_bonds = counts.get("bonds", 0)
+
+    def table(name, width, kinds, what):
+        """Section ``name`` as an array of its first ``width`` fields
+        (``kinds``: ``int`` or ``float`` for each)."""
+        out = np.zeros((len(sections.get(name, [])), width))
+        for k, (lineno, words) in enumerate(sections.get(name, [])):
+            for j, kind in enumerate(kinds):
+                try:
+                    value = int(words[j]) if kind is int else float(words[j])
+                except ValueError:
+                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} is not "
+                                             f"{'an integer' if kind is int else 'a number'}") from None
+                if kind is int and not -MAX_INT <= value <= MAX_INT:
+                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {value} is out of range")
+                if kind is float and not np.isfinite(value):
+                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} "
+                                             "is not finite")
+                out[k, j] = value
+        return out
+
     rows = sections.get("Bonds", [])
-    if len(rows) != n_bonds or any(len(r) < 4 for r in rows):
+    if len(rows) != n_bonds or any(len(r) < 4 for _, r in rows):
         raise RunFileError(path, f"Bonds section has {len(rows)} complete lines, header announces {n_bonds} (truncated?)")
-    arr = np.array([r[:4] for r in rows], dtype=np.int64).reshape(-1, 4)
-    type_masses = {int(r[0]): float(r[1]) for r in sections.get("Masses", [])}
+    arr = table("Bonds", 4, (int, int, int, int), ("bond id", "bond type", "atom id", "atom id")).astype(np.int64)
+    if len(arr) and (arr[:, 2:4] < 1).any():
+        raise RunFileError(path, "Bonds: an atom id is below 1")
+    masses_rows = sections.get("Masses", [])
+    if any(len(r) < 2 for _, r in masses_rows):
+        raise RunFileError(path, "Masses section has a line without a mass")
+    m = table("Masses", 2, (int, float), ("atom type", "mass"))
+    if (m[:, 1] <= 0).any():
+        raise RunFileError(path, f"Masses: mass {m[m[:, 1] <= 0, 1][0]!r} is not positive")
+    type_masses = {int(t): float(mass) for t, mass in m}
     atoms = sections.get("Atoms", [])
-    if len(atoms) != counts["atoms"] or any(len(r) < 6 for r in atoms):
+    if len(atoms) != counts["atoms"] or any(len(r) < 6 for _, r in atoms):
         raise RunFileError(path, f"Atoms section has {len(atoms)} complete lines, header announces "
                                  f"{counts['atoms']} (truncated?)")
-    a = np.array([r[:3] for r in atoms], dtype=np.int64).reshape(-1, 3)
+    a = table("Atoms", 3, (int, int, int), ("atom id", "molecule id", "atom type")).astype(np.int64)
+    if len(a) and (a[:, 0] < 1).any():
+        raise RunFileError(path, "Atoms: an atom id is below 1")
     order = np.argsort(a[:, 0])
     atom_ids, atom_types = a[order, 0], a[order, 2]
+    if np.any(np.diff(atom_ids) == 0):
+        raise RunFileError(path, f"Atoms: atom id {int(atom_ids[np.flatnonzero(np.diff(atom_ids) == 0)[0]])} "
+                                 "is repeated")
     missing = sorted(set(atom_types.tolist()) - set(type_masses))
     if missing:
-        raise RunFileError(path, f"Masses section lacks atom type(s) {missing}")
+        raise RunFileError(path, f"Masses section lacks atom type(s) {missing[:10]}")
     velocities = None
     vel = sections.get("Velocities")
     if vel is not None:
-        if len(vel) != counts["atoms"] or any(len(r) < 4 for r in vel):
+        if len(vel) != counts["atoms"] or any(len(r) < 4 for _, r in vel):
             raise RunFileError(path, f"Velocities section has {len(vel)} complete lines, "
                                      f"{counts['atoms']} expected (truncated?)")
-        varr = np.array([r[:4] for r in vel], dtype=np.float64)
+        varr = table("Velocities", 4, (int, float, float, float), ("atom id", "vx", "vy", "vz"))
         vorder = np.argsort(varr[:, 0])
         if not np.array_equal(varr[vorder, 0].astype(np.int64), atom_ids):
             raise RunFileError(path, "Velocities ids do not match Atoms ids")
@@ -687,41 +903,42 @@ def read_data_file(path) -> DataFile:
 
 
 def read_json(path) -> dict:
-    """Read a JSON file (``run.json``, ``derived.json``), naming it on error."""
+    """Read a JSON object (``run.json``, ``derived.json``), naming the file
+    on error (not JSON, not UTF-8, nested too deep, not an object)."""
     path = _require(path)
     try:
-        with open(path) as fh:
-            return json.load(fh)
+        with open(path, encoding="utf-8") as fh:
+            obj = json.load(fh)
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
     except json.JSONDecodeError as exc:
         raise RunFileError(path, f"not valid JSON, truncated? ({exc})") from None
+    except (ValueError, RecursionError) as exc:    # e.g. an integer of more than 4300 digits
+        raise RunFileError(path, f"not readable JSON ({type(exc).__name__}: {str(exc)[:100]})") from None
+    if not isinstance(obj, dict):
+        raise RunFileError(path, f"not a JSON object (a {type(obj).__name__})")
+    return obj
 
 
 # --------------------------------------------------------------------------
 # atomic output
 
 
-def set_default_mode(path) -> None:
-    """Give ``path`` the mode a newly created file gets (0666 minus the
-    umask); :func:`tempfile.mkstemp` creates files readable by the owner only."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
+from workflow import atomic as _atomic  # noqa: E402
+from workflow.atomic import set_default_mode  # noqa: E402,F401
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same
-    directory and :func:`os.replace`, so that ``path`` is never half written."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    """:func:`workflow.atomic.atomic_write_bytes` (temporary file, ``fsync``,
+    :func:`os.replace`: ``path`` is never half written), with the target
+    named in the :class:`OSError` of a full disk or a read-only directory
+    (a failed ``write`` names no file)."""
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        set_default_mode(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        _atomic.atomic_write_bytes(path, data)
+    except OSError as exc:
+        if exc.errno is None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
 def atomic_write_text(path, text: str) -> None:

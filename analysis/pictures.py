@@ -11,7 +11,6 @@ when asked for (``pictures=True`` / ``--pictures``).
 
 from __future__ import annotations
 
-import os
 import tempfile
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import numpy as np
 from matplotlib import colormaps
 
 from .figures import new_figure, save_figure
-from .io import set_default_mode
+from .io import atomic_write_bytes
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions"]
 
@@ -77,7 +76,7 @@ def _time_label(step, times):
     return f"t = {t * 1e3:.3f} ms (step {step})" if t is not None else f"step {step}"
 
 
-def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6):
+def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6, note=None):
     """A grid of 3D snapshots at ``n_panels`` times spread over the run,
     each panel scaled to hold most elements at that time.
 
@@ -91,6 +90,8 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
         Number of elements of each element's final fragment.
     times : dict
         ``{step: time_s}``.
+    note : str, optional
+        Written in red before the title (the mark of a run that is not final).
     """
     rgba, size = _colours(labels, sizes_of_label)
     idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(n_panels, traj.n_frames))).astype(int))
@@ -100,19 +101,24 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
     for p, i in enumerate(idx):
         ax = fig.add_subplot(nrow, ncol, p + 1, projection="3d")
         _draw(ax, positions[i], rgba, size, _limits(positions[i]), _time_label(traj.steps[i], times))
-    fig.suptitle("impact snapshots, centre-of-mass frame, each panel at its own scale; "
-                 "colour = fragment at the end of the run (black: single elements)",
-                 fontsize=10)
+    title = ("impact snapshots, centre-of-mass frame, each panel at its own scale; "
+             "colour = fragment at the end of the run (black: single elements)")
+    if note:
+        fig.suptitle(f"{note}\n{title}", fontsize=10, color="red")
+    else:
+        fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, wspace=0.1, hspace=0.15)
     save_figure(fig, path, dpi=90)
 
 
-def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames=120, fps=10):
+def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames=120, fps=10, note=None):
     """Animated GIF of the whole run (matplotlib animation, Pillow writer).
 
     At most ``max_frames`` snapshots, evenly spread, all at one scale (that
-    of the most spread-out snapshot); written to a temporary
-    file in the same directory, then renamed.
+    of the most spread-out snapshot). The GIF is rendered in a temporary
+    directory (the system's), then written atomically (:func:`workflow.atomic.atomic_write_bytes`),
+    so ``path`` is never half written. ``note`` (the mark of a run that is
+    not final) starts the title of every frame.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -124,17 +130,15 @@ def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames
 
     def update(i):
         ax.cla()
-        _draw(ax, positions[i], rgba, size, half, _time_label(traj.steps[i], times))
+        label = _time_label(traj.steps[i], times)
+        _draw(ax, positions[i], rgba, size, half, f"{note}: {label}" if note else label)
         return ()
 
     anim = FuncAnimation(fig, update, frames=list(idx), blit=False)
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=80)
-        set_default_mode(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    # rendered outside the run directory (a killed render leaves nothing
+    # there), then written there atomically
+    with tempfile.TemporaryDirectory(prefix="analysis-movie-") as tmp:
+        movie = Path(tmp) / path.name    # Pillow picks the format from the suffix
+        anim.save(movie, writer=PillowWriter(fps=fps), dpi=80)
+        atomic_write_bytes(path, movie.read_bytes())

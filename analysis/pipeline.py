@@ -2,9 +2,20 @@
 
 :func:`run_analysis` is what ``python -m analysis DIR`` and the workflow
 call. It reads (see :mod:`analysis.io`) ``dump.atoms``, ``dump.bonds``,
-``thermo.txt`` (or, when it is missing, the thermo table of ``log.lammps``)
-and, when present, ``system.data``, ``breaks.txt`` and ``run.json``; it
-writes into the run directory:
+``thermo.txt`` (or, when it is missing, the thermo table of ``log.lammps``),
+``run.json`` (through :func:`workflow.runstate.read_state`) and, when
+present, ``system.data``, ``breaks.txt`` and ``derived.json``.
+
+Only a final run (state ``complete`` or ``settled``, see
+:mod:`workflow.runstate`) is analysed by default: any other state, a
+``running`` run whose workflow died (reported ``killed``) or a directory
+without ``run.json`` raises :class:`~analysis.io.RunNotFinal`, whose message
+says what the directory holds and what to do. With ``partial=True`` such a
+run is analysed anyway, up to its last snapshot, and every output goes to
+``DIR/partial/`` marked not final (``"final": false`` in ``summary.json``
+and ``checks.json``, ``NOT FINAL (<state> at step S)`` in the figure
+titles). A final analysis writes into the run directory itself, with
+``"final": true``, and removes a stale ``DIR/partial/``:
 
 ``fragments.csv``
     One row per fragment at the last snapshot, sorted by size (see
@@ -19,35 +30,44 @@ writes into the run directory:
 ``snapshots.png, impact.gif``
     Only with ``pictures=True``.
 
-Every file is written atomically (temporary file + :func:`os.replace`), and
-nothing depends on the clock, so running twice gives identical files.
+Every file is written atomically (:mod:`workflow.atomic`: temporary file,
+``fsync``, :func:`os.replace`), so a killed or failed analysis leaves each
+output whole, old or new; nothing depends on the clock, so running twice
+gives identical files. Whatever the content of the input files, the errors
+are :class:`FileNotFoundError`, :class:`~analysis.io.RunFileError` (naming
+the file and the problem) and :class:`~analysis.io.RunNotFinal`, plus
+:class:`OSError` when an output cannot be written.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import shutil
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from workflow.runstate import FINAL_STATES, PARTIAL_DIR, read_state
+
 from .figures import write_figures, write_sheet
 from .encounters import bounding_radii, future_contacts
 from .fragments import FragmentAnalysis, fragments_after_breaks
 from .io import (
-    RunFileError, atomic_write_text, read_atom_dump, read_bond_dump, read_breaks, read_data_file,
-    read_json, read_log_thermo, read_thermo,
+    MAX_INT, RunFileError, RunNotFinal, atomic_write_text, read_atom_dump, read_bond_dump, read_breaks,
+    read_data_file, read_json, read_log_thermo, read_thermo,
 )
 from .powerlaw import fit_power_law
 
-__all__ = ["run_analysis", "SUMMARY_KEYS", "power_law_summary"]
+__all__ = ["run_analysis", "SUMMARY_KEYS", "power_law_summary", "RunNotFinal"]
 
 #: Keys of ``summary.json``, in order.
 SUMMARY_KEYS = [
     "n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
     "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final",
     "bonds_initial", "bonds_broken", "mass_power_law", "wall_time_s", "steps",
-    "future_contacts",
+    "future_contacts", "run_state", "final",
 ]
 
 FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png", "sheet.png"]
@@ -99,8 +119,129 @@ def power_law_summary(catalog, total_mass, small_fraction=0.1, min_count=5):
     return fit, entry
 
 
-def _json_text(obj):
+def _non_finite(obj, where=""):
+    """Where ``obj`` (a JSON-like tree) holds a nan or inf, or None."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (where or "value")
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif isinstance(obj, (list, tuple)):
+        items = enumerate(obj)
+    else:
+        return None
+    for k, v in items:
+        bad = _non_finite(v, f"{where}.{k}" if where else str(k))
+        if bad:
+            return bad
+    return None
+
+
+def _json_text(obj, run_dir, name):
+    bad = _non_finite(obj)
+    if bad:
+        raise RunFileError(run_dir, f"{name}: {bad} is not finite (nan or inf): numbers in the run's files "
+                                    "are too large or inconsistent")
     return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+
+
+def _text(value, limit=200):
+    """``value`` as one line of at most ``limit`` characters, for a message."""
+    text = " ".join(str(value).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _count(value):
+    """``value`` as a step count (int >= 0), or None if it is not one."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, float) and math.isfinite(value) and value == int(value):
+        value = int(value)
+    return value if isinstance(value, int) and 0 <= value <= MAX_INT else None
+
+
+def _read_run_state(run_dir):
+    """``run.json`` through :func:`workflow.runstate.read_state`, its errors
+    as RunFileError; the fields the analysis uses are checked."""
+    path = run_dir / "run.json"
+    try:
+        info = read_state(run_dir)
+    except (ValueError, TypeError, RecursionError) as exc:    # read_state names the file
+        problem = _text(exc, 300)
+        if problem.startswith(f"{path}: "):
+            problem = problem[len(f"{path}: "):]
+        raise RunFileError(path, problem) from None
+    if info.get("steps") is not None and _count(info["steps"]) is None:
+        raise RunFileError(path, f"steps = {_text(repr(info['steps']), 60)}: not a step count")
+    for key, positive in (("wall_time_s", False), ("dt", True)):
+        value = info.get(key)
+        if value is None:
+            continue
+        if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                or value < 0 or (positive and value == 0)):
+            raise RunFileError(path, f"{key} = {_text(repr(value), 60)}: not a "
+                                     f"{'positive' if positive else 'non-negative'} number of seconds")
+    return info
+
+
+def _last_snapshot_step(path, chunk=1 << 20):
+    """Step of the last ``ITEM: TIMESTEP`` of a dump, read from its end
+    (cheap on a large dump); None if there is none or it is unreadable."""
+    marker = b"ITEM: TIMESTEP\n"
+    try:
+        with open(path, "rb") as fh:
+            pos = fh.seek(0, 2)
+            tail = b""
+            while pos > 0:
+                start = max(0, pos - chunk)
+                fh.seek(start)
+                # keep the start of the later chunk: a marker cut by the
+                # boundary, and the step line after a marker near it
+                tail = fh.read(pos - start) + tail[:64]
+                pos = start
+                k = tail.rfind(marker)
+                if k >= 0:
+                    line = tail[k + len(marker):].split(b"\n", 1)[0].strip()
+                    return int(line) if line.isdigit() and len(line) < 20 else None
+    except OSError:
+        return None
+    return None
+
+
+def _not_final_problem(run_dir, info):
+    """One line (to follow ``DIR: ``): what the run directory holds, and
+    what to do about it."""
+    d = str(run_dir)
+    state = info.get("state")
+    last = _last_snapshot_step(run_dir / "dump.atoms")
+    snap = (f" (last snapshot at step {last})" if last is not None
+            else " (no snapshot in dump.atoms)" if (run_dir / "dump.atoms").exists() else " (no dump.atoms)")
+    anyway = f"Analyse it anyway with --partial (outputs go to {d}/{PARTIAL_DIR}/, marked not final)"
+    if state is None:
+        return (f"no run.json: the run was not started by the workflow or did not get far{snap}; "
+                f"its catalog would not be final. {anyway}, or run it: python -m workflow run SCENE --out {d}")
+    why = []
+    for key, label in (("limit", "limit "), ("signal", "signal "), ("error", ""), ("detail", "")):
+        if info.get(key) not in (None, ""):
+            why.append(label + _text(info[key], 160))
+    text = f"the run is {state}" + (f" ({'; '.join(why)})" if why else "")
+    steps, planned = _count(info.get("steps")), _count(info.get("nsteps_planned"))
+    if steps is not None:
+        text += f" at step {steps}" + (f" of {planned}" if planned is not None else "")
+    text += snap
+    if state == "running":    # read_state says so only while the lock is held
+        return (text + "; it is still going (its lock is held), its catalog would not be final. "
+                f"Wait for it to end, or analyse it now with --partial (outputs go to {d}/{PARTIAL_DIR}/, "
+                "marked not final)")
+    return text + f"; its catalog would not be final. {anyway}, or resume it: python -m workflow resume {d}"
+
+
+def _remove_stale_partial(run_dir):
+    """Remove ``DIR/partial`` (left by an analysis of the run before it was final)."""
+    stale = run_dir / PARTIAL_DIR
+    if stale.is_symlink() or stale.is_file():
+        stale.unlink()
+    elif stale.is_dir():
+        shutil.rmtree(stale)
 
 
 def _core_radii(run_dir, types):
@@ -115,9 +256,12 @@ def _core_radii(run_dir, types):
     try:
         r0_of_type = {int(b["type"]): float(derived["materials"][b["material"]]["r0"])
                       for b in derived["bodies"].values()}
-        return np.array([r0_of_type[int(t)] for t in types])
-    except (KeyError, TypeError, ValueError) as err:
-        raise RunFileError(path, f"no hard-core radius for every atom type ({err!r})") from None
+        radii = np.array([r0_of_type[int(t)] for t in types], dtype=np.float64)
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
+        raise RunFileError(path, f"no hard-core radius for every atom type ({_text(repr(err), 100)})") from None
+    if not np.all(np.isfinite(radii)) or np.any(radii < 0):
+        raise RunFileError(path, "a hard-core radius r0 is negative or not finite")
+    return radii
 
 
 def _future_contacts(run_dir, traj, fa):
@@ -133,19 +277,32 @@ def _future_contacts(run_dir, traj, fa):
     com = cat[["x_m", "y_m", "z_m"]].to_numpy()
     vel = cat[["vx_m_s", "vy_m_s", "vz_m_s"]].to_numpy()
     labels = res.labels - 1
-    bound = bounding_radii(labels, fa.positions - res.com_position, radii, com)
-    return future_contacts(com, vel, bound)
+    with np.errstate(all="ignore"):    # overflow is caught by the finiteness check of the summary
+        bound = bounding_radii(labels, fa.positions - res.com_position, radii, com)
+        return future_contacts(com, vel, bound)
 
 
 def _load_thermo(run_dir):
+    """The thermo history and the file it came from."""
     if (run_dir / "thermo.txt").exists():
-        return read_thermo(run_dir / "thermo.txt")
+        return read_thermo(run_dir / "thermo.txt"), run_dir / "thermo.txt"
     if (run_dir / "log.lammps").exists():
-        return read_log_thermo(run_dir / "log.lammps")
+        return read_log_thermo(run_dir / "log.lammps"), run_dir / "log.lammps"
     raise FileNotFoundError(f"{run_dir / 'thermo.txt'}: file is missing (and no log.lammps to fall back on)")
 
 
-def run_analysis(run_dir, pictures=False, small_fraction=0.1):
+def _check_bond_ids(path, bonds, ids, what):
+    """RunFileError unless every atom id of ``bonds`` (M, 2) is in ``ids`` (sorted)."""
+    bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+    if not len(bonds):
+        return
+    known = np.isin(bonds, ids)
+    if not known.all():
+        raise RunFileError(path, f"{what}: bond refers to atom id {int(bonds[~known][0])}, which is not in "
+                                 "dump.atoms")
+
+
+def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
     """Analyse one run directory and write its outputs (see module notes).
 
     Parameters
@@ -157,6 +314,11 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
     small_fraction : float
         Fragments lighter than this fraction of the total mass form the
         range of the power-law fit.
+    partial : bool
+        Analyse a run that is not final too (killed, stopped, failed, still
+        running, or without ``run.json``), up to its last snapshot, writing
+        into ``DIR/partial/`` marked not final. A final run is analysed as
+        usual whatever ``partial`` says.
 
     Returns
     -------
@@ -167,38 +329,62 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
     ------
     FileNotFoundError
         The directory or a required file is missing (named).
+    RunNotFinal
+        The run is not final and ``partial`` is false; the message says
+        what the directory holds and how to go on.
     RunFileError
-        A file is truncated or malformed (named).
+        A file is truncated, malformed or inconsistent with another (named).
+    OSError
+        An output cannot be written (full disk, read-only directory).
     """
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"{run_dir}: run directory is missing")
+    run_info = _read_run_state(run_dir)
+    state = run_info.get("state")
+    final = state in FINAL_STATES
+    if not final and not partial:
+        raise RunNotFinal(run_dir, _not_final_problem(run_dir, run_info), state, run_info)
+
     data = read_data_file(run_dir / "system.data") if (run_dir / "system.data").exists() else None
     traj = read_atom_dump(run_dir / "dump.atoms", type_masses=data.type_masses if data else None)
-    thermo = _load_thermo(run_dir)
-    run_info = read_json(run_dir / "run.json") if (run_dir / "run.json").exists() else {}
+    thermo, thermo_path = _load_thermo(run_dir)
     breaks = read_breaks(run_dir / "breaks.txt") if (run_dir / "breaks.txt").exists() else None
 
     last_step = int(traj.steps[-1])
     bonds = read_bond_dump(run_dir / "dump.bonds", steps={int(traj.steps[0]), last_step})
-    if run_info.get("steps") is not None and int(run_info["steps"]) != last_step:
+    run_steps = _count(run_info.get("steps"))
+    if final and run_steps is not None and run_steps != last_step:
         raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
                                       f"has {run_info['steps']} steps (dump truncated?)")
+    # a run that is not final got at least as far as its last snapshot
+    # (the run.json of a workflow that died says where it was before)
+    steps = (run_steps if run_steps is not None else last_step) if final else max(run_steps or 0, last_step)
     try:
         final_bonds = bonds.at(last_step)
     except KeyError:
         raise RunFileError(bonds.path, f"no snapshot at step {last_step}, the last step of dump.atoms") from None
+    _check_bond_ids(bonds.path, final_bonds, traj.ids, f"snapshot at step {last_step}")
+    if data is not None:
+        _check_bond_ids(run_dir / "system.data", data.bonds, traj.ids, "Bonds section")
 
     x, v = traj.frame(traj.n_frames - 1)
-    fa = FragmentAnalysis(traj.ids, traj.masses, x, v, final_bonds).run()
+    with np.errstate(all="ignore"):    # overflow is caught below
+        fa = FragmentAnalysis(traj.ids, traj.masses, x, v, final_bonds).run()
     res = fa.results
     cat = res.catalog
     total = res.total_mass
+    if not np.all(np.isfinite(cat.to_numpy(dtype=np.float64))) or not math.isfinite(total):
+        raise RunFileError(traj.path, f"snapshot at step {last_step}: masses, positions or velocities too "
+                                      "large, the fragment catalog overflows (inf)")
 
     row0 = thermo[thermo["step"] == 0]
     first = row0.iloc[0] if len(row0) else thermo.iloc[0]
     e0 = float(first["ke_J"] + first["pe_J"])
     ke_ratio = float(thermo["ke_J"].iloc[-1] / e0) if e0 != 0 else None
+    if not math.isfinite(e0) or (ke_ratio is not None and not math.isfinite(ke_ratio)):
+        raise RunFileError(thermo_path, f"the energies overflow: E0 = ke + pe at the first row = {e0!r}, "
+                                        f"final ke / E0 = {ke_ratio!r}")
 
     if data is not None:
         bonds_initial = data.n_bonds
@@ -225,13 +411,16 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
         "bonds_broken": int(bonds_initial - len(final_bonds)),
         "mass_power_law": pl_entry,
         "wall_time_s": float(run_info["wall_time_s"]) if run_info.get("wall_time_s") is not None else None,
-        "steps": int(run_info["steps"]) if run_info.get("steps") is not None else last_step,
+        "steps": int(steps),
         "future_contacts": _future_contacts(run_dir, traj, fa),
+        "run_state": state,
+        "final": bool(final),
     }
     assert list(summary) == SUMMARY_KEYS
 
     p = res.momentum
-    p_scale = float(np.sum(traj.masses * np.linalg.norm(v - res.com_velocity, axis=1)))
+    with np.errstate(all="ignore"):    # overflow is caught by the finiteness check
+        p_scale = float(np.sum(traj.masses * np.linalg.norm(v - res.com_velocity, axis=1)))
     checks = {
         "catalog_mass_kg": float(cat["mass_kg"].sum()),
         "input_mass_kg": float(traj.masses.sum()),
@@ -248,21 +437,34 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
         "fragments_implied_by_breaks": (
             int(fragments_after_breaks(traj.ids, data.bonds, breaks[["id1", "id2"]].to_numpy()))
             if (breaks is not None and data is not None) else None),
+        "run_state": state,
+        "final": bool(final),
     }
     implied = checks["fragments_implied_by_breaks"]
     if implied is not None and implied != summary["n_fragments"]:
         warnings.warn(f"{run_dir}: the break record implies {implied} fragments, "
                       f"the surviving bonds give {summary['n_fragments']}", stacklevel=2)
+    summary_text = _json_text(summary, run_dir, "summary.json")
+    checks_text = _json_text(checks, run_dir, "checks.json")
 
-    atomic_write_text(run_dir / "fragments.csv",
+    out = run_dir if final else run_dir / PARTIAL_DIR
+    note = None if final else f"NOT FINAL ({state or 'no run.json'} at step {steps})"
+    if not final:
+        out.mkdir(exist_ok=True)
+    atomic_write_text(out / "fragments.csv",
                       cat.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
-    atomic_write_text(run_dir / "summary.json", _json_text(summary))
-    atomic_write_text(run_dir / "checks.json", _json_text(checks))
+    atomic_write_text(out / "summary.json", summary_text)
+    atomic_write_text(out / "checks.json", checks_text)
 
     element_mass = float(np.mean(traj.masses))
-    write_figures(run_dir, thermo, e0, cat, fit, element_mass)
-    write_sheet(run_dir / "sheet.png", f"run {run_dir.resolve().name}: fragments at step {last_step}",
-                summary, thermo, e0, cat, fit, element_mass)
+    title = f"run {run_dir.resolve().name}: fragments at step {last_step}"
+    with warnings.catch_warnings():
+        # odd but finite data (an energy E0 of 0, all fragments at rest)
+        # makes numpy and matplotlib warn; the figures are drawn all the same
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with np.errstate(all="ignore"):
+            write_figures(out, thermo, e0, cat, fit, element_mass, note=note)
+            write_sheet(out / "sheet.png", title, summary, thermo, e0, cat, fit, element_mass, note=note)
 
     if pictures:
         from .pictures import frame_positions, write_movie, write_snapshots
@@ -274,6 +476,8 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1):
         pos = frame_positions(traj, traj.masses)
         labels = res.labels
         sizes_of_label = cat["n_elements"].to_numpy()[labels - 1]
-        write_snapshots(run_dir / "snapshots.png", traj, pos, labels, sizes_of_label, times)
-        write_movie(run_dir / "impact.gif", traj, pos, labels, sizes_of_label, times)
+        write_snapshots(out / "snapshots.png", traj, pos, labels, sizes_of_label, times, note=note)
+        write_movie(out / "impact.gif", traj, pos, labels, sizes_of_label, times, note=note)
+    if final:
+        _remove_stale_partial(run_dir)
     return summary

@@ -2,7 +2,7 @@
 
 They write what LAMMPS and the workflow write (``dump custom``, ``dump
 local``, ``fix print``, the break record, an ``atom_style bond`` data file,
-``run.json``), so the readers are tested on the real layouts.
+``run.json`` with its run state), so the readers are tested on the real layouts.
 """
 
 from __future__ import annotations
@@ -87,7 +87,8 @@ def write_data_file(path, ids, types, type_masses, positions, velocities, bonds)
 
 
 def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initial_bonds, final_bonds,
-                  breaks=(), steps=(0, 50, 100), dt=1e-6, ke=None, pe=None, wall_time_s=1.5):
+                  breaks=(), steps=(0, 50, 100), dt=1e-6, ke=None, pe=None, wall_time_s=1.5,
+                  state="complete", run_steps=None, **run_fields):
     """A complete tiny run directory.
 
     Parameters
@@ -97,6 +98,15 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
         at the first snapshot and ``final_bonds`` at the others.
     breaks : sequence of rows ``(step, time, id1, id2, x, y, z, length)``
     ke, pe : sequence, one per step; default a decaying kinetic energy.
+    state : str
+        The ``state`` of ``run.json`` (:mod:`workflow.runstate`); the
+        default ``complete`` is a final run.
+    run_steps : int, optional
+        ``steps`` of ``run.json`` (where the run got to); default the last
+        of ``steps``.
+    run_fields
+        More ``run.json`` fields (``detail``, ``limit``, ``signal``,
+        ``nsteps_planned``, ...).
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -114,20 +124,26 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
     write_breaks(run_dir / "breaks.txt", breaks)
     write_thermo(run_dir / "thermo.txt", steps, dt, ke, pe,
                  [nb0] + [nb1] * (len(steps) - 1), [0] + [nb0 - nb1] * (len(steps) - 1))
-    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": wall_time_s, "steps": steps[-1], "np": 1,
-                                                  "dt": dt}) + "\n")
+    run_steps = steps[-1] if run_steps is None else run_steps
+    info = {"state": state, "wall_time_s": wall_time_s, "steps": run_steps, "nsteps_planned": run_steps,
+            "np": 1, "dt": dt}
+    info.update(run_fields)
+    (run_dir / "run.json").write_text(json.dumps(info, indent=2) + "\n")
     (run_dir / "derived.json").write_text(json.dumps({"m": float(masses[0])}) + "\n")
     (run_dir / "scene.toml").write_text("# test scene\n")
     return run_dir
 
 
-def write_tiny_run(run_dir, steps=(0, 50, 100), dt=1e-4):
+def write_tiny_run(run_dir, steps=(0, 50, 100), dt=1e-4, **run_fields):
     """Nine elements, one body at step 0; two bonds break, leaving fragments
     of 5 (ids 4-8), 3 (ids 1-3) and 1 (id 9) elements.
 
     Masses (kg): ids 1, 2, 3 -> 1, 2, 3; ids 4-8 -> 1; id 9 -> 2. Velocities
     constant: fragment of 3 moves at (1, 1, 1) m/s, fragment of 5 at
     (-1, -0.2, 0), id 9 at (-0.5, -2.5, -3); total momentum zero.
+
+    ``run_fields`` (``state``, ``detail``, ...) go to :func:`write_run_dir`
+    (default: a ``complete`` run).
 
     Returns
     -------
@@ -156,7 +172,7 @@ def write_tiny_run(run_dir, steps=(0, 50, 100), dt=1e-4):
     final = np.array(chain3 + chain5)
     breaks = [(10, 10 * dt, 3, 4, 0.05, 0.0, 0.0, 0.0204), (20, 20 * dt, 8, 9, 0.06, 0.09, 0.0, 0.0205)]
     write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initial, final, breaks=breaks,
-                  steps=steps, dt=dt)
+                  steps=steps, dt=dt, **run_fields)
     masses = np.array([type_masses[t] for t in types])
     return dict(ids=ids, masses=masses, positions=positions, velocities=velocities,
                 initial_bonds=initial, final_bonds=final, breaks=breaks)

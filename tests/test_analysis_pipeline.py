@@ -13,6 +13,7 @@ import pytest
 from analysis import CATALOG_COLUMNS, SUMMARY_KEYS, RunFileError, run_analysis
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
+from workflow.errors import ExitStatus
 
 ISSUE_COLUMNS = ["fragment_id", "n_elements", "mass_kg", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
                  "speed_m_s", "azimuth_deg", "elevation_deg"]
@@ -53,6 +54,7 @@ def test_outputs_of_the_tiny_run(run):
     assert summary["kinetic_energy_ratio_final"] == pytest.approx(0.25)  # ke 10 -> 2.5, pe 0
     assert summary["bonds_initial"] == 8 and summary["bonds_broken"] == 2
     assert summary["steps"] == 100 and summary["wall_time_s"] == 1.5
+    assert summary["run_state"] == "complete" and summary["final"] is True
     pl = summary["mass_power_law"]
     # no fragment is lighter than 10 % of the total mass: nothing to fit
     assert pl["exponent"] is None and pl["uncertainty"] is None and "no fragment lighter" in pl["reason"]
@@ -60,6 +62,7 @@ def test_outputs_of_the_tiny_run(run):
     checks = json.loads((d / "checks.json").read_text())
     assert checks["fragments_implied_by_breaks"] == 3 and checks["breaks_recorded"] == 2
     assert checks["catalog_mass_kg"] == pytest.approx(13.0)
+    assert checks["run_state"] == "complete" and checks["final"] is True
     np.testing.assert_allclose(checks["catalog_momentum_kg_m_s"], 0, atol=1e-5)
     for name in FIGURES:
         assert (d / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -127,7 +130,8 @@ def test_command_line(run):
     assert (d / "sheet.png").exists()
     (d / "dump.bonds").unlink()
     out = subprocess.run([sys.executable, "-m", "analysis", str(d)], cwd=root, capture_output=True, text=True)
-    assert out.returncode == 2 and "dump.bonds: file is missing" in out.stderr
+    assert out.returncode == ExitStatus.INVALID_INPUT == 2
+    assert out.stderr == f"analysis: error: {d / 'dump.bonds'}: file is missing\n"
 
 
 def test_truncated_dump_at_a_snapshot_boundary_is_caught(run):

@@ -239,3 +239,101 @@ def test_bond_dump_selected_steps(run):
     _cut(d / "dump.bonds", 3)  # a truncated snapshot is found even when not loaded
     with pytest.raises(RunFileError, match="dump.bonds: truncated"):
         read_bond_dump(d / "dump.bonds", steps=[0])
+
+
+# --------------------------------------------------------------------------
+# content that used to escape as another exception (found by
+# tests/test_analysis_fuzz.py): now a RunFileError naming the file
+
+
+def _replace_line(path, index, text):
+    lines = path.read_text().splitlines(keepends=True)
+    lines[index] = text + "\n"
+    path.write_text("".join(lines))
+
+
+BAD_CONTENT = [
+    # (file, edit of the valid file, reader, message)
+    ("dump.atoms", lambda p: p.write_bytes(b"ITEM: TIMESTEP\n\xff\xfe\n"), read_atom_dump,
+     r"not a text file: it holds bytes that are not UTF-8"),
+    ("dump.bonds", lambda p: _replace_line(p, 3, "-3"), read_bond_dump,
+     r"line 4: a row count -3 is out of range"),
+    ("dump.atoms", lambda p: _replace_line(p, 9, "1 1 1 nan 0 0 6 0 0"), read_atom_dump,
+     r"snapshot at step 0: column x: non-finite value nan"),
+    ("dump.atoms", lambda p: _replace_line(p, 9, "1.5 1 1 0 0 0 6 0 0"), read_atom_dump,
+     r"atom ids: 1.5 is not an integer"),
+    ("dump.atoms", lambda p: _replace_line(p, 9, "-1 1 1 0 0 0 6 0 0"), read_atom_dump,
+     r"atom ids: -1 is below 1"),
+    ("dump.atoms", lambda p: _replace_line(p, 9, "1 1 0 0 0 0 6 0 0"), read_atom_dump,
+     r"a mass is not positive"),
+    ("dump.atoms", lambda p: _replace_line(p, 1, "1" + "0" * 30), read_atom_dump,
+     r"line 2: a time step number 1000000000000000000000000000000 is out of range"),
+    ("dump.bonds", lambda p: _replace_line(p, 9, "1 2 nan"), read_bond_dump,
+     r"bond types: non-finite value nan"),
+    ("system.data", lambda p: _replace_line(p, 2, "inf atoms"), read_data_file, r"line 3: bad count 'inf atoms'"),
+    ("system.data", lambda p: p.write_text(p.read_text().replace("\n1 1 1 2\n", "\n1 1 x 2\n")), read_data_file,
+     r"Bonds: atom id 'x' is not an integer"),
+    ("system.data", lambda p: p.write_text(p.read_text().replace("\n1 1 1 2\n", "\n1 1 " + "9" * 30 + " 2\n")),
+     read_data_file, r"Bonds: atom id 9+ is out of range"),
+    ("system.data", lambda p: p.write_text(p.read_text().replace("\n2 2\n", "\n2\n")), read_data_file,
+     r"Masses section has a line without a mass"),
+    ("thermo.txt", lambda p: _replace_line(p, 2, "nan 0.005 5 0 5 7 1"), read_thermo,
+     r"data row 2, column step: 'nan' is not a finite number"),
+    ("thermo.txt", lambda p: _replace_line(p, 2, "50 0.005 5 0 5"), read_thermo,
+     r"truncated or short data row 2: 7 columns expected"),
+    ("thermo.txt", lambda p: _replace_line(p, 2, "50 0.005 5 0 5 7 1 9"), read_thermo,
+     r"malformed table .*Expected 7 fields in line 3, saw 8"),
+    ("thermo.txt", lambda p: _replace_line(p, 2, "50 0.005 1e400 0 5 7 1"), read_thermo,
+     r"data row 2, column ke_J: '1e400' is not a finite number"),
+    ("thermo.txt", lambda p: _replace_line(p, 2, "50 0.005 5 0 5 7 abc"), read_thermo,
+     r"data row 2, column bonds_broken: 'abc' is not a finite number"),
+    ("breaks.txt", lambda p: _replace_line(p, 2, "10 0.001 3 4.5 0.05 0 0 0.0204"), read_breaks,
+     r"columns id1 id2 \(atom ids\): 4.5 is not an integer"),
+    ("run.json", lambda p: p.write_text('{"steps": ' + "9" * 5000 + "}"), read_json,
+     r"not readable JSON \(ValueError: Exceeds the limit"),
+    ("run.json", lambda p: p.write_bytes(b'{"detail": "\xe9"}'), read_json, r"not a text file"),
+    ("derived.json", lambda p: p.write_text("12\n"), read_json, r"not a JSON object \(a int\)"),
+    ("run.json", lambda p: p.write_text("[" * 100000), read_json, r"not readable JSON \(RecursionError"),
+]
+
+
+@pytest.mark.parametrize("name, edit, reader, message", BAD_CONTENT,
+                         ids=[f"{b[0]}:{b[3][:30]}" for b in BAD_CONTENT])
+def test_bad_content_is_a_run_file_error(run, name, edit, reader, message):
+    d, _ = run
+    edit(d / name)
+    with pytest.raises(RunFileError, match=f"{name}: .*{message}" if not message.startswith("line") else
+                       f"{name}: {message}"):
+        reader(d / name)
+
+
+def test_log_thermo_with_a_repeated_column(tmp_path):
+    p = tmp_path / "log.lammps"
+    p.write_text(LOG.replace("PotEng         TotEng", "PotEng         PotEng", 1))
+    with pytest.raises(RunFileError, match=r"log.lammps: line 4: a column name is repeated"):
+        read_log_thermo(p)
+    p.write_text(LOG.replace("        10   1e-05          90             5              95\nLoop",
+                             "        nan  1e-05          90             5              95\nLoop"))
+    with pytest.raises(RunFileError, match=r"log.lammps: thermo column step: non-finite value nan"):
+        read_log_thermo(p)
+
+
+def test_blank_line_between_snapshots(run):
+    d, _ = run
+    text = (d / "dump.atoms").read_text()
+    k = text.index("ITEM: TIMESTEP", 1)
+    (d / "dump.atoms").write_text(text[:k] + "\n" + text[k:])
+    with pytest.raises(RunFileError, match=r"dump.atoms: line 19: blank line between snapshots"):
+        read_atom_dump(d / "dump.atoms")
+    (d / "dump.atoms").write_text(text + "\n\n")    # at the end: harmless
+    assert read_atom_dump(d / "dump.atoms").n_frames == 3
+
+
+def test_a_malformed_row_of_a_later_snapshot(run):
+    d, _ = run
+    lines = (d / "dump.atoms").read_text().splitlines(keepends=True)
+    lines[-3] = "7 1 1 0.06 abc 0 -1 0 0\n"    # read by MDAnalysis only, when the frame is asked for
+    (d / "dump.atoms").write_text("".join(lines))
+    traj = read_atom_dump(d / "dump.atoms")
+    with pytest.raises(RunFileError, match=r"dump.atoms: snapshot at step 100: MDAnalysis cannot read it"):
+        traj.frame(2)

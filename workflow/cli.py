@@ -32,8 +32,8 @@ def _analyse(run_dir, pictures=False, stream=sys.stdout):
     try:
         run_analysis(run_dir, pictures=pictures)
     except OSError as exc:
-        print(f"analysis failed: cannot write in {run_dir}: {exc.strerror or exc}",
-              file=stream)
+        where = exc.filename or run_dir
+        print(f"analysis failed: {where}: {exc.strerror or exc}", file=stream)
         return ExitStatus.FILESYSTEM
     except Exception as exc:  # report, keep the run's files
         print(f"analysis failed: {type(exc).__name__}: {exc}; the run is kept, "
