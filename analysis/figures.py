@@ -51,7 +51,7 @@ def _plain_log_ticks(axis):
 def plot_energy(ax, thermo, e0):
     """Kinetic (and total) energy over the initial total energy vs time.
 
-    ``e0 = ke + pe`` at step 0 (MODEL.md section 4, Figure 1 of the source);
+    ``e0 = ke + pe`` at step 0 (docs/model.md section 4, Figure 1 of the source);
     when it is 0 the energies are drawn in J.
     """
     t = thermo["time_s"].to_numpy()

@@ -3,7 +3,7 @@
     python -m benchmarks.styles --out docs/benchmarks.md
 
 A simple-cubic block of ``n^3`` elements (125,000 by default) with the
-reference material of MODEL.md section 3, run for 500 steps by
+reference material of docs/model.md section 3, run for 500 steps by
 ``build/lmp`` with
 
 * **new**: ``bond_style harmonic/break`` + ``pair_style hardcore/inelastic``;
@@ -54,8 +54,8 @@ from .common import (REPO, LammpsFailed, loadavg, machine_stamp, replace_section
                      run_interleaved, run_lammps, stamp_line)
 
 SECTION = "bench-styles"
-SOURCE_S_PER_ELEMENT_STEP = 4e-4     # MODEL.md sec. 3: Pentium 166 MHz
-REFERENCE_IMPACT_SPEED = 3162.0      # m/s, MODEL.md sec. 3
+SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
+REFERENCE_IMPACT_SPEED = 3162.0      # m/s, docs/model.md sec. 3
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10
 
 

@@ -1,4 +1,4 @@
-"""Derivations of MODEL.md eqs. (2)-(7) and the reference case's numbers."""
+"""Derivations of docs/model.md eqs. (2)-(7) and the reference case's numbers."""
 import math
 from pathlib import Path
 import tomllib
@@ -15,7 +15,7 @@ INPUTS = Path(__file__).resolve().parent.parent / "inputs"
 
 
 def test_reference_spring_constant():
-    # MODEL.md sec. 3: m = 0.0216 kg, vs = 2.5 km/s, l0 = 0.02 m -> 3.375e8 N/m
+    # docs/model.md sec. 3: m = 0.0216 kg, vs = 2.5 km/s, l0 = 0.02 m -> 3.375e8 N/m
     assert spring_constant(0.0216, 2500.0, 0.02) == pytest.approx(3.375e8, rel=1e-12)
     assert sound_speed(0.0216, 3.375e8, 0.02) == pytest.approx(2500.0, rel=1e-12)
     assert element_mass(2700.0, 0.02) == pytest.approx(0.0216, rel=1e-12)

@@ -1,6 +1,6 @@
 """Placing the bodies of a scene and assembling them into one Snapshot.
 
-Impact geometry (MODEL.md sec. 3, decision): the projectile moves along the
+Impact geometry (docs/model.md sec. 3, decision): the projectile moves along the
 unit vector ``d = (cos e cos a, cos e sin a, sin e)`` (azimuth ``a`` from +x
 in the xy plane, elevation ``e``) at ``speed`` relative to the target; with
 ``placement = 'line_of_flight'`` its line of flight passes at distance

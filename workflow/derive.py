@@ -1,4 +1,4 @@
-"""Derived lattice parameters of every material (MODEL.md eqs. (2)-(7)).
+"""Derived lattice parameters of every material (docs/model.md eqs. (2)-(7)).
 
 Each value carries its derivation as text, saved as ``derivation.txt`` in the
 run directory so that a user can check it by hand.

@@ -1,6 +1,6 @@
-"""Built-in material figures and the lattice derivations of MODEL.md sec. 1.
+"""Built-in material figures and the lattice derivations of docs/model.md sec. 1.
 
-Equations (numbers as in MODEL.md, after Cordelli & Farinella):
+Equations (numbers as in docs/model.md, after Cordelli & Farinella):
 
 (2) ``m = M / (Nx Ny Nz)``; for a block of density ``rho`` this is
     ``m = rho l0^3``.
@@ -16,7 +16,7 @@ N_PER_CM2 = 1.0e4  # Pa per N/cm^2
 
 #: Source of every figure in :data:`TABLE`.
 TABLE_SOURCE = ("Cordelli & Farinella, 'Numerical simulation of fragmentation "
-                "processes', as quoted in MODEL.md section 1")
+                "processes', as quoted in docs/model.md section 1")
 
 #: Material figures: ``eps`` bulk modulus (Pa), ``lam`` linear thermal
 #: dilatation (1/C), ``Tf`` melting temperature (C); None = not given there.

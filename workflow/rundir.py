@@ -127,7 +127,7 @@ def _derived_dict(scene, materials, placed, snap, num):
 
 def _derivation_text(scene, materials, placed, derived, num):
     lines = [f"Derivation for scene: {scene.title or '(untitled)'}",
-             "Equations numbered as in MODEL.md section 1 (SI units).", ""]
+             "Equations numbered as in docs/model.md section 1 (SI units).", ""]
     for m in materials.values():
         lines += m.steps + [f"    => m = {m.m:.6g} kg, k = {m.k:.6g} N/m, "
                             f"vs = {m.vs:.6g} m/s, r0 = {m.r0:.6g} m, lbar = "
