@@ -22,12 +22,15 @@ fi
 # The venv uses Debian's python3, the interpreter python3-lammps is built for.
 VENV=.venv
 STAMP=$VENV/.requirements.sha
-want=$(sha256sum requirements.txt | cut -d' ' -f1)
+want=$(cat requirements.txt pyproject.toml | sha256sum | cut -d' ' -f1)
 if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
     echo "deps: creating Python environment in $VENV"
     /usr/bin/python3 -m venv $VENV
     $VENV/bin/python -m pip install -q --upgrade pip
     $VENV/bin/python -m pip install -q -r requirements.txt
+    # the project itself, editable: `import workflow` and the entry points
+    # fragment-workflow / fragment-analysis work from anywhere
+    $VENV/bin/python -m pip install -q --no-deps -e . >/dev/null
     echo "$want" > $STAMP
 fi
 # Debian's `lammps` Python module: link it into the venv (it is pure Python
