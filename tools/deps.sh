@@ -30,7 +30,10 @@ if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
     $VENV/bin/python -m pip install -q -r requirements.txt
     # the project itself, editable: `import workflow` and the entry points
     # fragment-workflow / fragment-analysis work from anywhere
-    $VENV/bin/python -m pip install -q --no-deps -e . >/dev/null
+    log=$(mktemp)
+    $VENV/bin/python -m pip install -q --no-deps -e . >"$log" 2>&1 \
+        || { cat "$log"; rm -f "$log"; exit 1; }
+    rm -f "$log"
     echo "$want" > $STAMP
 fi
 # Debian's `lammps` Python module: link it into the venv (it is pure Python
