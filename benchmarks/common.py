@@ -22,41 +22,26 @@ REPO = Path(__file__).resolve().parent.parent
 # ---------------------------------------------------------------- running
 
 def driver():
-    """The project's LAMMPS driver (``build/lmp``)."""
-    try:
-        from workflow.runner import find_driver
-        return Path(find_driver())
-    except ImportError:
-        path = REPO / "build" / "lmp"
-        if not path.is_file():
-            raise FileNotFoundError(f"LAMMPS driver {path} not found: run `make build`")
-        return path
+    """The project's LAMMPS driver (``build/lmp``): :func:`workflow.runner.find_driver`."""
+    from workflow.runner import find_driver
+    return Path(find_driver())
 
 
 def mpi_env():
-    """The environment for ``mpirun`` (root allowed, as in containers)."""
-    env = dict(os.environ)
-    if hasattr(os, "geteuid") and os.geteuid() == 0:
-        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-    env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
-    env.setdefault("OMP_NUM_THREADS", "1")
-    return env
+    """The environment for ``mpirun``: :func:`workflow.runner.mpi_env`."""
+    from workflow.runner import mpi_env as env
+    return env()
 
 
 def lammps_command(deck, log, np_=1, lmp=None, variables=None):
-    """The command line that runs ``deck`` on ``np_`` ranks, logging to ``log``.
-    One rank runs the driver directly (no MPI start-up in the timing)."""
-    lmp = str(lmp or driver())
-    cmd = []
-    if np_ > 1:
-        cmd = ["mpirun", "-np", str(np_)]
-        if np_ > (os.cpu_count() or 1):
-            cmd.append("--oversubscribe")
-    cmd += [lmp, "-in", str(deck), "-log", str(log), "-screen", "none", "-nocite"]
+    """The command line that runs ``deck`` on ``np_`` ranks, logging to ``log``
+    (:func:`workflow.runner.mpirun_command`; one rank runs the driver
+    directly, without MPI start-up in the timing)."""
+    from workflow.runner import mpirun_command
+    args = ["-in", str(deck), "-log", str(log), "-screen", "none", "-nocite"]
     for k, v in (variables or {}).items():
-        cmd += ["-var", str(k), str(v)]
-    return cmd
+        args += ["-var", str(k), str(v)]
+    return mpirun_command(np_, args, driver=lmp or driver(), direct=True)
 
 
 class LammpsFailed(RuntimeError):
@@ -66,11 +51,12 @@ class LammpsFailed(RuntimeError):
 def wait_for_driver(wait=180.0, poll=2.0):
     """The driver, waiting up to ``wait`` seconds if it is missing (on a
     shared checkout another session may be rebuilding it)."""
+    from workflow.errors import EnvironmentProblem
     t0 = time.perf_counter()
     while True:
         try:
             return driver()
-        except FileNotFoundError:
+        except (FileNotFoundError, EnvironmentProblem):
             if time.perf_counter() - t0 > wait:
                 raise
             time.sleep(poll)
@@ -85,7 +71,7 @@ def run_lammps(deck, workdir, np_=1, lmp=None, variables=None, timeout=600, retr
         try:
             return _run_lammps_once(deck, workdir, np_, lmp or wait_for_driver(),
                                     variables, timeout)
-        except (LammpsFailed, FileNotFoundError, subprocess.TimeoutExpired) as exc:
+        except (LammpsFailed, FileNotFoundError, RuntimeError, subprocess.TimeoutExpired) as exc:
             if attempt == retries:
                 raise
             print(f"warning: {exc}; retrying", flush=True)

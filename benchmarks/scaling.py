@@ -184,7 +184,7 @@ def run_point(p, workdir, scene_kw=None, timeout=900, retries=1):
                 raise LammpsFailed(f"{' '.join(cmd)} failed (status {rc}): "
                                    + " | ".join(err))
             break
-        except (LammpsFailed, FileNotFoundError, subprocess.TimeoutExpired) as exc:
+        except (LammpsFailed, FileNotFoundError, RuntimeError, subprocess.TimeoutExpired) as exc:
             if attempt == retries:
                 raise
             print(f"warning: {exc}; retrying", flush=True)

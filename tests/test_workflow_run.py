@@ -16,7 +16,7 @@ def _driver_or_skip():
     from workflow.runner import find_driver
     try:
         return find_driver()
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, RuntimeError) as exc:  # the driver is missing
         pytest.skip(str(exc))
 
 

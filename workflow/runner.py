@@ -66,27 +66,38 @@ def find_mpirun():
 
 
 def mpi_env():
-    """The environment for mpirun (root allowed, as in containers and CI)."""
+    """The environment for mpirun (root allowed, as in containers and CI;
+    one OpenMP thread per rank)."""
     env = dict(os.environ)
     if os.geteuid() == 0:
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+    env.setdefault("OMP_NUM_THREADS", "1")
     return env
+
+
+def mpirun_command(np_, args, driver=None, mpirun="mpirun", direct=False):
+    """The command line that runs the driver with ``args`` on ``np_`` ranks
+    (``--oversubscribe`` beyond the cores); ``direct``: one rank runs the
+    driver without mpirun (no MPI start-up in a timing)."""
+    driver = str(driver or find_driver())
+    if direct and np_ == 1:
+        return [driver] + list(args)
+    cmd = [mpirun, "-np", str(np_)]
+    if np_ > (os.cpu_count() or 1):
+        cmd.append("--oversubscribe")
+    return cmd + [driver] + list(args)
 
 
 def lammps_command(run_dir, np_, driver=None, extra_vars=None, mpirun="mpirun"):
     """The mpirun command line that runs ``run_dir/impact.in``."""
     run_dir = Path(run_dir).resolve()
-    driver = driver or find_driver()
-    cmd = [mpirun, "-np", str(np_)]
-    if np_ > (os.cpu_count() or 1):
-        cmd.append("--oversubscribe")
-    cmd += [str(driver), "-in", str(run_dir / "impact.in"), "-var", "run_dir",
-            str(run_dir), "-log", str(run_dir / "log.lammps"), "-nocite"]
+    args = ["-in", str(run_dir / "impact.in"), "-var", "run_dir", str(run_dir),
+            "-log", str(run_dir / "log.lammps"), "-nocite"]
     for k, v in (extra_vars or {}).items():
-        cmd += ["-var", k, str(v)]
-    return cmd
+        args += ["-var", k, str(v)]
+    return mpirun_command(np_, args, driver=driver, mpirun=mpirun)
 
 
 def _set_parent_death_signal():
