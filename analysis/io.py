@@ -531,7 +531,9 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
 # --------------------------------------------------------------------------
 # column files: break record and thermo history
 
-BREAK_COLUMNS = ["step", "time", "id1", "id2", "x", "y", "z", "length"]
+from workflow.runstate import BREAK_COLUMNS as _BREAK_COLUMNS  # noqa: E402
+
+BREAK_COLUMNS = list(_BREAK_COLUMNS)
 
 
 def _bad_cell(path, names, comment):

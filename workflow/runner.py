@@ -25,7 +25,8 @@ import time
 
 from .errors import EnvironmentProblem, ExitStatus
 from .rundir import REPO
-from .runstate import RUN_JSON, RunLock, read_state, write_state
+from .runstate import (DECK_ENDS, RUN_JSON, THERMO_COLUMNS, RunLock, read_state,
+                       write_state)
 
 STOP_FILE = "STOP"
 #: Space kept free for the last word: deleted if run.json cannot be written.
@@ -119,7 +120,7 @@ def read_thermo(path):
                 if ln.startswith("#") or not ln.endswith("\n"):
                     continue
                 parts = ln.split()
-                if len(parts) == 7:
+                if len(parts) == len(THERMO_COLUMNS):
                     try:
                         rows.append([float(x) for x in parts])
                     except ValueError:
@@ -208,15 +209,15 @@ def run_end(log, output=()):
     except FileNotFoundError:
         lines = []
     for ln in lines + [ln for ln in output if ln.startswith("ERROR")]:
-        if ln.startswith("impact.in: STOPPED"):
+        if ln.startswith(DECK_ENDS["stopped"]):
             end, message = "stopped", ln.strip()
             m = re.match(r"impact\.in: STOPPED \(([^)]*)\)", ln)
             limit = _LIMITS.get(m.group(1), m.group(1)) if m else None
-        elif ln.startswith("impact.in: INTERRUPTED"):
+        elif ln.startswith(DECK_ENDS["interrupted"]):
             end, message = "interrupted", ln.strip()
-        elif ln.startswith("impact.in: settled"):
+        elif ln.startswith(DECK_ENDS["settled"]):
             end, message = "settled", ln.strip()
-        elif ln.startswith("impact.in: finished") and end == "failed":
+        elif ln.startswith(DECK_ENDS["duration"]) and end == "failed":
             end, message = "duration", ln.strip()
         elif ln.startswith("ERROR") and end == "failed" and message is None:
             message = ln.strip()

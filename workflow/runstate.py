@@ -58,6 +58,24 @@ ANALYSIS = ("fragments.csv", "summary.json", "checks.json", "fig_energy.png",
 PARTIAL_DIR = "partial"
 
 
+# ---- the formats of the files the deck writes (inputs/impact.in); every
+# reader and writer takes the columns from here
+#: thermo.txt (``fix print``): one line per thermo step, step 0 included.
+THERMO_FILE = "thermo.txt"
+THERMO_COLUMNS = ("step", "time_s", "ke_J", "pe_J", "etotal_J", "bonds_left", "bonds_broken")
+#: breaks.txt (bond_style harmonic/break): one line per broken bond.
+BREAKS_FILE = "breaks.txt"
+BREAK_COLUMNS = ("step", "time", "id1", "id2", "x", "y", "z", "length")
+#: dump.atoms (``dump custom``) and dump.bonds (``dump local`` of
+#: ``compute property/local batom1 batom2 btype``).
+ATOM_DUMP_FILE, ATOM_DUMP_COLUMNS = "dump.atoms", ("id", "type", "mass", "x", "y", "z",
+                                                   "vx", "vy", "vz")
+BOND_DUMP_FILE, BOND_DUMP_COLUMNS = "dump.bonds", ("batom1", "batom2", "btype")
+#: The deck's last words in log.lammps, by how the run ended.
+DECK_ENDS = {"stopped": "impact.in: STOPPED", "interrupted": "impact.in: INTERRUPTED",
+             "settled": "impact.in: settled", "duration": "impact.in: finished"}
+
+
 def run_outputs(run_dir):
     """Every path of ``run_dir`` that a previous run or analysis wrote."""
     run_dir = Path(run_dir)
