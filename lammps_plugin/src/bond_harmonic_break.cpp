@@ -5,7 +5,7 @@
    a breakup length, with a dashpot along the bond and neighbour weakening:
    every break multiplies the breakup length of the bonds that share an
    element with the broken one by a factor f. Every break is written once
-   to a record file.
+   to a record file, by the internal fix (fix_harmonic_break.cpp).
    SPDX-License-Identifier: GPL-2.0-or-later
 ------------------------------------------------------------------------- */
 
@@ -38,7 +38,7 @@ const char *const BondHarmonicBreak::STATE_FIX_ID = "HARMONIC_BREAK";
 
 namespace {
 // step, time, id1, id2, midpoint x, y, z, length
-constexpr int RECORD_SIZE = 8;
+constexpr int RECORD_SIZE = FixHarmonicBreak::RECORD_SIZE;
 // weaken^n is tabulated up to this n
 constexpr int MAXPOWER = 32;
 }    // namespace
@@ -49,7 +49,7 @@ BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
     Bond(lmp), k(nullptr), r0(nullptr), rbreak(nullptr), tau(nullptr), weaken(nullptr),
     damp_rate(nullptr), damp_coeff(nullptr), weaken_power(nullptr), damping_any(0),
     weakening_any(0), weakening_live(0), uniform_mass(0),
-    record_append(false), record_fp(nullptr), fix_state(nullptr), count_index(-1),
+    record_append(false), record_pending(false), fix_state(nullptr), count_index(-1),
     fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), restart_time(0.0),
     restart_step(-1), count_delta(nullptr),
     nmax_delta(0), nbroken_total(0)
@@ -61,7 +61,6 @@ BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
 
 BondHarmonicBreak::~BondHarmonicBreak()
 {
-  if (record_fp) fclose(record_fp);
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(k);
@@ -254,8 +253,6 @@ void BondHarmonicBreak::break_bond(int n, int i1, int i2, double r)
   break_atoms.push_back(i2);
 }
 
-/* ---------------------------------------------------------------------- */
-
 /* ----------------------------------------------------------------------
    simulated time of the current step for the break record: read_restart
    of the 29 Sep 2021 release restores the step but starts the time again
@@ -307,23 +304,8 @@ void BondHarmonicBreak::finish_breaks()
   atom->nbonds -= nall_breaks;
   weakening_live = 1;
 
-  if (record_path.size()) {
-    int nsend = breaks.size();
-    std::vector<int> counts(comm->nprocs), displs(comm->nprocs);
-    MPI_Gather(&nsend, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
-    std::vector<double> all;
-    if (comm->me == 0) {
-      int total = 0;
-      for (int p = 0; p < comm->nprocs; p++) {
-        displs[p] = total;
-        total += counts[p];
-      }
-      all.resize(total);
-    }
-    MPI_Gatherv(breaks.data(), nsend, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
-                MPI_DOUBLE, 0, world);
-    if (comm->me == 0) write_record(all);
-  }
+  // the fix gathers and writes the record at its own pace (thermo steps)
+  if (fix_state->recording()) fix_state->add_breaks(breaks);
 
   if (weakening_any) {
     const int nall = atom->nlocal + atom->nghost;
@@ -351,29 +333,6 @@ void BondHarmonicBreak::finish_breaks()
     fix_state->forward_fresh = fresh;
     comm->forward_comm_fix(fix_state, 2);
   }
-}
-
-/* ----------------------------------------------------------------------
-   append this step's breaks, sorted by atom IDs so that the record does
-   not depend on the number of ranks
-------------------------------------------------------------------------- */
-
-void BondHarmonicBreak::write_record(const std::vector<double> &all)
-{
-  if (!record_fp) return;
-  const int nrecords = all.size() / RECORD_SIZE;
-  std::vector<int> order(nrecords);
-  for (int b = 0; b < nrecords; b++) order[b] = b;
-  std::sort(order.begin(), order.end(), [&all](int a, int b) {
-    const double *ra = &all[a * RECORD_SIZE], *rb = &all[b * RECORD_SIZE];
-    return (ra[2] < rb[2]) || (ra[2] == rb[2] && ra[3] < rb[3]);
-  });
-  for (int b : order) {
-    const double *rec = &all[b * RECORD_SIZE];
-    fprintf(record_fp, "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\n", rec[0], rec[1], rec[2],
-            rec[3], rec[4], rec[5], rec[6], rec[7]);
-  }
-  fflush(record_fp);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -423,35 +382,12 @@ void BondHarmonicBreak::settings(int narg, char **arg)
   if (append && path.empty())
     error->all(FLERR, std::string("bond_style harmonic/break: append needs a file"));
 
-  if (path != record_path || record_fp == nullptr) {
-    if (record_fp) fclose(record_fp);
-    record_fp = nullptr;
-    record_path = path;
-    record_append = append;
-    open_record();
-  }
+  // the fix opens the file (before a box exists there is no fix yet:
+  // ensure_state_fix() hands the settings over once there is)
+  record_path = path;
+  record_append = append;
+  record_pending = true;
   ensure_state_fix();
-}
-
-/* ---------------------------------------------------------------------- */
-
-void BondHarmonicBreak::open_record()
-{
-  if (record_path.empty()) return;
-  int ok = 1;
-  if (comm->me == 0) {
-    record_fp = fopen(record_path.c_str(), record_append ? "a" : "w");
-    if (!record_fp) {
-      ok = 0;
-    } else if (ftell(record_fp) == 0) {
-      fprintf(record_fp, "# harmonic/break bond breaks (units of the run, time from atime)\n");
-      fprintf(record_fp, "# step time id1 id2 x y z length\n");
-      fflush(record_fp);
-    }
-  }
-  MPI_Bcast(&ok, 1, MPI_INT, 0, world);
-  if (!ok)
-    error->all(FLERR, "bond_style harmonic/break: cannot open break record file " + record_path);
 }
 
 /* ----------------------------------------------------------------------
@@ -667,6 +603,21 @@ void BondHarmonicBreak::ensure_state_fix()
                           " is reserved for the internal fix of bond_style harmonic/break; the "
                           "fix of style " + modify->fix[ifix]->style +
                           " with this ID needs another ID");
+  if (record_pending) {
+    record_pending = false;
+    fix_state->set_record(record_path, record_append);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   the internal fix if it exists now (the input may have deleted it since
+   ensure_state_fix())
+------------------------------------------------------------------------- */
+
+FixHarmonicBreak *BondHarmonicBreak::find_state_fix() const
+{
+  const int ifix = modify->find_fix(STATE_FIX_ID);
+  return ifix < 0 ? nullptr : dynamic_cast<FixHarmonicBreak *>(modify->fix[ifix]);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -723,9 +674,11 @@ void BondHarmonicBreak::write_restart(FILE *fp)
   fwrite(&now, sizeof(double), 1, fp);
   fwrite(&update->ntimestep, sizeof(bigint), 1, fp);
   // the record continues in the same file after read_restart
-  const int length = record_path.size();
+  const FixHarmonicBreak *fix = find_state_fix();
+  const std::string path = fix ? fix->record_file() : std::string();
+  const int length = path.size();
   fwrite(&length, sizeof(int), 1, fp);
-  if (length) fwrite(record_path.data(), sizeof(char), length, fp);
+  if (length) fwrite(path.data(), sizeof(char), length, fp);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -755,11 +708,6 @@ void BondHarmonicBreak::read_restart(FILE *fp)
   if (comm->me == 0 && length)
     utils::sfread(FLERR, path.data(), sizeof(char), length, fp, nullptr, error);
   MPI_Bcast(path.data(), length, MPI_CHAR, 0, world);
-  if (record_fp) fclose(record_fp);
-  record_fp = nullptr;
-  record_path = path.data();
-  record_append = true;
-  open_record();
   MPI_Bcast(&k[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&r0[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&rbreak[1], n, MPI_DOUBLE, 0, world);
@@ -768,6 +716,8 @@ void BondHarmonicBreak::read_restart(FILE *fp)
   MPI_Bcast(&nbroken_total, 1, MPI_LMP_BIGINT, 0, world);
   for (int i = 1; i <= n; i++) setflag[i] = 1;
   ensure_state_fix();
+  // the record continues, appended, in the same file
+  if (fix_state && length) fix_state->set_record(path.data(), true);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -836,5 +786,6 @@ double BondHarmonicBreak::memory_usage()
   double bytes = Bond::memory_usage();
   bytes += (double) nmax_delta * sizeof(int);
   bytes += (double) breaks.capacity() * sizeof(double);
+  bytes += (double) break_atoms.capacity() * sizeof(int);
   return bytes;
 }

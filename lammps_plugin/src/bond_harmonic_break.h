@@ -17,8 +17,6 @@ namespace LAMMPS_NS {
 class FixHarmonicBreak;
 
 class BondHarmonicBreak : public Bond {
-  friend class FixHarmonicBreak;
-
  public:
   BondHarmonicBreak(class LAMMPS *);
   ~BondHarmonicBreak() override;
@@ -54,9 +52,11 @@ class BondHarmonicBreak : public Bond {
   int weakening_live;    // some count is non-zero: weakening changes lbar
   int uniform_mass;      // all elements have the same mass
 
+  // the record of this instance's settings (file PATH, append), handed to
+  // the internal fix, which owns the record, once it exists
   std::string record_path;
   bool record_append;
-  FILE *record_fp;
+  bool record_pending;
 
   FixHarmonicBreak *fix_state;
   int count_index;      // index of the count vector in atom->ivector
@@ -81,9 +81,8 @@ class BondHarmonicBreak : public Bond {
   void remove_from_atom(int i, tagint partner);
   double simulation_time() const;
   void finish_breaks();
-  void write_record(const std::vector<double> &all);
-  void open_record();
   void ensure_state_fix();
+  FixHarmonicBreak *find_state_fix() const;
   void find_count_vectors();
   void check_not_hybrid();
   std::string unset_types() const;

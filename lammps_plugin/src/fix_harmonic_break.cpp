@@ -12,18 +12,27 @@
 #include "error.h"
 #include "force.h"
 #include "neighbor.h"
+#include "output.h"
+#include "update.h"
+#include "utils.h"
 
-#include <string>
-
+#include <algorithm>
 #include <cstring>
+#include <string>
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
+namespace {
+// pending holds the call number before the RECORD_SIZE values of a break
+constexpr int STRIDE = FixHarmonicBreak::RECORD_SIZE + 1;
+}    // namespace
+
 /* ---------------------------------------------------------------------- */
 
 FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), forward_count(nullptr), forward_fresh(nullptr), reverse_values(nullptr)
+    Fix(lmp, narg, arg), forward_count(nullptr), forward_fresh(nullptr), reverse_values(nullptr),
+    record_fp(nullptr), flush_every(0), ncalls(0.0)
 {
   if (narg != 3) error->all(FLERR, std::string("Illegal fix HARMONIC/BREAK command: takes no arguments"));
   vector_flag = 1;
@@ -32,39 +41,251 @@ FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
   extvector = 0;
   comm_forward = 2;
   comm_reverse = 1;
+  // end_of_step() is called every step and decides whether to flush: the
+  // steps of thermo output and restart files need not be multiples of
+  // anything
+  nevery = 1;
+  // write_restart_file() is called at the end of every restart write
+  restart_file = 1;
+}
+
+/* ----------------------------------------------------------------------
+   the breaks not yet written go to the file: all ranks destroy their
+   instance together (unfix, clear, end of LAMMPS). Comm may be gone
+   already, hence no use of it in flush()
+------------------------------------------------------------------------- */
+
+FixHarmonicBreak::~FixHarmonicBreak()
+{
+  flush();
+  close_record();
 }
 
 /* ---------------------------------------------------------------------- */
 
 int FixHarmonicBreak::setmask()
 {
-  return 0;
+  return END_OF_STEP;
 }
 
 /* ----------------------------------------------------------------------
    both elements of a bond up to its breakup length must be known to the
-   rank that computes it: the ghost cut-off must reach that far
+   rank that computes it: the ghost cut-off must reach that far. Breaks of
+   the set-up's force computation are written before its thermo output.
 ------------------------------------------------------------------------- */
 
 void FixHarmonicBreak::setup(int /*vflag*/)
 {
   auto bond = dynamic_cast<BondHarmonicBreak *>(force->bond);
-  if (!bond) return;
-  const bool ghosts = comm->nprocs > 1 || domain->xperiodic || domain->yperiodic ||
-      domain->zperiodic;
-  const double cutghost = neighbor->cutneighmax > comm->cutghostuser ? neighbor->cutneighmax
-                                                                      : comm->cutghostuser;
-  // a bond is tested for breaking one step after its partner was last
-  // placed in the ghost shell: allow a skin's travel beyond lbar
-  const double need = bond->max_breakup_length() + neighbor->skin;
-  if (ghosts && cutghost < need) {
-    char buf[256];
-    snprintf(buf, sizeof(buf),
-             "bond_style harmonic/break: the ghost cut-off %g is shorter than the longest "
-             "breakup length plus the neighbour skin, %g; use 'comm_modify cutoff %g' or more",
-             cutghost, need, need);
-    error->all(FLERR, std::string(buf));
+  if (bond) {
+    const bool ghosts = comm->nprocs > 1 || domain->xperiodic || domain->yperiodic ||
+        domain->zperiodic;
+    const double cutghost = neighbor->cutneighmax > comm->cutghostuser ? neighbor->cutneighmax
+                                                                        : comm->cutghostuser;
+    // a bond is tested for breaking one step after its partner was last
+    // placed in the ghost shell: allow a skin's travel beyond lbar
+    const double need = bond->max_breakup_length() + neighbor->skin;
+    if (ghosts && cutghost < need) {
+      char buf[256];
+      snprintf(buf, sizeof(buf),
+               "bond_style harmonic/break: the ghost cut-off %g is shorter than the longest "
+               "breakup length plus the neighbour skin, %g; use 'comm_modify cutoff %g' or more",
+               cutghost, need, need);
+      error->all(FLERR, std::string(buf));
+    }
   }
+  flush();
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::min_setup(int /*vflag*/)
+{
+  flush();
+}
+
+/* ----------------------------------------------------------------------
+   flush on every step with thermo output (LAMMPS's next_thermo: thermo N,
+   thermo v_name and the last step of a run alike), every flush_every steps
+   instead if set, and before a restart file of the restart command. With
+   'thermo 0' (output at the first and last step only) every
+   FLUSH_EVERY_NO_THERMO steps too. Output::write() comes after
+   end_of_step(), so the thermo line of a step never precedes its breaks.
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::end_of_step()
+{
+  if (!recording()) return;
+  const bigint step = update->ntimestep;
+  bool due;
+  if (flush_every > 0) {
+    due = step % flush_every == 0;
+  } else {
+    due = step == output->next_thermo;
+    if (output->thermo_every == 0 && !output->var_thermo)
+      due = due || step % FLUSH_EVERY_NO_THERMO == 0;
+  }
+  if (output->restart_flag && step == output->next_restart) due = true;
+  if (due) flush();
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::post_run()
+{
+  flush();
+}
+
+/* ----------------------------------------------------------------------
+   called on all ranks at the end of every restart write (write_restart,
+   the restart command, during a run or a minimization): the record then
+   holds every break up to the restart's step
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::write_restart_file(const char * /*file*/)
+{
+  flush();
+}
+
+/* ----------------------------------------------------------------------
+   fix_modify HARMONIC_BREAK flush N
+------------------------------------------------------------------------- */
+
+int FixHarmonicBreak::modify_param(int narg, char **arg)
+{
+  const std::string me = std::string("fix_modify ") + id + ": ";
+  if (strcmp(arg[0], "flush") == 0) {
+    if (narg < 2) error->all(FLERR, me + "flush needs a number of steps (0: at thermo output)");
+    const int n = utils::inumeric(FLERR, arg[1], false, lmp);
+    if (n < 0) error->all(FLERR, me + "flush " + arg[1] + " must be >= 0 (0: at thermo output)");
+    flush_every = n;
+    return 2;
+  }
+  return 0;
+}
+
+/* ----------------------------------------------------------------------
+   start a record in path ("": none) after writing what the previous one
+   still holds
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::set_record(const std::string &path, bool append)
+{
+  flush();
+  close_record();
+  record_path = path;
+  open_record(append);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::open_record(bool append)
+{
+  if (record_path.empty()) return;
+  int ok = 1;
+  if (comm->me == 0) {
+    record_fp = fopen(record_path.c_str(), append ? "a" : "w");
+    if (!record_fp) {
+      ok = 0;
+    } else if (ftell(record_fp) == 0) {
+      fprintf(record_fp, "# harmonic/break bond breaks (units of the run, time from atime)\n");
+      fprintf(record_fp, "# step time id1 id2 x y z length\n");
+      fflush(record_fp);
+    }
+  }
+  MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+  if (!ok) {
+    const std::string path = record_path;
+    record_path.clear();
+    error->all(FLERR, "bond_style harmonic/break: cannot open break record file " + path);
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::close_record()
+{
+  if (record_fp) fclose(record_fp);
+  record_fp = nullptr;
+}
+
+/* ----------------------------------------------------------------------
+   called by the bond style on all ranks after a force computation with
+   breaks (on any rank), while a record is written
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::add_breaks(const std::vector<double> &breaks)
+{
+  ncalls += 1.0;
+  const std::size_t n = breaks.size() / RECORD_SIZE;
+  for (std::size_t b = 0; b < n; b++) {
+    pending.push_back(ncalls);
+    pending.insert(pending.end(), breaks.begin() + b * RECORD_SIZE,
+                   breaks.begin() + (b + 1) * RECORD_SIZE);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   gather the pending breaks of all ranks on rank 0 and append them to the
+   record (collective)
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::flush()
+{
+  if (!recording()) {
+    pending.clear();
+    return;
+  }
+  int me = 0, nprocs = 1;
+  MPI_Comm_rank(world, &me);
+  MPI_Comm_size(world, &nprocs);
+  if (nprocs == 1) {
+    if (!pending.empty()) write_record(pending);
+    pending.clear();
+    return;
+  }
+  int nsend = pending.size();
+  std::vector<int> counts(me == 0 ? nprocs : 0), displs(me == 0 ? nprocs : 0);
+  MPI_Gather(&nsend, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  int total = 0;
+  if (me == 0) {
+    for (int p = 0; p < nprocs; p++) {
+      displs[p] = total;
+      total += counts[p];
+    }
+    all.resize(total);
+  }
+  MPI_Gatherv(pending.data(), nsend, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
+              MPI_DOUBLE, 0, world);
+  if (me == 0 && total > 0) write_record(all);
+  pending.clear();
+}
+
+/* ----------------------------------------------------------------------
+   rank 0: append the gathered breaks in the order of the calls of the bond
+   style that found them, sorted by atom IDs within a call, so that the
+   record does not depend on the number of ranks nor on how often it is
+   flushed
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::write_record(std::vector<double> &all)
+{
+  if (!record_fp) return;
+  const std::size_t nrecords = all.size() / STRIDE;
+  std::vector<std::size_t> order(nrecords);
+  for (std::size_t b = 0; b < nrecords; b++) order[b] = b;
+  std::stable_sort(order.begin(), order.end(), [&all](std::size_t a, std::size_t b) {
+    const double *ra = &all[a * STRIDE], *rb = &all[b * STRIDE];
+    if (ra[0] != rb[0]) return ra[0] < rb[0];
+    return (ra[3] < rb[3]) || (ra[3] == rb[3] && ra[4] < rb[4]);
+  });
+  for (std::size_t b : order) {
+    const double *rec = &all[b * STRIDE + 1];
+    fprintf(record_fp, "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\n", rec[0], rec[1], rec[2],
+            rec[3], rec[4], rec[5], rec[6], rec[7]);
+  }
+  fflush(record_fp);
 }
 
 /* ----------------------------------------------------------------------
@@ -77,6 +298,13 @@ double FixHarmonicBreak::compute_vector(int n)
   if (!bond) error->all(FLERR, std::string("Fix HARMONIC/BREAK needs bond_style harmonic/break"));
   if (n == 0) return (double) bond->bonds_broken();
   return (double) atom->nbonds;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixHarmonicBreak::memory_usage()
+{
+  return (double) pending.capacity() * sizeof(double);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -1,7 +1,10 @@
 /* -*- c++ -*- ----------------------------------------------------------
    Fragmentation styles for LAMMPS: internal fix HARMONIC/BREAK, created by
    bond_style harmonic/break. It carries the per-atom broken-bond counts
-   across MPI ranks and reports the bond totals as a global vector.
+   across MPI ranks, reports the bond totals as a global vector and owns
+   the break record: the bond style hands it each step's breaks, the fix
+   gathers and writes them at thermo output steps (fix_modify flush N:
+   every N steps), before restart files and at the end of every run.
    SPDX-License-Identifier: GPL-2.0-or-later
 ------------------------------------------------------------------------- */
 
@@ -10,23 +13,60 @@
 
 #include "fix.h"
 
+#include <cstdio>
+#include <string>
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class FixHarmonicBreak : public Fix {
  public:
   FixHarmonicBreak(class LAMMPS *, int, char **);
+  ~FixHarmonicBreak() override;
   int setmask() override;
   void setup(int) override;
+  void min_setup(int) override;
+  void end_of_step() override;
+  void post_run() override;
+  void write_restart_file(const char *) override;
+  int modify_param(int, char **) override;
   double compute_vector(int) override;
+  double memory_usage() override;
 
   int pack_forward_comm(int, int *, double *, int, int *) override;
   void unpack_forward_comm(int, int, double *) override;
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
 
+  // one break: step, time, id1, id2, midpoint x, y, z, length
+  enum { RECORD_SIZE = 8 };
+  // flush interval with 'thermo 0' (thermo output only at a run's ends)
+  enum { FLUSH_EVERY_NO_THERMO = 1000 };
+
+  // the break record; all ranks call these with the same arguments
+  bool recording() const { return !record_path.empty(); }
+  const std::string &record_file() const { return record_path; }
+  void set_record(const std::string &path, bool append);    // "": none
+  // the breaks of one call of the bond style, RECORD_SIZE values each
+  void add_breaks(const std::vector<double> &breaks);
+  void flush();
+
   // arrays the next communication reads and writes; set by the bond style
   int *forward_count, *forward_fresh;    // forward: two values per atom
   int *reverse_values;                   // reverse: one value per atom
+
+ private:
+  std::string record_path;    // empty: no record
+  FILE *record_fp;            // rank 0
+  int flush_every;            // 0: at every thermo output step
+  double ncalls;              // calls of the bond style with breaks so far
+  // this rank's breaks since the last flush: the call number, then
+  // RECORD_SIZE values, per break
+  std::vector<double> pending;
+
+  void open_record(bool append);
+  void close_record();
+  void write_record(std::vector<double> &all);
 };
 
 }    // namespace LAMMPS_NS
