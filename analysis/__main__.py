@@ -73,8 +73,12 @@ def main(argv=None) -> int:
         print(f"analysis: error: {message}", file=sys.stderr)
         return int(status)
 
-    from .io import RunFileError, RunNotFinal
-    from .pipeline import run_analysis
+    try:
+        from .io import RunFileError, RunNotFinal
+        from .pipeline import run_analysis
+    except KeyboardInterrupt:
+        print("analysis: interrupted", file=sys.stderr)
+        return int(ExitStatus.INTERRUPTED)
 
     previous = signal.getsignal(signal.SIGTERM)
     try:

@@ -117,6 +117,8 @@ def _check_numbers(path, values, what, integer=False, lo=None, hi=None):
 
 def _require(path) -> Path:
     path = Path(path)
+    if path.is_dir():
+        raise RunFileError(path, "is a directory, not a file")
     if not path.is_file():
         raise FileNotFoundError(f"{path}: file is missing")
     return path

@@ -338,6 +338,8 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         An output cannot be written (full disk, read-only directory).
     """
     run_dir = Path(run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunFileError(run_dir, "not a directory: give the run directory")
     if not run_dir.is_dir():
         raise FileNotFoundError(f"{run_dir}: run directory is missing")
     run_info = _read_run_state(run_dir)
@@ -450,6 +452,8 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
     out = run_dir if final else run_dir / PARTIAL_DIR
     note = None if final else f"NOT FINAL ({state or 'no run.json'} at step {steps})"
     if not final:
+        if out.is_symlink() or (out.exists() and not out.is_dir()):
+            out.unlink()    # outputs stay inside the run directory
         out.mkdir(exist_ok=True)
     atomic_write_text(out / "fragments.csv",
                       cat.to_csv(index=False, float_format="%.9g", lineterminator="\n"))

@@ -70,7 +70,7 @@ CASES = [
     # sizes
     (edited("bodies.target.elements", [5, 0, 10]), r"bodies\.target\.elements\[1\] = 0: must be an integer >= 1"),
     (edited("bodies.target.elements", [5, 10]), r"bodies\.target\.elements = \[5, 10\]: must be a list of 3"),
-    (edited("materials.aluminium.l0", -0.02), r"materials\.aluminium\.l0 = -0\.02: must be > 0"),
+    (edited("materials.aluminium.l0", -0.02), r"materials\.aluminium\.l0 = -0\.02: must be in \[1e-12, 10000\]"),
     (edited("materials.aluminium.density", 0), r"materials\.aluminium\.density = 0\.0: must be in \(0, 100000\]"),
     (edited("bodies.target.size", [0.1, 0.2, 0.3]), r"bodies\.target\.size\[2\] = 0\.3: eq\. \(4\) needs size/elements = l0 = 0\.02 m"),
     (edited("numerics.duration", 0.0), r"numerics\.duration = 0\.0: must be > 0"),

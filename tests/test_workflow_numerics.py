@@ -68,7 +68,7 @@ def test_settings_file(paper):
                            "neighbor_style", "comm_cutoff", "vmax", "overlap", "seed",
                            "check_every", "checkpoint_every", "l0_min", "halt_move_fraction",
                            "stable_step_length", "dt_rule", "energy_tolerance",
-                           "auto_stop", "settle_samples", "settle_epair"}
+                           "auto_stop", "settle_samples", "settle_epair", "energy_floor"}
     assert float(values["dt"]) == num.dt
     assert int(values["nsteps"]) == num.nsteps
     assert all(ln.split()[2] == "index" for ln in text.splitlines()

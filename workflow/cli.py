@@ -7,7 +7,9 @@ import argparse
 import errno
 import importlib
 import math
+import signal
 import sys
+import threading
 
 from .errors import EnvironmentProblem, ExitStatus, SceneError
 from .limits import DEFAULT_LIMITS, Limits
@@ -171,9 +173,15 @@ def _resume(args):
         return _finish(args, run_dir, status, read_state(run_dir)["state"])
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt    # SIGTERM outside a run: as Ctrl-C, one line, no traceback
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     debug = getattr(args, "debug", False)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         if args.command == "resume":
             return int(_resume(args))

@@ -123,9 +123,11 @@ def derive_material(spec):
     is not a valid lattice (``r0 >= l0/2``, ``lbar <= l0``)."""
     try:
         mat = _from_table(spec) if spec.mode == "table" else _direct(spec)
-    except (OverflowError, ZeroDivisionError) as exc:
+    except (OverflowError, ZeroDivisionError):
+        given = ", ".join(f"{k} = {v!r}" for k, v in spec.values.items()
+                          if isinstance(v, (int, float)) and not isinstance(v, bool))
         raise SceneError(f"materials.{spec.name}: the derived parameters overflow or divide "
-                         f"by zero ({exc}); the values given are far out of range") from None
+                         f"by zero for the values given ({given})") from None
     _check_finite(spec, mat)
     _check_lattice(spec, mat)
     return mat

@@ -99,6 +99,7 @@ class Numerics:
     settle_time: float = 0.0
     settle_samples: int = 1
     settle_epair: float = 0.0
+    energy_floor: float = 0.0
     warnings: list = field(default_factory=list)
     steps: list = field(default_factory=list)
 
@@ -221,6 +222,11 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         raise bad("numerics.duration", nm.duration,
                   f"needs {nm.duration / dt0:.3g} steps of {dt0:.3g} s; at most "
                   f"{size_limits.max_steps:,} (raise with --max-steps)")
+    for key, iv in (("thermo_interval", out.thermo_interval),
+                    ("snapshot_interval", out.snapshot_interval),
+                    ("checkpoint_interval", out.checkpoint_interval)):
+        if iv is not None and iv > nm.duration:
+            raise bad(f"output.{key}", iv, f"must be at most numerics.duration = {nm.duration:g} s")
     for key, iv, most in (("thermo_interval", out.thermo_interval, size_limits.max_thermo_lines),
                           ("snapshot_interval", out.snapshot_interval, size_limits.max_snapshots)):
         if iv is not None and nm.duration / max(iv, dt0) > most:
@@ -280,8 +286,17 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         settle = nm.settle_transits * transit
         steps.append(f"settle time = {nm.settle_transits:g} * longest transit max(N) l0/vs"
                      f" ({transit:.6g} s) = {settle:.6g} s")
-    settle_samples = math.ceil(settle / (thermo_every * dt) * (1 - 1e-9)) + 1
+    # a window of one thermo step would settle at the first quiet step after contact
+    settle_samples = max(3, math.ceil(settle / (thermo_every * dt) * (1 - 1e-9)) + 1)
+    transit_min = min(max(b.n) * b.material.l0 / b.material.vs for b in placed)
+    if nm.auto_stop and settle < transit_min:
+        warnings.append(f"auto-stop: the settle time {settle:.4g} s is shorter than a sound "
+                        f"transit of the smallest body ({transit_min:.4g} s); the run may end "
+                        "before the fragment catalog is settled")
     e_break = min(0.5 * m.k * (m.lbar - m.l0) ** 2 for m in mats.values())
+    # energy check relative to max(|E0|, energy_floor): a body at rest has
+    # E0 of round-off size, which round-off alone would "exceed"
+    energy_floor = 1e-6 * snap.N * e_break
     settle_epair = nm.settle_contact_energy * e_break
     if nm.auto_stop:
         steps.append(f"auto-stop: end once no bond broke and the contact energy and the "
@@ -306,5 +321,5 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
                     stable_step_length=stable_len, l0_min=l0_min,
                     energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
                     settle_time=settle, settle_samples=settle_samples,
-                    settle_epair=settle_epair,
+                    settle_epair=settle_epair, energy_floor=energy_floor,
                     warnings=warnings, steps=steps)

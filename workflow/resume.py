@@ -103,6 +103,8 @@ def plan_resume(run_dir, extend=None, driver=None):
     run_dir = Path(run_dir).resolve()
     info = read_state(run_dir)
     state = info.get("state")
+    if state == "running":    # the caller holds the lock: its workflow died
+        state = "killed"
     if state is None:
         raise SceneError(f"{run_dir}: no run.json, so no run to resume (run it "
                          "with `python -m workflow run`)")

@@ -176,6 +176,8 @@ def settings_text(scene, num, data_title=""):
         ("dt_rule", repr(float(num.dt_rule)), "time step of the rule (s)"),
         ("energy_tolerance", repr(float(num.energy_tolerance)),
          "halt: total energy above initial by this fraction"),
+        ("energy_floor", repr(float(num.energy_floor)),
+         "of max(|E0|, this) (J): E0 of a body at rest is round-off"),
         ("auto_stop", str(int(num.auto_stop)), "1: end once the catalog is settled"),
         ("settle_samples", str(num.settle_samples),
          f"thermo steps in a row without break or contact ({num.settle_time:.4g} s)"),

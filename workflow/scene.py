@@ -8,6 +8,7 @@ before anything is generated or run.
 from dataclasses import MISSING, dataclass, field, fields
 import json
 import math
+import os
 import tomllib
 
 from .errors import SceneError, bad
@@ -228,7 +229,7 @@ def _parse(path, raw, schema):
     unknown = sorted(set(raw) - set(schema))
     if unknown:
         shown = [k if k.isidentifier() else repr(k) for k in unknown[:10]]
-        raise SceneError(f"{path}: unknown key(s) {', '.join(shown)}; "
+        raise SceneError(f"{path or 'scene'}: unknown key(s) {', '.join(shown)}; "
                          f"allowed: {', '.join(schema)}")
     out = {}
     for key, (check, default) in schema.items():
@@ -251,7 +252,7 @@ _TABLE_MATERIAL = {
     "table": (one_of(*TABLE), _REQUIRED),
     "density": (interval(0, 1e5, lo_open=True), _REQUIRED),   # kg/m^3
     "vs": (interval(0, 1e5, lo_open=True), _REQUIRED),        # m/s
-    "l0": (positive, _REQUIRED),
+    "l0": (interval(1e-12, 1e4), _REQUIRED),                 # m
     "eta": (interval(0, 1), _REQUIRED),
     "f": (interval(0, 1, lo_open=True), 1.0),
     "Pbar": (positive, None),
@@ -267,7 +268,7 @@ _TABLE_MATERIAL = {
 _DIRECT_MATERIAL = {
     "m": (positive, _REQUIRED),
     "k": (positive, _REQUIRED),
-    "l0": (positive, _REQUIRED),
+    "l0": (interval(1e-12, 1e4), _REQUIRED),                 # m
     "r0": (positive, _REQUIRED),
     "lbar": (positive, _REQUIRED),
     "tau": (nonneg, _REQUIRED),
@@ -292,13 +293,13 @@ _IMPACT = {
     "azimuth_deg": (interval(-180, 180), None),
     "elevation_deg": (interval(-90, 90), None),
     "placement": (one_of("line_of_flight", "given"), None),
-    "gap": (positive, None),
-    "impact_parameter": (nonneg, None),
+    "gap": (interval(0, 1e4, lo_open=True), None),              # lattice spacings
+    "impact_parameter": (interval(0, MAX_DISTANCE), None),     # m
 }
 _NUMERICS = {
     "duration": (positive, _REQUIRED),
     "dt": (positive, None),
-    "steps_per_spring_period": (positive, None),
+    "steps_per_spring_period": (interval(1, 1e6), None),
     "contact_w0_dt": (interval(0, 0.5, lo_open=True), None),
     "vmax_safety": (interval(1, 100), None),
     "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), None),
@@ -306,7 +307,7 @@ _NUMERICS = {
     "skin_over_l0": (interval(0, 10, lo_open=True), None),
     "comm_margin": (interval(0, 10), None),
     "warn_w0_dt": (interval(0, 0.5, lo_open=True), None),
-    "warn_steps_per_period": (positive, None),
+    "warn_steps_per_period": (interval(1, 1e6), None),
     "warn_move_fraction": (interval(0, 1, lo_open=True), None),
     "seed": (interval_int(0, 2**31 - 1), None),
     "perturbation": (interval(0, 0.01), None),
@@ -317,7 +318,7 @@ _NUMERICS = {
     "energy_tolerance": (interval(0, 10, lo_open=True), None),
     "auto_stop": (boolean, None),
     "settle_time": (positive, None),
-    "settle_transits": (positive, None),
+    "settle_transits": (interval(0.1, 1e4), None),
     "settle_contact_energy": (nonneg, None),
 }
 _OUTPUT = {
@@ -423,10 +424,15 @@ def parse_scene(data, source="", limits=DEFAULT_LIMITS):
 def load_scene(path, limits=DEFAULT_LIMITS):
     """Read and validate the scene file at ``path`` (UTF-8 TOML)."""
     try:
+        import stat
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise SceneError(f"scene file {path}: not a regular file")
         with open(path, "rb") as fh:
             raw = fh.read(limits.max_scene_bytes + 1)
     except OSError as exc:
         raise SceneError(f"scene file {path}: {exc.strerror or exc}") from None
+    if raw.startswith(b"\xef\xbb\xbf"):    # a UTF-8 byte-order mark, as some editors save
+        raw = raw[3:]
     if len(raw) > limits.max_scene_bytes:
         raise SceneError(f"scene file {path}: larger than {limits.max_scene_bytes:,} "
                          "bytes; a scene is a few hundred")
