@@ -44,24 +44,21 @@ def _analyse(run_dir, pictures=False, stream=sys.stdout):
     return ExitStatus.OK
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 1 <= value <= DEFAULT_LIMITS.max_flag_value:
-        raise argparse.ArgumentTypeError(f"{value} must be in [1, {DEFAULT_LIMITS.max_flag_value}]")
-    return value
+def _int_in(lo, hi):
+    """An argparse type: an integer in [lo, hi]."""
+    def check(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} must be in [{lo}, {hi}]")
+        return value
+    return check
 
 
-def _ranks(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 1 <= value <= 4096:
-        raise argparse.ArgumentTypeError(f"{value} must be in [1, 4096]")
-    return value
+_positive_int = _int_in(1, DEFAULT_LIMITS.max_flag_value)
+_ranks = _int_in(1, 4096)
 
 
 def _seconds(text):

@@ -31,15 +31,17 @@ RUN_FILES = GENERATED + PRODUCED
 
 @dataclass
 class Generated:
-    """What ``generate`` made: the scene, its derivations and the system."""
+    """What ``generate`` made: the run directory ``out``, its :class:`Plan`
+    (whose fields read as this object's: ``numerics``, ``derived``, ...) and
+    the directory's lock when it was kept."""
     out: Path
-    scene: object
-    materials: dict
-    placed: list
-    snapshot: object
-    numerics: object
-    derived: dict
+    plan: object
     lock: object = None
+
+    def __getattr__(self, name):
+        if name == "plan":    # not set yet (copy, unpickling)
+            raise AttributeError(name)
+        return getattr(self.plan, name)
 
 
 def check_out(out):
@@ -274,5 +276,4 @@ def generate(scene, out, force=False, limits=DEFAULT_LIMITS, lock=None,
         raise
     if owns_lock and not keep_lock:
         lock.release()
-    return Generated(out=out, scene=p.scene, materials=p.materials, placed=p.placed,
-                     snapshot=p.snapshot, numerics=p.numerics, derived=p.derived, lock=lock)
+    return Generated(out=out, plan=p, lock=lock)
