@@ -139,7 +139,7 @@ def test_an_output_path_that_is_a_file(tmp_path):
     ({"bodies.target.elements": [100000, 100000, 100000]}, "at most 5,000,000"),
     ({"materials.aluminium.vs": 1e300}, "must be in (0, 100000]"),
     ({"materials.aluminium.vs": 1e150}, "must be in (0, 100000]"),
-    ({"materials.aluminium.l0": 1e-300}, "out of range"),
+    ({"materials.aluminium.l0": 1e-300}, "l0 = 1e-300: must be in [1e-12, 10000]"),
     ({"materials.aluminium.density": 1e-300}, "derived m = 8.000000000000001e-306 is out of range"),
     ({"numerics.duration": 1e3}, "--max-steps"),
     ({"impact.speed": 1e300}, "must be in (0, 1e+06]"),
