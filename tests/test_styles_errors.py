@@ -401,6 +401,7 @@ write_restart r.restart
     assert broken == 2
     resumed = """
 read_restart r.restart
+fix_modify HARMONIC_BREAK file breaks.txt append yes
 neighbor 0.005 nsq
 fix 1 all nve
 variable broken equal f_HARMONIC_BREAK[1]

@@ -125,8 +125,10 @@ velocity right set 10.0 0 0 units box
     if restart_steps is None:
         return deck, None
     deck += "write_restart bar.restart\n"
+    # restart files keep no path: the input names the record again
     resumed = """
 read_restart bar.restart
+fix_modify HARMONIC_BREAK file breaks.txt append yes
 comm_modify vel yes cutoff 0.05
 neighbor 0.005 bin
 neigh_modify every 1 delay 0 check yes

@@ -1,12 +1,19 @@
 """The break record of harmonic/break, written by its internal fix
 HARMONIC_BREAK: the same on one and two ranks and whatever the flush
-interval, on disk at every thermo step and before every restart file."""
+interval, on disk at every thermo step and before every restart file,
+and continued after read_restart where the input names it again
+(restart files hold no path)."""
+
+import os
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
 
-from conftest import read_breaks, run_lmp
+from conftest import MPI_ENV, read_breaks, run_lmp
 from test_styles_parallel import lattice_setup
+from workflow.lammps_styles import driver_path
 
 pytestmark = [pytest.mark.lammps, pytest.mark.mpi]
 
@@ -105,7 +112,89 @@ def test_record_is_on_disk_when_a_restart_file_is_written(tmp_path, reference, r
     assert kept == whole[:len(kept)]
 
 
+def split_decks(split_at, total=30, record="breaks.txt"):
+    first = shattering_block(thermo=3, steps=split_at) + "write_restart r.restart\n"
+    first = first.replace("file breaks.txt", f"file {record}")
+    resumed = f"""
+read_restart r.restart
+fix_modify HARMONIC_BREAK file breaks.txt append yes
+comm_modify vel yes cutoff 0.05
+neighbor 0.005 bin
+neigh_modify every 1 delay 0 check yes
+{MOTION}
+thermo 5
+run {total - split_at}
+"""
+    return first, resumed
+
+
+def lmp(args, cwd):
+    return subprocess.run([str(driver_path())] + args, cwd=cwd, env=dict(os.environ, **MPI_ENV),
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_moved_restart_continues_the_record_where_the_input_names_it(tmp_path, reference,
+                                                                     ranks):
+    written = tmp_path / "written_here"
+    # an absolute path: it is not in the restart file
+    first, resumed = split_decks(12, record=written / "breaks.txt")
+    run_lmp(first, written, np_ranks=ranks)
+    assert str(written).encode() not in (written / "r.restart").read_bytes()
+    moved = tmp_path / "moved" / "elsewhere"
+    shutil.copytree(written, moved)
+    shutil.rmtree(written)
+    run_lmp(resumed, moved, np_ranks=ranks)
+    assert not written.exists()
+    whole, split = read_breaks(reference), read_breaks(moved / "breaks.txt")
+    assert (whole[:, 0] <= 12).any() and (whole[:, 0] > 12).any()
+    np.testing.assert_array_equal(split[:, [0, 2, 3]], whole[:, [0, 2, 3]])
+    # atom order changes at the restart, hence the summation order: the
+    # midpoints agree to rounding (coordinates ~0.2 m)
+    np.testing.assert_allclose(split[:, 4:], whole[:, 4:], rtol=1e-9, atol=1e-9)
+    # the time goes on across read_restart
+    np.testing.assert_allclose(split[:, 1], split[:, 0] * 1.0e-7, rtol=1e-12)
+
+
+def test_restart2data_of_a_moved_restart_needs_no_record(tmp_path):
+    first, _ = split_decks(12)
+    run_lmp(first, tmp_path / "a")
+    shutil.copy(tmp_path / "a" / "r.restart", tmp_path / "r.restart")
+    shutil.rmtree(tmp_path / "a")
+    proc = lmp(["-restart2data", "r.restart", "r.data", "-log", "none"], tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "record" not in proc.stdout + proc.stderr
+    assert "Bond Coeffs # harmonic/break" in (tmp_path / "r.data").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.data", "r.restart"]
+
+
+def test_a_record_not_named_again_after_read_restart_stops_the_run(tmp_path):
+    first, resumed = split_decks(12)
+    run_lmp(first, tmp_path)
+    before = (tmp_path / "breaks.txt").read_bytes()
+    proc = run_lmp(resumed.replace("fix_modify HARMONIC_BREAK file breaks.txt append yes\n", ""),
+                   tmp_path, check=False)
+    assert proc.returncode != 0
+    errors = [line for line in proc.output.splitlines() if "ERROR" in line]
+    assert any("restart files do not keep its location" in line and
+               "fix_modify HARMONIC_BREAK file PATH append yes" in line for line in errors), errors
+    assert (tmp_path / "breaks.txt").read_bytes() == before
+
+
+def test_file_none_after_read_restart_runs_without_a_record(tmp_path):
+    first, resumed = split_decks(12)
+    run_lmp(first, tmp_path)
+    (tmp_path / "breaks.txt").unlink()
+    run_lmp(resumed.replace("file breaks.txt append yes", "file none"), tmp_path)
+    assert not (tmp_path / "breaks.txt").exists()
+
+
 @pytest.mark.parametrize("keywords, words", [
+    ("file", "file needs a path"),
+    ("file x.txt append", "append needs yes or no"),
+    ("file x.txt append maybe", "append must be yes or no"),
+    ("file none append yes", "append needs a file"),
+    ("append yes", "append belongs after file PATH"),
     ("flush -1", "flush -1 must be >= 0"),
     ("colour red", "Illegal fix_modify command"),
 ])

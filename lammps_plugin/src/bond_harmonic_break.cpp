@@ -656,7 +656,10 @@ void BondHarmonicBreak::check_written_coeffs(const char *command)
 }
 
 /* ----------------------------------------------------------------------
-   coefficients to a restart file, broken count in the settings
+   coefficients, broken count, step of the last breaks, simulated time and
+   whether a break record is written. The record's location is not stored:
+   after read_restart the input names it again (fix_modify HARMONIC_BREAK
+   file PATH append yes), so a restart file holds no path and can be moved.
 ------------------------------------------------------------------------- */
 
 void BondHarmonicBreak::write_restart(FILE *fp)
@@ -673,12 +676,11 @@ void BondHarmonicBreak::write_restart(FILE *fp)
   const double now = simulation_time();
   fwrite(&now, sizeof(double), 1, fp);
   fwrite(&update->ntimestep, sizeof(bigint), 1, fp);
-  // the record continues in the same file after read_restart
+  // -1: a record was written, 0: none. Files of earlier versions have the
+  // length of the record's path here, then the path
   const FixHarmonicBreak *fix = find_state_fix();
-  const std::string path = fix ? fix->record_file() : std::string();
-  const int length = path.size();
-  fwrite(&length, sizeof(int), 1, fp);
-  if (length) fwrite(path.data(), sizeof(char), length, fp);
+  const int record = (fix && fix->record_wanted()) ? -1 : 0;
+  fwrite(&record, sizeof(int), 1, fp);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -701,13 +703,16 @@ void BondHarmonicBreak::read_restart(FILE *fp)
   MPI_Bcast(&fresh_step, 1, MPI_LMP_BIGINT, 0, world);
   MPI_Bcast(&restart_time, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&restart_step, 1, MPI_LMP_BIGINT, 0, world);
-  int length = 0;
-  if (comm->me == 0) utils::sfread(FLERR, &length, sizeof(int), 1, fp, nullptr, error);
-  MPI_Bcast(&length, 1, MPI_INT, 0, world);
-  std::vector<char> path(length + 1, '\0');
-  if (comm->me == 0 && length)
-    utils::sfread(FLERR, path.data(), sizeof(char), length, fp, nullptr, error);
-  MPI_Bcast(path.data(), length, MPI_CHAR, 0, world);
+  int record = 0;
+  if (comm->me == 0) {
+    utils::sfread(FLERR, &record, sizeof(int), 1, fp, nullptr, error);
+    // an earlier version's path: skipped, the input names the file again
+    if (record > 0) {
+      std::vector<char> path(record);
+      utils::sfread(FLERR, path.data(), sizeof(char), record, fp, nullptr, error);
+    }
+  }
+  MPI_Bcast(&record, 1, MPI_INT, 0, world);
   MPI_Bcast(&k[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&r0[1], n, MPI_DOUBLE, 0, world);
   MPI_Bcast(&rbreak[1], n, MPI_DOUBLE, 0, world);
@@ -716,8 +721,9 @@ void BondHarmonicBreak::read_restart(FILE *fp)
   MPI_Bcast(&nbroken_total, 1, MPI_LMP_BIGINT, 0, world);
   for (int i = 1; i <= n; i++) setflag[i] = 1;
   ensure_state_fix();
-  // the record continues, appended, in the same file
-  if (fix_state && length) fix_state->set_record(path.data(), true);
+  // until fix_modify HARMONIC_BREAK file ... names the record's file, a run
+  // stops with a message saying so
+  if (fix_state) fix_state->expect_record(record != 0);
 }
 
 /* ---------------------------------------------------------------------- */

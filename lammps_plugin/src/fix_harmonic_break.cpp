@@ -32,7 +32,7 @@ constexpr int STRIDE = FixHarmonicBreak::RECORD_SIZE + 1;
 
 FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), forward_count(nullptr), forward_fresh(nullptr), reverse_values(nullptr),
-    record_fp(nullptr), flush_every(0), ncalls(0.0)
+    record_fp(nullptr), record_expected(false), flush_every(0), ncalls(0.0)
 {
   if (narg != 3) error->all(FLERR, std::string("Illegal fix HARMONIC/BREAK command: takes no arguments"));
   vector_flag = 1;
@@ -66,6 +66,23 @@ FixHarmonicBreak::~FixHarmonicBreak()
 int FixHarmonicBreak::setmask()
 {
   return END_OF_STEP;
+}
+
+/* ----------------------------------------------------------------------
+   a restart file that had a record names no file: the input must give it
+   again before a run (write_data, write_restart and -restart2data need
+   none)
+------------------------------------------------------------------------- */
+
+void FixHarmonicBreak::init()
+{
+  if (record_expected && update->whichflag != 0)
+    error->all(FLERR,
+               std::string("bond_style harmonic/break: the restart file read was written with a "
+                           "break record, and restart files do not keep its location: after "
+                           "read_restart, add 'fix_modify ") + id +
+                   " file PATH append yes' to continue it in PATH (or 'fix_modify " + id +
+                   " file none' for no record)");
 }
 
 /* ----------------------------------------------------------------------
@@ -148,12 +165,34 @@ void FixHarmonicBreak::write_restart_file(const char * /*file*/)
 }
 
 /* ----------------------------------------------------------------------
+   fix_modify HARMONIC_BREAK file PATH|none [append yes|no]
    fix_modify HARMONIC_BREAK flush N
 ------------------------------------------------------------------------- */
 
 int FixHarmonicBreak::modify_param(int narg, char **arg)
 {
   const std::string me = std::string("fix_modify ") + id + ": ";
+  if (strcmp(arg[0], "file") == 0) {
+    if (narg < 2) error->all(FLERR, me + "file needs a path (or none)");
+    int used = 2;
+    bool append = false;
+    if (narg >= 3 && strcmp(arg[2], "append") == 0) {
+      if (narg < 4) error->all(FLERR, me + "append needs yes or no");
+      if (strcmp(arg[3], "yes") == 0) append = true;
+      else if (strcmp(arg[3], "no") != 0) error->all(FLERR, me + "append must be yes or no");
+      used = 4;
+    }
+    std::string path = arg[1];
+    if (path == "none") {
+      if (append) error->all(FLERR, me + "append needs a file, not none");
+      path.clear();
+    }
+    set_record(path, append);
+    return used;
+  }
+  if (strcmp(arg[0], "append") == 0)
+    error->all(FLERR, me + "append belongs after file PATH: 'fix_modify " + id +
+                          " file PATH append yes'");
   if (strcmp(arg[0], "flush") == 0) {
     if (narg < 2) error->all(FLERR, me + "flush needs a number of steps (0: at thermo output)");
     const int n = utils::inumeric(FLERR, arg[1], false, lmp);
@@ -174,6 +213,7 @@ void FixHarmonicBreak::set_record(const std::string &path, bool append)
   flush();
   close_record();
   record_path = path;
+  record_expected = false;
   open_record(append);
 }
 

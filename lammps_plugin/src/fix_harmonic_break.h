@@ -24,6 +24,7 @@ class FixHarmonicBreak : public Fix {
   FixHarmonicBreak(class LAMMPS *, int, char **);
   ~FixHarmonicBreak() override;
   int setmask() override;
+  void init() override;
   void setup(int) override;
   void min_setup(int) override;
   void end_of_step() override;
@@ -45,8 +46,10 @@ class FixHarmonicBreak : public Fix {
 
   // the break record; all ranks call these with the same arguments
   bool recording() const { return !record_path.empty(); }
-  const std::string &record_file() const { return record_path; }
+  // a record is written, or was written before the restart file just read
+  bool record_wanted() const { return recording() || record_expected; }
   void set_record(const std::string &path, bool append);    // "": none
+  void expect_record(bool expected) { record_expected = expected; }
   // the breaks of one call of the bond style, RECORD_SIZE values each
   void add_breaks(const std::vector<double> &breaks);
   void flush();
@@ -58,6 +61,7 @@ class FixHarmonicBreak : public Fix {
  private:
   std::string record_path;    // empty: no record
   FILE *record_fp;            // rank 0
+  bool record_expected;       // read_restart of a run with a record, no file given yet
   int flush_every;            // 0: at every thermo output step
   double ncalls;              // calls of the bond style with breaks so far
   // this rank's breaks since the last flush: the call number, then
