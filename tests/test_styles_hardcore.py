@@ -357,3 +357,39 @@ def test_restitution_calibrated_for_the_time_step(omega_dt, eta):
         expected.append(verlet_restitution(zeta, omega_dt, entry))
     assert abs(np.mean(measured) - eta) < 0.005
     np.testing.assert_allclose(measured, expected, atol=1e-6)
+
+
+def memory_per_rank(output):
+    """LAMMPS's 'Per MPI rank memory allocation' of the last run, bytes."""
+    line = [ln for ln in output.splitlines() if ln.startswith("Per MPI rank memory")][-1]
+    return float(line.split("=")[1].split("|")[0]) * 1024 * 1024
+
+
+@pytest.mark.parametrize("d", [0.018, 0.0195])
+def test_memory_usage_counts_the_contact_list(tmp_path, d):
+    """A 20^3 grid, spacing 0.02: with the contact list (contactskin 0.001)
+    LAMMPS's memory figure holds its arrays and the positions it was built
+    at; with d = 0.0195 each nearest-neighbour pair is a candidate."""
+    n, pairs = 20 ** 3, 3 * 20 * 20 * 19
+    memory = {}
+    for skin in ("0", "0.001"):
+        deck = HEADER + f"""
+lattice sc 0.02
+region box block -0.25 19.75 -0.25 19.75 -0.25 19.75
+create_box 1 box
+create_atoms 1 box
+mass 1 {MASS}
+pair_style hardcore/inelastic vmax 2000 overlap 0.1 contactskin {skin}
+pair_coeff 1 1 {d} 0.2
+neighbor 0.005 bin
+run 0
+"""
+        memory[skin] = memory_per_rank(run_lmp(deck, tmp_path / skin).output)
+    extra = memory["0.001"] - memory["0"]
+    fixed = 4 * (n + 1) + 24 * n    # contact_first, x_at_build
+    resolution = 0.001 * 1024 * 1024    # the figure has 4 digits
+    if d < 0.019:    # no candidates
+        assert abs(extra - fixed) < resolution
+    else:            # contact_j, contact_atoms grow by push_back
+        candidates = 4 * pairs + 4 * (n - 1)
+        assert fixed + candidates - resolution < extra < fixed + 2 * candidates + resolution

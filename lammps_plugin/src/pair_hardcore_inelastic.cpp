@@ -88,7 +88,7 @@ double calibrated_damping_ratio(double restitution, double wdt)
 PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
     Pair(lmp), vmax(2.0e4), overlap(0.1), maxoverlap(0.5), d(nullptr), eta(nullptr),
     zeta(nullptr), omega(nullptr), contact_skin_user(-1.0), contact_skin(0.0),
-    contact_ncalls(-1), contact_builds(0)
+    contact_ncalls(-1)
 {
   writedata = 1;
   single_enable = 1;
@@ -323,7 +323,6 @@ void PairHardcoreInelastic::update_contact_list()
   for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < 3; k++) x_at_build[3 * i + k] = x[i][k];
   contact_ncalls = neighbor->ncalls;
-  contact_builds++;
 }
 
 /* ----------------------------------------------------------------------
@@ -677,4 +676,23 @@ void *PairHardcoreInelastic::extract(const char *str, int &dim)
   if (strcmp(str, "eta") == 0) return (void *) eta;
   if (strcmp(str, "omega") == 0) return (void *) omega;
   return nullptr;
+}
+
+/* ----------------------------------------------------------------------
+   per-type tables, the contact list and the positions it was built at,
+   on top of Pair's per-atom energy and virial arrays
+------------------------------------------------------------------------- */
+
+double PairHardcoreInelastic::memory_usage()
+{
+  double bytes = Pair::memory_usage();
+  if (allocated) {
+    const double np1 = atom->ntypes + 1;
+    bytes += np1 * np1 * (sizeof(int) + 5 * sizeof(double));    // setflag, cutsq, d .. omega
+  }
+  bytes += (double) nextra * sizeof(double);
+  bytes += (double) (contact_first.capacity() + contact_j.capacity() + contact_atoms.capacity()) *
+      sizeof(int);
+  bytes += (double) x_at_build.capacity() * sizeof(double);
+  return bytes;
 }

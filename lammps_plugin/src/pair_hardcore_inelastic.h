@@ -29,6 +29,7 @@ class PairHardcoreInelastic : public Pair {
   void write_data_all(FILE *) override;
   double single(int, int, int, int, double, double, double, double &) override;
   void *extract(const char *, int &) override;
+  double memory_usage() override;
 
   // omega0 * dt above these is an error / a warning
   static constexpr double OMEGA_DT_STABLE = 0.5;
@@ -52,7 +53,6 @@ class PairHardcoreInelastic : public Pair {
   std::vector<int> contact_atoms;    // ilist positions that have candidates
   std::vector<double> x_at_build;    // local positions when it was built
   bigint contact_ncalls;             // neighbor->ncalls when it was built
-  bigint contact_builds;
 
   // entries of pvector (compute pair hardcore/inelastic), on energy steps
   enum { APPROACHING = 0, APPROACH_ENERGY = 1, IN_CONTACT = 2, NEXTRA = 3 };
