@@ -10,13 +10,26 @@ Entry points:
 * readers in :mod:`analysis.io`.
 """
 
-from .fragments import CATALOG_COLUMNS, FragmentAnalysis, find_fragments, fragments_after_breaks
-from .io import (
-    RunFileError, RunNotFinal, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
-    read_log_thermo, read_thermo,
-)
-from .pipeline import SUMMARY_KEYS, run_analysis
-from .powerlaw import PowerLawFit, fit_power_law
+import importlib
+
+# Names load on first use (PEP 562), so that `python -m analysis` starts
+# without numpy, pandas and matplotlib and can answer Ctrl-C in one line.
+_WHERE = {
+    "CATALOG_COLUMNS": "fragments", "FragmentAnalysis": "fragments",
+    "find_fragments": "fragments", "fragments_after_breaks": "fragments",
+    "RunFileError": "io", "RunNotFinal": "io", "read_atom_dump": "io",
+    "read_bond_dump": "io", "read_breaks": "io", "read_data_file": "io",
+    "read_json": "io", "read_log_thermo": "io", "read_thermo": "io",
+    "SUMMARY_KEYS": "pipeline", "run_analysis": "pipeline",
+    "PowerLawFit": "powerlaw", "fit_power_law": "powerlaw",
+}
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "run_analysis", "SUMMARY_KEYS", "CATALOG_COLUMNS",

@@ -50,6 +50,18 @@ def _fraction(text):
 
 
 def main(argv=None) -> int:
+    """``python -m analysis``: returns the exit status (workflow.errors.ExitStatus)."""
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        return _main(argv)
+    finally:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, TypeError):    # not the main thread, or no handler to restore
+            pass
+
+
+def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m analysis",
         description="Rebuild fragments.csv, summary.json, checks.json, the figures and the sheet "
@@ -111,8 +123,8 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return int(ExitStatus.INTERNAL)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        if previous is not None:    # the summary line below is not interrupted
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     pl = s["mass_power_law"]
     fit = (f"N(>=m) ~ m^-{pl['exponent']:.2f}+/-{pl['uncertainty']:.2f}"

@@ -2109,7 +2109,7 @@ def _(ctx):
 @case("input", "scene /dev/zero")
 def _(ctx):
     return simple(ctx, ctx.wf("generate", "/dev/zero", "--out", ctx.run_dir),
-                  names=["larger", "bytes", "UTF-8", "TOML"])
+                  names=["larger", "bytes", "UTF-8", "TOML", "regular file"])
 
 
 @case("input", "scene is a named pipe with no writer (10 s)")
