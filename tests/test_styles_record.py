@@ -204,3 +204,16 @@ def test_bad_fix_modify(tmp_path, keywords, words):
     assert proc.returncode != 0
     assert any(words in line for line in proc.output.splitlines() if "ERROR" in line), \
         proc.output[-2000:]
+
+
+def test_record_lines_are_printf_text(reference):
+    """The fix formats numbers with std::to_chars: every line is what
+    printf("%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\\n") writes for its
+    values (exponents, signs, trailing zeros dropped)."""
+    lines = reference.read_text().splitlines()
+    assert lines[0] == "# harmonic/break bond breaks (units of the run, time from atime)"
+    assert lines[1] == "# step time id1 id2 x y z length"
+    fmt = "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g"
+    assert any("e-" in line for line in lines[2:])    # exponent form occurs
+    for line in lines[2:]:
+        assert line == fmt % tuple(float(v) for v in line.split())

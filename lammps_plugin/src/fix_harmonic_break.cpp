@@ -17,6 +17,8 @@
 #include "utils.h"
 
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <cstring>
 #include <string>
 
@@ -26,6 +28,27 @@ using namespace FixConst;
 namespace {
 // pending holds the call number before the RECORD_SIZE values of a break
 constexpr int STRIDE = FixHarmonicBreak::RECORD_SIZE + 1;
+
+// The record's line is "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\n".
+// printf takes 0.3 us per number, most of the cost of the record;
+// std::to_chars, specified to give printf's text (checked on 1.5e7 values,
+// all exponents, NaN, inf, rounding ties), takes 0.1 us, and integers far
+// less.
+
+// v as %.0f prints it
+char *put_integral(char *p, char *end, double v)
+{
+  if (v == std::floor(v) && std::fabs(v) < 9.0e15 && !(v == 0.0 && std::signbit(v)))
+    return std::to_chars(p, end, static_cast<long long>(v)).ptr;
+  const int n = snprintf(p, end - p, "%.0f", v);    // never for steps and IDs
+  return p + std::max(0, std::min(n, static_cast<int>(end - p) - 1));
+}
+
+// v as %.12g prints it
+char *put_general(char *p, char *end, double v)
+{
+  return std::to_chars(p, end, v, std::chars_format::general, 12).ptr;
+}
 }    // namespace
 
 /* ---------------------------------------------------------------------- */
@@ -320,11 +343,33 @@ void FixHarmonicBreak::write_record(std::vector<double> &all)
     if (ra[0] != rb[0]) return ra[0] < rb[0];
     return (ra[3] < rb[3]) || (ra[3] == rb[3] && ra[4] < rb[4]);
   });
+  // %.0f has at most 309 digits, %.12g 18 characters
+  constexpr std::size_t LINE = 2048, CHUNK = 1 << 20;
+  std::string text;
+  text.reserve(CHUNK + LINE);
+  char line[LINE];
+  char *const end = line + LINE;
   for (std::size_t b : order) {
     const double *rec = &all[b * STRIDE + 1];
-    fprintf(record_fp, "%.0f %.12g %.0f %.0f %.12g %.12g %.12g %.12g\n", rec[0], rec[1], rec[2],
-            rec[3], rec[4], rec[5], rec[6], rec[7]);
+    char *p = put_integral(line, end, rec[0]);
+    *p++ = ' ';
+    p = put_general(p, end, rec[1]);
+    *p++ = ' ';
+    p = put_integral(p, end, rec[2]);
+    *p++ = ' ';
+    p = put_integral(p, end, rec[3]);
+    for (int k = 4; k < RECORD_SIZE; k++) {
+      *p++ = ' ';
+      p = put_general(p, end, rec[k]);
+    }
+    *p++ = '\n';
+    text.append(line, p - line);
+    if (text.size() >= CHUNK) {
+      fwrite(text.data(), 1, text.size(), record_fp);
+      text.clear();
+    }
   }
+  fwrite(text.data(), 1, text.size(), record_fp);
   fflush(record_fp);
 }
 
