@@ -89,7 +89,7 @@ def _main(argv=None) -> int:
         from .io import RunFileError, RunNotFinal
         from .pipeline import run_analysis
     except KeyboardInterrupt:
-        print("analysis: interrupted", file=sys.stderr)
+        print("analysis: error: interrupted while starting; nothing was written", file=sys.stderr)
         return int(ExitStatus.INTERRUPTED)
 
     previous = signal.getsignal(signal.SIGTERM)
