@@ -420,3 +420,21 @@ def test_read_restart_then_bond_style_again_needs_coeffs(tmp_path):
     assert_runs(run_deck(tmp_path, deck))
     resumed = "read_restart r.restart\n" + BOND + RUN
     assert_error(run_deck(tmp_path, resumed), "no coefficients for bond type(s) 1 of 1")
+
+
+@pytest.mark.lammps
+@pytest.mark.parametrize("factor, ok", [(0.98, True), (1.02, False)])
+def test_the_pair_style_limit_is_the_workflow_limit(tmp_path, factor, ok):
+    """hardcore/inelastic refuses omega0 dt above workflow.numerics.W0_DT_MAX,
+    the limit the workflow's time-step rule checks: one limit, two readers."""
+    from workflow.numerics import W0_DT_MAX
+    w0 = 1000.0 / (0.1 * 0.018)
+    deck = (HEADER + "region box block -1 1 -1 1 -1 1\ncreate_box 1 box bond/types 1 "
+            "extra/bond/per/atom 2\nmass 1 0.0216\ncreate_atoms 1 single 0 0 0\n"
+            "create_atoms 1 single 0.02 0 0\ncreate_bonds single/bond 1 1 2\n"
+            + BOND + BOND_COEFF + PAIR + "pair_coeff * * 0.018 0.2\n"
+            + f"neighbor 0.005 nsq\nfix 1 all nve\ntimestep {factor * W0_DT_MAX / w0!r}\nrun 2\n")
+    proc = run_lmp(deck, tmp_path, check=False)
+    assert (proc.returncode == 0) == ok, proc.output[-1500:]
+    if not ok:
+        assert "pair_style hardcore/inelastic: timestep" in proc.output
