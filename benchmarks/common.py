@@ -16,6 +16,8 @@ import subprocess
 import tempfile
 import time
 
+from workflow.errors import EnvironmentProblem
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -51,7 +53,6 @@ class LammpsFailed(RuntimeError):
 def wait_for_driver(wait=180.0, poll=2.0):
     """The driver, waiting up to ``wait`` seconds if it is missing (on a
     shared checkout another session may be rebuilding it)."""
-    from workflow.errors import EnvironmentProblem
     t0 = time.perf_counter()
     while True:
         try:
@@ -71,7 +72,7 @@ def run_lammps(deck, workdir, np_=1, lmp=None, variables=None, timeout=600, retr
         try:
             return _run_lammps_once(deck, workdir, np_, lmp or wait_for_driver(),
                                     variables, timeout)
-        except (LammpsFailed, FileNotFoundError, RuntimeError, subprocess.TimeoutExpired) as exc:
+        except (LammpsFailed, FileNotFoundError, EnvironmentProblem, subprocess.TimeoutExpired) as exc:
             if attempt == retries:
                 raise
             print(f"warning: {exc}; retrying", flush=True)

@@ -47,6 +47,8 @@ import sys
 import tempfile
 import time
 
+from workflow.errors import EnvironmentProblem
+
 from .common import (LammpsFailed, lammps_command, loadavg, machine_stamp, mpi_env,
                      parse_log, replace_section, run_interleaved, stamp_line,
                      wait_for_driver)
@@ -184,7 +186,7 @@ def run_point(p, workdir, scene_kw=None, timeout=900, retries=1):
                 raise LammpsFailed(f"{' '.join(cmd)} failed (status {rc}): "
                                    + " | ".join(err))
             break
-        except (LammpsFailed, FileNotFoundError, RuntimeError, subprocess.TimeoutExpired) as exc:
+        except (LammpsFailed, FileNotFoundError, EnvironmentProblem, subprocess.TimeoutExpired) as exc:
             if attempt == retries:
                 raise
             print(f"warning: {exc}; retrying", flush=True)

@@ -2,8 +2,6 @@
 check firing with its message, and the auto-stop ending a run early with
 the same fragment catalog."""
 import json
-import os
-from pathlib import Path
 import re
 import subprocess
 
@@ -16,10 +14,11 @@ pytestmark = [pytest.mark.lammps, pytest.mark.stress]
 
 
 def _driver_or_skip():
+    from workflow.errors import EnvironmentProblem
     from workflow.runner import find_driver
     try:
         return find_driver()
-    except (FileNotFoundError, RuntimeError) as exc:  # the driver is missing
+    except EnvironmentProblem as exc:  # the driver is missing
         pytest.skip(str(exc))
 
 

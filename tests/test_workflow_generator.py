@@ -176,10 +176,11 @@ def test_data_file_read_by_stock_lammps(tmp_path):
 
 @pytest.mark.lammps
 def test_data_file_read_by_project_lammps(tmp_path):
+    from workflow.errors import EnvironmentProblem
     from workflow.runner import find_driver
     try:
         lmp = find_driver()
-    except (FileNotFoundError, RuntimeError) as exc:  # the driver is missing
+    except EnvironmentProblem as exc:  # the driver is missing
         pytest.skip(str(exc))
     extra = _lammps_round_trip(lmp, tmp_path,
                                "bond_style harmonic/break\n"

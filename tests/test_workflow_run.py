@@ -13,10 +13,11 @@ SCENE = REPO / "inputs" / "small_test.toml"
 
 
 def _driver_or_skip():
+    from workflow.errors import EnvironmentProblem
     from workflow.runner import find_driver
     try:
         return find_driver()
-    except (FileNotFoundError, RuntimeError) as exc:  # the driver is missing
+    except EnvironmentProblem as exc:  # the driver is missing
         pytest.skip(str(exc))
 
 

@@ -4,7 +4,6 @@ Every error ends in one line on stderr and an exit status of
 :class:`~workflow.errors.ExitStatus` (``--debug`` shows the traceback).
 """
 import argparse
-import errno
 import importlib
 import math
 import signal
@@ -14,9 +13,6 @@ import threading
 from .errors import EnvironmentProblem, ExitStatus, SceneError
 from .limits import DEFAULT_LIMITS, Limits
 from .runstate import FINAL_STATES, RunLocked
-
-_FS_ERRNOS = (errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT,
-              errno.EFBIG, errno.EIO)
 
 
 def _analyse(run_dir, pictures=False, stream=sys.stdout):
@@ -207,9 +203,7 @@ def _classify(exc):
         return ExitStatus.ENVIRONMENT, str(exc)
     if isinstance(exc, OSError):
         where = f"{exc.filename}: " if exc.filename else ""
-        kind = (ExitStatus.FILESYSTEM if exc.errno in _FS_ERRNOS or exc.errno is None
-                else ExitStatus.FILESYSTEM)
-        return kind, f"{where}{exc.strerror or exc}"
+        return ExitStatus.FILESYSTEM, f"{where}{exc.strerror or exc}"
     if isinstance(exc, MemoryError):
         return ExitStatus.INVALID_INPUT, ("out of memory while generating the scene; "
                                           "lower the element count")

@@ -71,13 +71,16 @@ def _cut_dump(path, step):
     os.truncate(path, block[0])
 
 
-def cut_outputs(run_dir, step):
-    """Cut every output of ``run_dir`` back to checkpoint step ``step``."""
+def cut_outputs(run_dir, step, keep_snapshot=False):
+    """Cut every output of ``run_dir`` back to checkpoint step ``step``. The
+    resumed run writes the thermo line of ``step`` again, and its snapshot
+    only if ``step`` is a snapshot step: ``keep_snapshot`` keeps the one a
+    settled run wrote at its last step."""
     run_dir = Path(run_dir)
     _cut_lines(run_dir / "thermo.txt", lambda f: _int(f[0]) < step)
     _cut_lines(run_dir / "breaks.txt", lambda f: _int(f[0]) <= step)
     for name in ("dump.atoms", "dump.bonds"):
-        _cut_dump(run_dir / name, step)
+        _cut_dump(run_dir / name, step + 1 if keep_snapshot else step)
 
 
 def _int(text):
@@ -110,7 +113,7 @@ def plan_resume(run_dir, extend=None, driver=None):
                          "with `python -m workflow run`)")
     dt = float(info["dt"])
     nsteps = int(info["nsteps_planned"])
-    snapshot_every, thermo_every = _settings_ints(run_dir, "snapshot_every", "thermo_every")
+    snapshot_every, = _settings_ints(run_dir, "snapshot_every")
     if extend is not None:
         if state not in FINAL_STATES:
             raise SceneError(f"--extend: the run is {state}, not finished; resume "
@@ -120,7 +123,7 @@ def plan_resume(run_dir, extend=None, driver=None):
             raise SceneError(f"--extend: {final} is missing or empty")
         step = int(info["steps"])
         extra = math.ceil(extend / (dt * snapshot_every) * (1 - 1e-12)) * snapshot_every
-        nsteps = max(nsteps, step) + extra
+        nsteps = step + extra    # from where it ended (a settled run ended early)
         source = final
     else:
         if state in FINAL_STATES:
@@ -148,8 +151,7 @@ def plan_resume(run_dir, extend=None, driver=None):
                          "the energy check of the resumed run")
     e_initial = rows[0][4]
     met_before = int(any(r[6] > 0 for r in rows if r[0] <= step))
-    cut_outputs(run_dir, step if extend is None or step % snapshot_every == 0
-                else step + 1)
+    cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0)
     _keep_log(run_dir)
     extra_vars = dict(resume=1, restart_file=source, print_mode="append",
                       dump_append="yes", e_initial=repr(float(e_initial)),

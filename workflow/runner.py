@@ -380,7 +380,8 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
                 git_commit=git_commit(), host=os.uname().nodename, pid=os.getpid(),
                 segments=segments)
     info.setdefault("started", seg["started"])
-    info.pop("error", None), info.pop("limit", None), info.pop("signal", None)
+    for key in ("error", "limit", "signal"):    # of an earlier segment
+        info.pop(key, None)
     write_state(run_dir, info, "running", detail=f"LAMMPS started {seg['started']}")
     reserve = run_dir / RESERVE_FILE
     try:

@@ -9,6 +9,7 @@ from dataclasses import MISSING, dataclass, field, fields
 import json
 import math
 import os
+import stat
 import tomllib
 
 from .errors import SceneError, bad
@@ -424,7 +425,6 @@ def parse_scene(data, source="", limits=DEFAULT_LIMITS):
 def load_scene(path, limits=DEFAULT_LIMITS):
     """Read and validate the scene file at ``path`` (UTF-8 TOML)."""
     try:
-        import stat
         if not stat.S_ISREG(os.stat(path).st_mode):
             raise SceneError(f"scene file {path}: not a regular file")
         with open(path, "rb") as fh:
