@@ -239,3 +239,23 @@ def test_two_runs_cannot_share_a_directory(long_scene, tmp_path):
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=120)
     assert read_state(out)["state"] == "killed"
+
+
+def test_extend_a_settled_run_from_where_it_ended(tmp_path):
+    data = scenes.edited(LONG, **{"numerics.auto_stop": True, "numerics.duration": 4e-3})
+    scene = scenes.write(tmp_path / "settle.toml", data)
+    out = tmp_path / "run"
+    assert workflow("run", scene, "--out", out, "--no-analysis").returncode == 0
+    before = read_state(out)
+    assert before["state"] == "settled"
+    res = workflow("resume", out, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    after = read_state(out)
+    assert after["state"] == "complete" and after["steps"] > before["steps"]
+    assert after["steps"] * after["dt"] < before["steps"] * before["dt"] + 2e-5
+    steps = [int(ln.split()[0]) for ln in (out / "thermo.txt").read_text().splitlines()
+             if ln and not ln.startswith("#")]
+    assert steps == sorted(set(steps))
+    lines = (out / "dump.atoms").read_text().splitlines()
+    ts = [int(lines[i + 1]) for i, ln in enumerate(lines) if ln == "ITEM: TIMESTEP"]
+    assert ts == sorted(set(ts)) and before["steps"] in ts and ts[-1] == after["steps"]
