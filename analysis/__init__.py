@@ -20,6 +20,7 @@ _WHERE = {
     "RunFileError": "io", "RunNotFinal": "io", "read_atom_dump": "io",
     "read_bond_dump": "io", "read_breaks": "io", "read_data_file": "io",
     "read_json": "io", "read_log_thermo": "io", "read_thermo": "io",
+    "read_log": "io", "LammpsLog": "io",
     "SUMMARY_KEYS": "pipeline", "run_analysis": "pipeline",
     "PowerLawFit": "powerlaw", "fit_power_law": "powerlaw",
 }
@@ -36,5 +37,5 @@ __all__ = [
     "FragmentAnalysis", "find_fragments", "fragments_after_breaks",
     "fit_power_law", "PowerLawFit",
     "RunFileError", "RunNotFinal", "read_atom_dump", "read_bond_dump", "read_breaks", "read_data_file",
-    "read_json", "read_log_thermo", "read_thermo",
+    "read_json", "read_log_thermo", "read_thermo", "read_log", "LammpsLog",
 ]

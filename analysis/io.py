@@ -32,8 +32,9 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +51,12 @@ __all__ = [
     "read_breaks",
     "read_thermo",
     "read_log_thermo",
+    "read_log",
+    "LammpsLog",
+    "RunBlock",
     "read_data_file",
     "read_json",
+    "read_outcome",
     "run_universe",
     "atomic_write_bytes",
     "atomic_write_text",
@@ -535,15 +540,16 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
 # column files: break record and thermo history
 
 from workflow.runstate import BREAK_COLUMNS as _BREAK_COLUMNS  # noqa: E402
+from workflow.runstate import THERMO_COLUMNS  # noqa: E402
 
 BREAK_COLUMNS = list(_BREAK_COLUMNS)
 
 
-def _bad_cell(path, names, comment):
+def _bad_cell(path, names, comment, text=None):
     """The first value of a table that is not a finite number, as a
     message (None if the problem is elsewhere: a ragged row, say)."""
     try:
-        with open(path, encoding="utf-8") as fh:
+        with (open(path, encoding="utf-8") if text is None else io.StringIO(text)) as fh:
             data_rows = 0
             for line in fh:
                 words = line.split(comment, 1)[0].split()
@@ -563,21 +569,22 @@ def _bad_cell(path, names, comment):
     return None
 
 
-def _read_columns(path, names, comment="#"):
+def _read_columns(path, names, comment="#", text=None):
     """Whitespace-separated table with fixed column names; every row full
-    and every value finite."""
+    and every value finite. ``text``: the file's complete lines, already
+    read (a file still being written), instead of reading ``path``."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # no names: pandas would take a surplus first field as the index
-            df = pd.read_csv(path, sep=r"\s+", comment=comment, header=None, dtype=float,
+            df = pd.read_csv(path if text is None else io.StringIO(text), sep=r"\s+", comment=comment, header=None, dtype=float,
                              encoding="utf-8", quoting=3)    # csv.QUOTE_NONE
     except pd.errors.EmptyDataError:
         return pd.DataFrame({n: pd.Series(dtype=float) for n in names})
     except UnicodeDecodeError as exc:
         raise _not_utf8(path, exc) from None
     except (ValueError, OverflowError, pd.errors.ParserError) as exc:
-        problem = _bad_cell(path, names, comment) or f"malformed table ({' '.join(str(exc).split())[:200]})"
+        problem = _bad_cell(path, names, comment, text) or f"malformed table ({' '.join(str(exc).split())[:200]})"
         raise RunFileError(path, problem) from None
     if df.shape[1] != len(names):
         raise RunFileError(path, f"rows have {df.shape[1]} fields, {len(names)} expected ({' '.join(names)})")
@@ -585,11 +592,13 @@ def _read_columns(path, names, comment="#"):
     bad = ~np.isfinite(df.to_numpy()).all(axis=1)    # a short row, or nan / inf
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
-        cell = _bad_cell(path, names, comment)
+        cell = _bad_cell(path, names, comment, text)
         if cell:
             raise RunFileError(path, cell)
         where = "last row" if first == len(df) - 1 else f"data row {first + 1}"
         raise RunFileError(path, f"truncated or short {where}: {len(names)} columns expected ({' '.join(names)})")
+    if text is not None:
+        return df
     with open(path, "rb") as fh:
         fh.seek(0, os.SEEK_END)
         if fh.tell() > 0:
@@ -629,7 +638,7 @@ def read_breaks(path) -> pd.DataFrame:
 THERMO_REQUIRED = ["step", "time_s", "ke_J", "pe_J"]
 
 
-def read_thermo(path) -> pd.DataFrame:
+def read_thermo(path, growing=False) -> pd.DataFrame:
     """Read the thermo history written by ``fix print``.
 
     Parameters
@@ -638,6 +647,10 @@ def read_thermo(path) -> pd.DataFrame:
         ``thermo.txt``: a header line ``# step time_s ke_J pe_J etotal_J
         bonds_left bonds_broken`` (the names are taken from it), then one
         row per output step, step 0 included.
+    growing : bool
+        The file is being written by a run that goes on (progress, a
+        resume after a kill): a missing file or header gives no rows, and
+        a last line without its end of line is left out.
 
     Returns
     -------
@@ -648,14 +661,31 @@ def read_thermo(path) -> pd.DataFrame:
     ------
     FileNotFoundError, RunFileError
         Missing file, no header, a missing required column, a short or
-        non-numeric row, or no rows.
+        non-numeric row, or no rows (except where ``growing`` allows).
     """
-    path = _require(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            header = fh.readline()
-    except UnicodeDecodeError as exc:
-        raise _not_utf8(path, exc) from None
+    if growing:
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+        except FileNotFoundError:
+            raw = b""
+        raw = raw[:raw.rfind(b"\n") + 1]
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise _not_utf8(Path(path), exc) from None
+        if not text.startswith("#"):
+            return pd.DataFrame({c: pd.Series(dtype=float) for c in THERMO_COLUMNS})
+        header = text.split("\n", 1)[0]
+    else:
+        path = _require(path)
+        text = None
+        try:
+            with open(path, encoding="utf-8") as fh:
+                header = fh.readline()
+        except UnicodeDecodeError as exc:
+            raise _not_utf8(path, exc) from None
+    path = Path(path)
     if not header.startswith("#"):
         raise RunFileError(path, "first line must be the '# step time_s ...' header")
     names = header.lstrip("#").split()
@@ -664,18 +694,149 @@ def read_thermo(path) -> pd.DataFrame:
         raise RunFileError(path, f"header lacks column(s) {missing}: {header.strip()[:200]}")
     if len(set(names)) != len(names):
         raise RunFileError(path, f"a column name is repeated in the header: {header.strip()[:200]}")
-    df = _read_columns(path, names)
-    if df.empty:
+    df = _read_columns(path, names, text=text)
+    if df.empty and not growing:
         raise RunFileError(path, "no data rows")
     _check_numbers(path, df["step"], "column step", integer=True, lo=0)
     return df.astype({"step": np.int64})
+
+
+@dataclass
+class RunBlock:
+    """One ``run`` command of a LAMMPS log: its thermo table and timings."""
+    thermo_header: list = field(default_factory=list)
+    thermo_rows: list = field(default_factory=list)
+    header_line: int = 0            # line number of the thermo header
+    loop_time: float | None = None  # None: the run did not finish
+    nprocs: int | None = None
+    nsteps: int | None = None
+    natoms: int | None = None
+    sections: dict = field(default_factory=dict)   # Pair, Bond, ... -> average time (s)
+    memory_mb: float | None = None                 # max per rank
+    neighbor_builds: int | None = None
+    cpu_percent: float | None = None               # CPU time / loop time, per rank
+
+    @property
+    def cpu_time(self):
+        """CPU time of the loop per rank (s): the loop time less the time the
+        rank was descheduled (MPI ranks that wait spin, and count)."""
+        if self.cpu_percent is None or self.loop_time is None:
+            return None
+        return self.loop_time * self.cpu_percent / 100
+
+    def thermo(self, row=-1):
+        """A thermo row as a dict keyed by the header."""
+        return dict(zip(self.thermo_header, self.thermo_rows[row]))
+
+
+@dataclass
+class LammpsLog:
+    """What a LAMMPS log says: its version, its run blocks in order (the
+    last one unfinished if ``runs[-1].loop_time`` is None) and its
+    ``ERROR`` lines."""
+    version: str | None
+    runs: list
+    errors: list
+
+    @property
+    def finished_runs(self):
+        return [r for r in self.runs if r.loop_time is not None]
+
+
+_LOG_LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps(?: with (\d+) atoms)?")
+_LOG_SECTION = re.compile(r"^(Pair|Bond|Kspace|Neigh|Comm|Output|Modify|Other)\s*\|(.*)$")
+_LOG_MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = "
+                         r"(\S+) \| (\S+) \| (\S+) Mbytes")
+_LOG_VERSION = re.compile(r"^LAMMPS \((.*)\)")
+_LOG_BUILDS = re.compile(r"^Neighbor list builds = (\d+)")
+_LOG_CPU = re.compile(r"^(\S+)% CPU use with")
+
+
+def read_log(path) -> LammpsLog:
+    """Read a LAMMPS log file: the one parser of ``log.lammps``.
+
+    A run block starts at its thermo header (``Step ...``) and ends at
+    ``Loop time of``; the timing table after it (sections, CPU use,
+    neighbour list builds) belongs to it. Thermo rows that are not numbers
+    (warnings interleaved) are skipped. A log cut short (a run still going,
+    or killed) gives a last block with ``loop_time = None``.
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+        Missing file, bytes that are not UTF-8, a repeated thermo column.
+    """
+    path = _require(path)
+    version, runs, errors = None, [], []
+    memory, block, timing = None, None, None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for lineno, line in enumerate(fh, 1):
+                if line.startswith("ERROR"):
+                    errors.append(line.strip())
+                if block is not None:          # inside a thermo table
+                    if line.startswith("Loop time of"):
+                        m = _LOG_LOOP.match(line)
+                        try:
+                            block.loop_time = float(m.group(1)) if m else float("nan")
+                        except ValueError:
+                            block.loop_time = float("nan")
+                        if m:
+                            block.nprocs, block.nsteps = int(m.group(2)), int(m.group(3))
+                            block.natoms = int(m.group(4)) if m.group(4) else None
+                        block, timing = None, block
+                        continue
+                    words = line.split()
+                    if len(words) == len(block.thermo_header):
+                        try:
+                            block.thermo_rows.append([float(w) for w in words])
+                        except ValueError:
+                            pass    # a warning interleaved with thermo output
+                    continue
+                words = line.split()
+                if words[:1] == ["Step"]:
+                    if len(set(words)) != len(words):
+                        raise RunFileError(path, f"line {lineno}: a column name is repeated in "
+                                                 f"the thermo header {_one_line(line)}")
+                    block = RunBlock(thermo_header=words, header_line=lineno, memory_mb=memory)
+                    runs.append(block)
+                    memory, timing = None, None
+                    continue
+                m = _LOG_VERSION.match(line)
+                if m and version is None:
+                    version = m.group(1)
+                    continue
+                m = _LOG_MEMORY.match(line)
+                if m:
+                    memory = float(m.group(3))
+                    continue
+                if timing is not None:
+                    m = _LOG_CPU.match(line)
+                    if m:
+                        timing.cpu_percent = float(m.group(1))
+                        continue
+                    m = _LOG_SECTION.match(line)
+                    if m:
+                        cols = [c.strip() for c in m.group(2).split("|")]
+                        try:
+                            timing.sections[m.group(1)] = float(cols[1])
+                        except (IndexError, ValueError):
+                            pass
+                        continue
+                    m = _LOG_BUILDS.match(line)
+                    if m:
+                        timing.neighbor_builds = int(m.group(1))
+                        timing = None
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+    return LammpsLog(version, runs, errors)
 
 
 _LOG_NAMES = {"Step": "step", "Time": "time_s", "KinEng": "ke_J", "PotEng": "pe_J", "TotEng": "etotal_J"}
 
 
 def read_log_thermo(path) -> pd.DataFrame:
-    """Read the thermo table(s) of a LAMMPS log file.
+    """Read the thermo table(s) of a LAMMPS log file (:func:`read_log`).
 
     Parameters
     ----------
@@ -686,8 +847,7 @@ def read_log_thermo(path) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Rows of all run blocks (a block starts at a ``Step ...`` header line
-        and ends at ``Loop time of``), columns renamed ``Step -> step``,
+        Rows of all run blocks, columns renamed ``Step -> step``,
         ``Time -> time_s``, ``KinEng -> ke_J``, ``PotEng -> pe_J``,
         ``TotEng -> etotal_J``; a row repeated at the start of a following
         run is kept once.
@@ -698,40 +858,13 @@ def read_log_thermo(path) -> pd.DataFrame:
         Missing file, no thermo block, a block not closed by ``Loop time``
         (the run did not finish), or a required column missing.
     """
-    path = _require(path)
-    try:
-        return _read_log_thermo(path)
-    except UnicodeDecodeError as exc:
-        raise _not_utf8(path, exc) from None
-
-
-def _read_log_thermo(path):
-    tables = []
-    names = None
-    rows = []
-    with open(path, encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, 1):
-            words = line.split()
-            if names is None:
-                if words and words[0] == "Step":
-                    names, rows = words, []
-                    if len(set(names)) != len(names):
-                        raise RunFileError(path, f"line {lineno}: a column name is repeated in the thermo "
-                                                 f"header {_one_line(line)}")
-                continue
-            if line.startswith("Loop time of"):
-                tables.append(pd.DataFrame(rows, columns=names))
-                names = None
-                continue
-            if len(words) == len(names):
-                try:
-                    rows.append([float(w) for w in words])
-                except ValueError:
-                    pass  # warnings interleaved with thermo output
-    if names is not None:
+    log = read_log(path)
+    path = Path(path)
+    if log.runs and log.runs[-1].loop_time is None:
         raise RunFileError(path, "truncated: a thermo block is not closed by 'Loop time of' (run did not finish)")
-    if not tables:
+    if not log.runs:
         raise RunFileError(path, "no thermo block ('Step ...' header) found")
+    tables = [pd.DataFrame(r.thermo_rows, columns=r.thermo_header) for r in log.runs]
     tables = [t for t in tables if len(t)] or tables[:1]
     df = pd.concat(tables, ignore_index=True).rename(columns=_LOG_NAMES)
     missing = [c for c in THERMO_REQUIRED if c not in df.columns]
@@ -960,6 +1093,37 @@ def run_universe(run_dir):
 
     universe.trajectory.add_transformations(box_origin)
     return universe
+
+
+def read_outcome(path) -> dict:
+    """Read ``outcome.txt``, the deck's structured word on how the run
+    ended: ``{'end': ..., 'limit': ... or None, 'step': int}``
+    (:data:`workflow.runstate.OUTCOME_KEYS`).
+
+    Raises
+    ------
+    FileNotFoundError, RunFileError
+    """
+    from workflow.runstate import OUTCOME_ENDS, OUTCOME_KEYS, OUTCOME_LIMITS
+    path = _require(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+    words = text.split()
+    if len(words) != 2 * len(OUTCOME_KEYS) or words[0::2] != list(OUTCOME_KEYS) \
+            or not text.endswith("\n"):
+        raise RunFileError(path, f"expected one line 'end E limit L step N', found {_one_line(text)}")
+    out = dict(zip(words[0::2], words[1::2]))
+    if out["end"] not in OUTCOME_ENDS:
+        raise RunFileError(path, f"end {_one_line(out['end'], 20)} is not one of {', '.join(OUTCOME_ENDS)}")
+    if out["limit"] not in OUTCOME_LIMITS:
+        raise RunFileError(path, f"limit {_one_line(out['limit'], 20)} is not one of {', '.join(OUTCOME_LIMITS)}")
+    if not out["step"].isdigit():
+        raise RunFileError(path, f"step {_one_line(out['step'], 20)} is not a step number")
+    out["step"] = int(out["step"])
+    out["limit"] = None if out["limit"] == "none" else out["limit"]
+    return out
 
 
 def read_json(path) -> dict:

@@ -337,3 +337,33 @@ def test_a_malformed_row_of_a_later_snapshot(run):
     traj = read_atom_dump(d / "dump.atoms")
     with pytest.raises(RunFileError, match=r"dump.atoms: snapshot at step 100: MDAnalysis cannot read it"):
         traj.frame(2)
+
+
+def test_outcome_file(tmp_path):
+    from analysis.io import read_outcome
+    p = tmp_path / "outcome.txt"
+    p.write_text("end stopped limit move step 1200\n")
+    assert read_outcome(p) == {"end": "stopped", "limit": "move", "step": 1200}
+    p.write_text("end settled limit none step 50\n")
+    assert read_outcome(p)["limit"] is None
+    for bad, what in [("end settled limit none step 50", "expected one line"),
+                      ("end done limit none step 5\n", "end .done. is not one of"),
+                      ("end stopped limit speed step 5\n", "limit .speed. is not one of"),
+                      ("end stopped limit move step -5\n", "step .-5. is not a step number"),
+                      ("end stopped limit move\n", "expected one line")]:
+        p.write_text(bad)
+        with pytest.raises(RunFileError, match=f"outcome.txt: {what}"):
+            read_outcome(p)
+
+
+def test_log_run_blocks(tmp_path):
+    from analysis.io import read_log
+    p = tmp_path / "log.lammps"
+    p.write_text(LOG + "ERROR: something (x.cpp:1)\n")
+    log = read_log(p)
+    assert log.version == "2 Aug 2023"
+    assert [r.nsteps for r in log.runs] == [10, 10] and log.runs[0].memory_mb == 5
+    assert log.runs[1].thermo(-1)["KinEng"] == 80
+    assert log.errors == ["ERROR: something (x.cpp:1)"]
+    p.write_text(LOG[:LOG.rindex("Loop time")])
+    assert read_log(p).runs[-1].loop_time is None

@@ -48,7 +48,9 @@ def test_run_command_line(tmp_path):
     cmd = lammps_command(tmp_path, 2, driver=lmp)
     assert cmd[:3] == ["mpirun", "-np", "2"]
     i = cmd.index(str(lmp))
-    assert cmd[i + 1:i + 5] == ["-in", str(tmp_path / "impact.in"), "-var", "run_dir"]
+    assert cmd[i + 1:i + 3] == ["-in", str(tmp_path / "impact.in")]
+    j = cmd.index("run_dir")
+    assert cmd[j - 1:j + 2] == ["-var", "run_dir", str(tmp_path.resolve())]
     assert "--oversubscribe" in lammps_command(tmp_path, 64, driver=lmp)
 
 
@@ -58,11 +60,11 @@ def test_progress_from_thermo(tmp_path):
                   "0 0 10 0 10 100 0\n100 1e-6 9 0 9 97 3\n200 2e-6 8 0 8 95 5\n"
                   "300 3e-6 8")                  # partial line being written
     rows = read_thermo(th)
-    assert [r[0] for r in rows] == [0, 100, 200]
+    assert rows["step"].tolist() == [0, 100, 200]
     buf = io.StringIO()
     p = Progress(th, nsteps=1000, dt=1e-8, stream=buf)
     p.first = (p.t0, 0)
-    line = p.line(p.t0 + 2.0, rows[-1])
+    line = p.line(p.t0 + 2.0, rows.iloc[-1])
     assert "step 200/1000" in line and "100 steps/s" in line
     assert "bonds broken 5" in line and "ETA 8 s" in line and "20.0 %" in line
     p.poll(force=True)

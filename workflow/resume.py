@@ -25,7 +25,7 @@ import shutil
 from .errors import SceneError
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
-from .runstate import FINAL_STATES, read_state
+from .runstate import FINAL_STATES, THERMO_FILE, read_state
 
 __all__ = ["plan_resume", "cut_outputs"]
 
@@ -77,7 +77,7 @@ def cut_outputs(run_dir, step, keep_snapshot=False):
     only if ``step`` is a snapshot step: ``keep_snapshot`` keeps the one a
     settled run wrote at its last step."""
     run_dir = Path(run_dir)
-    _cut_lines(run_dir / "thermo.txt", lambda f: _int(f[0]) < step)
+    _cut_lines(run_dir / THERMO_FILE, lambda f: _int(f[0]) < step)
     _cut_lines(run_dir / "breaks.txt", lambda f: _int(f[0]) <= step)
     for name in ("dump.atoms", "dump.bonds"):
         _cut_dump(run_dir / name, step + 1 if keep_snapshot else step)
@@ -145,12 +145,15 @@ def plan_resume(run_dir, extend=None, driver=None):
                              "checkpoint; start it again with `python -m workflow run "
                              "--force`")
         step = int(source.name.split(".")[1])
-    rows = read_thermo(run_dir / "thermo.txt")
-    if not rows or rows[0][0] != 0:
-        raise SceneError(f"{run_dir / 'thermo.txt'}: no line for step 0, needed for "
+    try:
+        rows = read_thermo(run_dir / THERMO_FILE)
+    except ValueError as exc:
+        raise SceneError(f"{exc}; the run cannot be resumed") from None
+    if rows.empty or rows["step"].iloc[0] != 0:
+        raise SceneError(f"{run_dir / THERMO_FILE}: no line for step 0, needed for "
                          "the energy check of the resumed run")
-    e_initial = rows[0][4]
-    met_before = int(any(r[6] > 0 for r in rows if r[0] <= step))
+    e_initial = rows["etotal_J"].iloc[0]
+    met_before = int((rows.loc[rows["step"] <= step, "bonds_broken"] > 0).any())
     cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0)
     _keep_log(run_dir)
     extra_vars = dict(resume=1, restart_file=source, print_mode="append",

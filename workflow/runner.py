@@ -9,13 +9,10 @@ group, and the death of the workflow (even by SIGKILL) sends mpirun
 SIGTERM. ``run.json`` says at every moment what the directory holds
 (:mod:`workflow.runstate`).
 """
-from collections import deque
-import ctypes
 import os
 from pathlib import Path
 import re
 import shlex
-import shutil
 import signal
 import subprocess
 import sys
@@ -24,9 +21,11 @@ import threading
 import time
 
 from .errors import EnvironmentProblem, ExitStatus
+from .launch import (driver_args, find_driver, find_mpirun, launch, mpi_env,  # noqa: F401
+                     mpirun_command)
 from .rundir import REPO
-from .runstate import (DECK_ENDS, RUN_JSON, THERMO_COLUMNS, RunLock, read_state,
-                       write_state)
+from .runstate import (OUTCOME_FILE, OVERLAP_ERROR, RUN_JSON, THERMO_FILE, RunLock,
+                       read_state, write_state)
 
 STOP_FILE = "STOP"
 #: Space kept free for the last word: deleted if run.json cannot be written.
@@ -38,96 +37,20 @@ _CHECKPOINT = re.compile(r"checkpoint\.(\d+)\.restart(\.part)?$")
 KEEP_CHECKPOINTS = 2
 
 
-# ---------------------------------------------------------------- environment
-def find_driver():
-    """Path of the project's LAMMPS driver (build/lmp)."""
-    from .lammps_styles import build_dir
-    path = build_dir() / "lmp"
-    if not path.is_file() or not os.access(path, os.X_OK):
-        raise EnvironmentProblem(f"LAMMPS driver {path} not found: run `make build`")
-    return path
-
-
-def find_mpirun():
-    """Path of a working ``mpirun``, checked before anything is written."""
-    path = shutil.which("mpirun")
-    if path is None:
-        raise EnvironmentProblem("mpirun not found on PATH: install OpenMPI "
-                                 "(`make deps` does) or put it on PATH")
-    try:
-        proc = subprocess.run([path, "--version"], capture_output=True, text=True,
-                              timeout=60, env=mpi_env(), errors="replace")
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise EnvironmentProblem(f"{path} does not start: {exc}") from None
-    if proc.returncode != 0:
-        last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise EnvironmentProblem(f"{path} --version failed (exit status "
-                                 f"{proc.returncode}): {last[0]}")
-    return path
-
-
-def mpi_env():
-    """The environment for mpirun (root allowed, as in containers and CI;
-    one OpenMP thread per rank)."""
-    env = dict(os.environ)
-    if os.geteuid() == 0:
-        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-    env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
-    env.setdefault("OMP_NUM_THREADS", "1")
-    return env
-
-
-def mpirun_command(np_, args, driver=None, mpirun="mpirun", direct=False):
-    """The command line that runs the driver with ``args`` on ``np_`` ranks
-    (``--oversubscribe`` beyond the cores); ``direct``: one rank runs the
-    driver without mpirun (no MPI start-up in a timing)."""
-    driver = str(driver or find_driver())
-    if direct and np_ == 1:
-        return [driver] + list(args)
-    cmd = [mpirun, "-np", str(np_)]
-    if np_ > (os.cpu_count() or 1):
-        cmd.append("--oversubscribe")
-    return cmd + [driver] + list(args)
-
-
 def lammps_command(run_dir, np_, driver=None, extra_vars=None, mpirun="mpirun"):
     """The mpirun command line that runs ``run_dir/impact.in``."""
     run_dir = Path(run_dir).resolve()
-    args = ["-in", str(run_dir / "impact.in"), "-var", "run_dir", str(run_dir),
-            "-log", str(run_dir / "log.lammps"), "-nocite"]
-    for k, v in (extra_vars or {}).items():
-        args += ["-var", k, str(v)]
+    args = driver_args(run_dir / "impact.in", run_dir / "log.lammps",
+                       dict({"run_dir": run_dir}, **(extra_vars or {})))
     return mpirun_command(np_, args, driver=driver, mpirun=mpirun)
-
-
-def _set_parent_death_signal():
-    """In the child: SIGTERM when the workflow dies (Linux prctl)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
 
 
 # ---------------------------------------------------------------- progress
 def read_thermo(path):
-    """Rows of thermo.txt as lists of floats (header and partial lines skipped)."""
-    rows = []
-    try:
-        with open(path, errors="replace") as fh:
-            for ln in fh:
-                if ln.startswith("#") or not ln.endswith("\n"):
-                    continue
-                parts = ln.split()
-                if len(parts) == len(THERMO_COLUMNS):
-                    try:
-                        rows.append([float(x) for x in parts])
-                    except ValueError:
-                        continue
-    except FileNotFoundError:
-        pass
-    return rows
+    """The complete rows of a thermo.txt still being written
+    (:func:`analysis.io.read_thermo` with ``growing``)."""
+    from analysis.io import read_thermo as read
+    return read(path, growing=True)
 
 
 class Progress:
@@ -142,7 +65,7 @@ class Progress:
         self.last_step = None
 
     def line(self, now, row):
-        step, t, broken = int(row[0]), row[1], int(row[6])
+        step, t, broken = int(row["step"]), row["time_s"], int(row["bonds_broken"])
         wall0, step0 = self.first
         rate = (step - step0) / (now - wall0) if now > wall0 and step > step0 else 0.0
         eta = (self.nsteps - step) / rate if rate > 0 else float("nan")
@@ -155,14 +78,18 @@ class Progress:
         now = time.monotonic()
         if not force and now - self.last_print < self.every:
             return
-        rows = read_thermo(self.thermo)
-        if not rows:
+        try:
+            rows = read_thermo(self.thermo)
+        except ValueError:      # a damaged file: the run's end will say more
             return
-        if self.last_step is None and self.first[1] == 0 and rows[0][0] > 0:
-            self.first = (self.t0, int(rows[-1][0]))    # a resumed run
-        if force or int(rows[-1][0]) != self.last_step:
-            print(self.line(now, rows[-1]), file=self.stream, flush=True)
-            self.last_step = int(rows[-1][0])
+        if rows.empty:
+            return
+        last = rows.iloc[-1]
+        if self.last_step is None and self.first[1] == 0 and rows["step"].iloc[0] > 0:
+            self.first = (self.t0, int(last["step"]))    # a resumed run
+        if force or int(last["step"]) != self.last_step:
+            print(self.line(now, last), file=self.stream, flush=True)
+            self.last_step = int(last["step"])
         self.last_print = now
 
 
@@ -182,48 +109,44 @@ def git_commit(short=False):
 
 
 def lammps_version(log):
+    """The LAMMPS version a log names (None if it names none)."""
+    from analysis.io import read_log
     try:
-        with open(log, errors="replace") as fh:
-            for ln in fh:
-                m = re.match(r"LAMMPS \((.*)\)", ln)
-                if m:
-                    return m.group(1)
-    except FileNotFoundError:
-        pass
-    return None
+        return read_log(log).version
+    except (OSError, ValueError):
+        return None
 
 
 # ---------------------------------------------------------------- outcomes
-_LIMITS = {"move limit": "move", "energy rise": "energy", "NaN": "nan"}
+def run_end(run_dir, output=()):
+    """How the run ended: ``(end, message, limit)`` with ``end`` one of
+    ``duration``, ``settled``, ``stopped``, ``interrupted``, ``failed``.
 
-
-def run_end(log, output=()):
-    """How the run ended, from the deck's last words in ``log`` (and the
-    ``output`` lines of mpirun, where another rank's error appears):
-    ``(end, message, limit)`` with ``end`` one of ``duration``, ``settled``,
-    ``stopped``, ``interrupted``, ``failed``."""
-    end, message, limit = "failed", None, None
+    ``end`` and ``limit`` come from the deck's ``outcome.txt``; without one
+    the run failed, with the first ERROR line of the log or of the
+    ``output`` of mpirun (another rank's) as the message, except the pair
+    style's overlap stop (``limit = 'overlap'``). ``message`` is the deck's
+    explanation, its last ``impact.in:`` line in the log."""
+    from analysis.io import read_log, read_outcome
+    run_dir = Path(run_dir)
     try:
-        with open(log, errors="replace") as fh:
-            lines = list(fh)
-    except FileNotFoundError:
-        lines = []
-    for ln in lines + [ln for ln in output if ln.startswith("ERROR")]:
-        if ln.startswith(DECK_ENDS["stopped"]):
-            end, message = "stopped", ln.strip()
-            m = re.match(r"impact\.in: STOPPED \(([^)]*)\)", ln)
-            limit = _LIMITS.get(m.group(1), m.group(1)) if m else None
-        elif ln.startswith(DECK_ENDS["interrupted"]):
-            end, message = "interrupted", ln.strip()
-        elif ln.startswith(DECK_ENDS["settled"]):
-            end, message = "settled", ln.strip()
-        elif ln.startswith(DECK_ENDS["duration"]) and end == "failed":
-            end, message = "duration", ln.strip()
-        elif ln.startswith("ERROR") and end == "failed" and message is None:
-            message = ln.strip()
-            if "hardcore/inelastic" in ln and "overlap" in ln:
-                end, limit = "stopped", "overlap"
-    return end, message, limit
+        outcome = read_outcome(run_dir / OUTCOME_FILE)
+    except (OSError, ValueError):
+        outcome = None
+    try:
+        log = run_dir / "log.lammps"
+        words = [ln.strip() for ln in open(log, errors="replace") if ln.startswith("impact.in: ")]
+        errors = read_log(log).errors
+    except (OSError, ValueError):
+        words, errors = [], []
+    errors += [ln.strip() for ln in output if ln.startswith("ERROR")]
+    if outcome is not None:
+        return outcome["end"], (words[-1] if words else None), outcome["limit"]
+    if not errors:
+        return "failed", None, None
+    if OVERLAP_ERROR in errors[0]:
+        return "stopped", errors[0], "overlap"
+    return "failed", errors[0], None
 
 
 # ---------------------------------------------------------------- checkpoints
@@ -314,25 +237,6 @@ class _Signals:
             self.hard = True
 
 
-def _end_group(proc, grace=5.0):
-    """SIGTERM, then SIGKILL, to the whole process group of ``proc``."""
-    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, grace)):
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(timeout=wait)
-        except subprocess.TimeoutExpired:
-            continue
-        # mpirun is gone; make sure none of its ranks is left
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        return
-
-
 def _disk_full(path):
     try:
         st = os.statvfs(path)
@@ -396,50 +300,35 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
                       str(run_dir)) from None
     print("running: " + " ".join(shlex.quote(c) for c in cmd), file=stream, flush=True)
 
-    tail = deque(maxlen=40)
     (run_dir / STOP_FILE).unlink(missing_ok=True)
+    (run_dir / OUTCOME_FILE).unlink(missing_ok=True)     # an earlier segment's
+    prog = Progress(run_dir / THERMO_FILE, nsteps, dt, stream=stream, every=progress_every)
+
+    def poll():
+        prog.poll()
+        promote_checkpoints(run_dir)
+
     with _Signals(run_dir, stream) as sigs:
+        def should_stop():
+            return sigs.hard or (sigs.requested_at is not None
+                                 and time.monotonic() - sigs.requested_at > STOP_GRACE_S)
         try:
-            proc = subprocess.Popen(
-                cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                errors="replace", env=mpi_env(), cwd=run_dir, start_new_session=True,
-                preexec_fn=_set_parent_death_signal)
-        except OSError as exc:
-            write_state(run_dir, info, "failed", error=f"mpirun did not start: {exc}")
-            raise EnvironmentProblem(f"mpirun did not start: {exc}") from None
-        reader = threading.Thread(target=lambda: [tail.append(ln) for ln in proc.stdout],
-                                  daemon=True)
-        reader.start()
-        prog = Progress(run_dir / "thermo.txt", nsteps, dt, stream=stream,
-                        every=progress_every)
-        try:
-            while proc.poll() is None:
-                time.sleep(0.25)
-                if sigs.hard or (sigs.requested_at is not None
-                                 and time.monotonic() - sigs.requested_at > STOP_GRACE_S):
-                    _end_group(proc)
-                    break
-                prog.poll()
-                promote_checkpoints(run_dir)
-        finally:
-            if proc.poll() is None:
-                _end_group(proc)
-            else:   # ranks of a failed mpirun must not outlive it
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-        reader.join(timeout=5)
+            done = launch(cmd, cwd=run_dir, on_poll=poll, should_stop=should_stop)
+        except EnvironmentProblem as exc:
+            write_state(run_dir, info, "failed", error=str(exc))
+            raise
         signame = sigs.received
-    status = proc.returncode
-    wall = time.time() - start
+    status, tail, wall = done.returncode, done.output, done.wall_s
     prog.poll(force=True)
     promote_checkpoints(run_dir, ended=status in (0, 9))
-    rows = read_thermo(run_dir / "thermo.txt")
-    end, message, limit = run_end(run_dir / "log.lammps", list(tail))
+    try:
+        steps = int(read_thermo(run_dir / THERMO_FILE)["step"].iloc[-1])
+    except (ValueError, IndexError):
+        steps = 0
+    end, message, limit = run_end(run_dir, tail)
     seg.update(wall_time_s=wall, exit_status=status, end=end)
     info.update(wall_time_s=sum(s.get("wall_time_s", 0.0) for s in segments),
-                steps=int(rows[-1][0]) if rows else 0, end=end, end_message=message,
+                steps=steps, end=end, end_message=message,
                 exit_status=status, lammps_version=lammps_version(run_dir / "log.lammps"),
                 checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
 

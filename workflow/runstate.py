@@ -49,7 +49,7 @@ GENERATED = ("scene.toml", "derived.json", "derivation.txt", "system.data",
              "settings.in", "impact.in")
 #: Written by the run (checkpoints match ``checkpoint.*.restart``).
 PRODUCED = ("log.lammps", "thermo.txt", "dump.atoms", "dump.bonds",
-            "breaks.txt", "final.restart", RUN_JSON, "STOP")
+            "breaks.txt", "final.restart", "outcome.txt", RUN_JSON, "STOP")
 CHECKPOINT_GLOB = "checkpoint.*.restart*"
 #: Written by the analysis (final outputs; partial ones go to PARTIAL_DIR).
 ANALYSIS = ("fragments.csv", "summary.json", "checks.json", "fig_energy.png",
@@ -71,9 +71,20 @@ BREAK_COLUMNS = ("step", "time", "id1", "id2", "x", "y", "z", "length")
 ATOM_DUMP_FILE, ATOM_DUMP_COLUMNS = "dump.atoms", ("id", "type", "mass", "x", "y", "z",
                                                    "vx", "vy", "vz")
 BOND_DUMP_FILE, BOND_DUMP_COLUMNS = "dump.bonds", ("batom1", "batom2", "btype")
-#: The deck's last words in log.lammps, by how the run ended.
-DECK_ENDS = {"stopped": "impact.in: STOPPED", "interrupted": "impact.in: INTERRUPTED",
-             "settled": "impact.in: settled", "duration": "impact.in: finished"}
+#: outcome.txt: how the deck ended the run, one line of key-value pairs
+#: ``end E limit L step N``, written by the deck as its last act on each
+#: way out (a run that dies earlier has none).
+OUTCOME_FILE = "outcome.txt"
+OUTCOME_KEYS = ("end", "limit", "step")
+#: ``end``: what the deck saw (``duration``: all planned steps; ``settled``:
+#: auto-stop; ``stopped``: a stability check, ``limit`` says which;
+#: ``interrupted``: a stop request, checkpoint written).
+OUTCOME_ENDS = ("duration", "settled", "stopped", "interrupted")
+OUTCOME_LIMITS = ("none", "nan", "move", "energy")
+#: The one stop the deck cannot report: the pair style ends LAMMPS with an
+#: ERROR on a too deep overlap (inside the force computation); its message
+#: starts with this (lammps_plugin/src/pair_hardcore_inelastic.cpp).
+OVERLAP_ERROR = "pair hardcore/inelastic: overlap of atoms"
 
 
 def run_outputs(run_dir):
