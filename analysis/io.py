@@ -11,8 +11,9 @@ Files read (all text, SI units):
 
 ``dump.atoms``
     LAMMPS ``dump custom`` with ``id type mass x y z vx vy vz`` (several
-    snapshots, shrink-wrapped box). Positions and velocities are read with
-    MDAnalysis; see :func:`read_atom_dump`.
+    snapshots, shrink-wrapped box), read in double precision one snapshot
+    at a time; see :func:`read_atom_dump` (and :func:`run_universe` for an
+    MDAnalysis ``Universe`` of a run).
 ``dump.bonds``
     LAMMPS ``dump local`` of the surviving bonds (atom id 1, atom id 2, bond
     type), one snapshot per atom snapshot; see :func:`read_bond_dump`.
@@ -136,17 +137,22 @@ def _require(path) -> Path:
 
 @dataclass(frozen=True)
 class _DumpBlock:
-    """Header of one snapshot of a LAMMPS text dump."""
+    """Header of one snapshot of a LAMMPS text dump, and where its rows are."""
 
     step: int
     n_rows: int
     box: np.ndarray  # (3, 2) lo, hi
     columns: tuple
-    rows: list | None  # the data lines, when kept
+    start: int       # byte offset of the first data row
+    end: int         # byte offset just past the last data row
 
 
-def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
-    """Walk a LAMMPS text dump snapshot by snapshot, checking its structure.
+_CHUNK = 1 << 22
+
+
+def _scan_dump(path: Path, count_item: str, rows_item: str):
+    """Walk a LAMMPS text dump snapshot by snapshot, checking its structure,
+    without parsing the data rows (they are counted and located).
 
     Parameters
     ----------
@@ -157,9 +163,6 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
         (dump local).
     rows_item : str
         ``"ATOMS"`` or ``"ENTRIES"``.
-    keep_rows : callable
-        ``keep_rows(index, step) -> bool``: keep the data lines of snapshot
-        number ``index`` (at time step ``step``) in the returned block.
 
     Returns
     -------
@@ -169,19 +172,19 @@ def _scan_dump(path: Path, count_item: str, rows_item: str, keep_rows):
     ------
     RunFileError
         On a missing item line, a bad number, a snapshot with fewer data
-        lines than announced, or a data line with the wrong number of fields
-        (a file cut in the middle of a line).
+        lines than announced, a last data line with the wrong number of
+        fields (a file cut in the middle of a line), bytes that are not
+        UTF-8 in a header.
     """
-    try:
-        return _scan_dump_text(path, count_item, rows_item, keep_rows)
-    except UnicodeDecodeError as exc:
-        raise _not_utf8(path, exc) from None
-
-
-def _scan_dump_text(path, count_item, rows_item, keep_rows):
     blocks = []
-    with open(path, "r", encoding="utf-8") as fh:
+    with open(path, "rb") as fh:
         lineno = 0
+
+        def text(raw):
+            try:
+                return raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise _not_utf8(path, exc) from None
 
         def next_line(what):
             nonlocal lineno
@@ -189,7 +192,7 @@ def _scan_dump_text(path, count_item, rows_item, keep_rows):
             lineno += 1
             if not line:
                 raise RunFileError(path, f"truncated: file ends where {what} was expected (line {lineno})")
-            return line
+            return text(line)
 
         def expect_item(name):
             line = next_line(f"'ITEM: {name}'")
@@ -199,7 +202,6 @@ def _scan_dump_text(path, count_item, rows_item, keep_rows):
 
         def read_count(what):
             # one non-negative integer alone on its line, as LAMMPS writes it
-            # (and as MDAnalysis reads it: int(line))
             line = next_line(what)
             try:
                 value = int(line)
@@ -209,18 +211,49 @@ def _scan_dump_text(path, count_item, rows_item, keep_rows):
                 raise RunFileError(path, f"line {lineno}: {what} {value} is out of range 0..{MAX_INT}")
             return value
 
+        def skip_rows(n_rows, step):
+            """Advance past ``n_rows`` lines; the offset of their end."""
+            nonlocal lineno
+            start = fh.tell()
+            found, tail = 0, b"\n"
+            while found < n_rows:
+                chunk = fh.read(_CHUNK)
+                if not chunk:
+                    raise RunFileError(path, f"truncated: snapshot at step {step} announces {n_rows} rows "
+                                             f"but has only {found} (line {lineno + found + 1})")
+                k = chunk.count(b"\n")
+                take = chunk if found + k < n_rows else None
+                if take is None:     # the last row ends in this chunk
+                    idx = -1
+                    for _ in range(n_rows - found):
+                        idx = chunk.index(b"\n", idx + 1)
+                    take = chunk[:idx + 1]
+                    fh.seek(fh.tell() - len(chunk) + idx + 1)
+                # a row that starts a new item: fewer rows than announced
+                # (tail: the end of the previous chunk, for a split "ITEM:")
+                hit = (tail + take).find(b"\nITEM:")
+                if hit >= 0:
+                    j = hit - len(tail) + 1
+                    before = found + (take[:j].count(b"\n") if j > 0 else 0)
+                    raise RunFileError(path, f"truncated: snapshot at step {step} announces {n_rows} rows "
+                                             f"but has only {before} (line {lineno + before + 1})")
+                found += take.count(b"\n")
+                tail = (tail + take)[-5:]
+            lineno += n_rows
+            return start, fh.tell()
+
         while True:
             first = fh.readline()
             lineno += 1
             if not first:
                 break
             if not first.strip():
-                # LAMMPS writes no blank line; one at the very end is harmless,
-                # one between snapshots would misalign MDAnalysis's frames
+                # LAMMPS writes no blank line; one at the very end is harmless
                 for line in fh:
                     if line.strip():
                         raise RunFileError(path, f"line {lineno}: blank line between snapshots")
                 break
+            first = text(first)
             if not first.startswith("ITEM: TIMESTEP"):
                 raise RunFileError(path, f"line {lineno}: expected 'ITEM: TIMESTEP', found {_one_line(first)}")
             step = read_count("a time step number")
@@ -247,69 +280,80 @@ def _scan_dump_text(path, count_item, rows_item, keep_rows):
                 raise RunFileError(path, f"line {lineno}: no column names after 'ITEM: {rows_item}'")
             if len(set(columns)) != len(columns):
                 raise RunFileError(path, f"line {lineno}: a column name is repeated in {_one_line(header)}")
-            keep = keep_rows(len(blocks), step)
-            rows = [] if keep else None
-            last = None
-            for r in range(n_rows):
-                line = fh.readline()
-                lineno += 1
-                if not line or line.startswith("ITEM:"):
+            start, end = skip_rows(n_rows, step)
+            if n_rows:
+                fh.seek(max(start, end - 4096))
+                last = fh.read(end - fh.tell()).rsplit(b"\n", 2)[-2]
+                fh.seek(end)
+                if len(last.split()) != len(columns):
                     raise RunFileError(
                         path,
-                        f"truncated: snapshot at step {step} announces {n_rows} rows "
-                        f"but has only {r} (line {lineno})",
+                        f"truncated: last row of the snapshot at step {step} (line {lineno}) "
+                        f"has {len(last.split())} fields, {len(columns)} expected",
                     )
-                if keep:
-                    rows.append(line)
-                last = line
-            if last is not None and (len(last.split()) != len(columns) or not last.endswith("\n")):
-                raise RunFileError(
-                    path,
-                    f"truncated: last row of the snapshot at step {step} (line {lineno}) "
-                    f"has {len(last.split())} fields, {len(columns)} expected",
-                )
-            blocks.append(_DumpBlock(step, n_rows, box, columns, rows))
+            blocks.append(_DumpBlock(step, n_rows, box, columns, start, end))
     if not blocks:
         raise RunFileError(path, "empty: no snapshot found")
     return blocks
 
 
-def _rows_to_array(path, block, dtype=float):
-    if block.n_rows == 0:
-        return np.zeros((0, len(block.columns)), dtype=dtype)
+def _rows_to_array(path, block):
+    """The data rows of ``block`` as a float64 array (n_rows, columns)."""
     width = len(block.columns)
-    for k, line in enumerate(block.rows):
-        if len(line.split()) != width:
-            raise RunFileError(path, f"snapshot at step {block.step}: row {k + 1} has {len(line.split())} "
-                                     f"fields, {width} expected ({' '.join(block.columns)})")
+    if block.n_rows == 0:
+        return np.zeros((0, width))
+    with open(path, "rb") as fh:
+        fh.seek(block.start)
+        raw = fh.read(block.end - block.start)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            arr = np.loadtxt(io.StringIO("".join(block.rows)), dtype=dtype, ndmin=2, comments=None)
-    except (ValueError, OverflowError) as exc:
-        raise RunFileError(path, f"snapshot at step {block.step}: unreadable rows ({exc})") from None
-    if arr.shape != (block.n_rows, width):
-        raise RunFileError(path, f"snapshot at step {block.step}: rows do not match the columns {block.columns}")
+            # '\s+' is pandas's C parser for whitespace; no names: a surplus
+            # field would otherwise become the index
+            df = pd.read_csv(io.BytesIO(raw), sep=r"\s+", header=None, dtype=np.float64,
+                             quoting=3, comment=None, na_filter=False, encoding="utf-8")
+        arr = df.to_numpy()
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+    except (ValueError, OverflowError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        arr = None
+    if arr is None or arr.shape != (block.n_rows, width):
+        # the slow way: which row is wrong, or values pandas refuses (nan)
+        rows = []
+        for k, line in enumerate(raw.decode("utf-8", errors="replace").splitlines()):
+            words = line.split()
+            if len(words) != width:
+                raise RunFileError(path, f"snapshot at step {block.step}: row {k + 1} has {len(words)} "
+                                         f"fields, {width} expected ({' '.join(block.columns)})")
+            for w in words:
+                try:
+                    float(w)
+                except ValueError:
+                    raise RunFileError(path, f"snapshot at step {block.step}: row {k + 1}: "
+                                             f"{_one_line(w, 30)} is not a number") from None
+            rows.append([float(w) for w in words])
+        arr = np.array(rows, dtype=np.float64).reshape(-1, width)
+        if arr.shape != (block.n_rows, width):
+            raise RunFileError(path, f"snapshot at step {block.step}: rows do not match the columns "
+                                     f"{block.columns}")
     return arr
 
 
 class AtomTrajectory:
-    """Snapshots of a ``dump custom`` file of elements.
+    """Snapshots of a ``dump custom`` file of elements, read in double
+    precision, one snapshot at a time (the file is scanned once for where
+    the snapshots are; :meth:`frame` reads one).
 
-    Positions and velocities come from an MDAnalysis ``Universe`` (format
-    ``LAMMPSDUMP``). Two things are handled here because the MDAnalysis 2.7
-    reader does not: it does not read a ``mass`` column (masses are taken
-    from the dump's first snapshot here, or from the data file's ``Masses``
-    section by type when the dump has no ``mass`` column), and it shifts
-    positions so that the box starts at the origin (the box's lower corner,
-    read from the file here, is added back by :meth:`frame`).
+    Positions are in the simulation's own frame (the box's lower corner is
+    not subtracted, unlike MDAnalysis's LAMMPSDUMP reader; see
+    :func:`run_universe`). Masses come from the dump's ``mass`` column, or
+    from the data file's ``Masses`` by type when the dump has none.
 
     Attributes
     ----------
     path : Path
-    universe : MDAnalysis.Universe
     ids : ndarray, shape (N,)
-        Atom ids, ascending (MDAnalysis sorts each snapshot by id).
+        Atom ids, ascending (every frame is returned in this order).
     types : ndarray, shape (N,)
     masses : ndarray, shape (N,)
         kg.
@@ -319,14 +363,16 @@ class AtomTrajectory:
         Lower corner of each snapshot's (shrink-wrapped) box, m.
     """
 
-    def __init__(self, path, universe, ids, types, masses, steps, box_lo):
+    def __init__(self, path, blocks, ids, types, masses):
         self.path = Path(path)
-        self.universe = universe
+        self._blocks = blocks
         self.ids = ids
         self.types = types
         self.masses = masses
-        self.steps = steps
-        self.box_lo = box_lo
+        self.steps = np.array([b.step for b in blocks], dtype=np.int64)
+        self.box_lo = np.array([b.box[:, 0] for b in blocks]).reshape(-1, 3)
+        cols = blocks[0].columns
+        self._cols = [cols.index(c) for c in ("id", "x", "y", "z", "vx", "vy", "vz")]
 
     @property
     def n_atoms(self) -> int:
@@ -337,7 +383,7 @@ class AtomTrajectory:
         return len(self.steps)
 
     def frame(self, index):
-        """Positions and velocities of snapshot ``index``.
+        """Positions and velocities of snapshot ``index``, in id order.
 
         Returns
         -------
@@ -346,20 +392,19 @@ class AtomTrajectory:
         velocities : ndarray, shape (N, 3), float64
             m/s.
         """
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                ts = self.universe.trajectory[index]
-        except Exception as exc:  # MDAnalysis raises assorted types on a malformed row
-            raise RunFileError(self.path, f"snapshot at step {self.steps[index]}: MDAnalysis cannot read it "
-                                          f"({type(exc).__name__}: {exc})") from None
-        if not ts.has_velocities:
-            raise RunFileError(self.path, "no vx vy vz columns: velocities are needed")
-        positions = ts.positions.astype(np.float64) + self.box_lo[index]
-        velocities = ts.velocities.astype(np.float64)
-        # MDAnalysis keeps float32: a value beyond 3.4e38 becomes inf
-        _check_numbers(self.path, positions, f"snapshot at step {self.steps[index]}: positions")
-        _check_numbers(self.path, velocities, f"snapshot at step {self.steps[index]}: velocities")
+        block = self._blocks[index]
+        where = f"snapshot at step {block.step}"
+        table = _rows_to_array(self.path, block)
+        i_id = self._cols[0]
+        _check_numbers(self.path, table[:, i_id], f"{where}: atom ids", integer=True, lo=1)
+        ids = table[:, i_id].astype(np.int64)
+        order = np.argsort(ids, kind="stable")
+        if not np.array_equal(ids[order], self.ids):
+            raise RunFileError(self.path, f"{where}: its atom ids are not those of the first snapshot")
+        positions = table[order][:, self._cols[1:4]]
+        velocities = table[order][:, self._cols[4:7]]
+        _check_numbers(self.path, positions, f"{where}: positions")
+        _check_numbers(self.path, velocities, f"{where}: velocities")
         return positions, velocities
 
 
@@ -387,7 +432,7 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
         or the number of atoms changes between snapshots.
     """
     path = _require(path)
-    blocks = _scan_dump(path, "NUMBER OF ATOMS", "ATOMS", keep_rows=lambda i, step: i == 0)
+    blocks = _scan_dump(path, "NUMBER OF ATOMS", "ATOMS")
     first = blocks[0]
     for b in blocks[1:]:
         if b.n_rows != first.n_rows:
@@ -408,7 +453,7 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
     for c in ("x", "y", "z", "vx", "vy", "vz"):
         _check_numbers(path, table[:, cols.index(c)], f"{where}: column {c}")
     ids = table[:, cols.index("id")].astype(np.int64)
-    order = np.argsort(ids)
+    order = np.argsort(ids, kind="stable")
     ids = ids[order]
     if np.any(np.diff(ids) == 0):
         raise RunFileError(path, "duplicate atom ids in the first snapshot")
@@ -427,24 +472,7 @@ def read_atom_dump(path, type_masses=None) -> AtomTrajectory:
             raise RunFileError(path, "no mass column, and the masses by type are not all positive")
     else:
         raise RunFileError(path, "no 'mass' column, and no masses by type were given")
-
-    import MDAnalysis as mda
-
-    with warnings.catch_warnings():
-        # the topology guesser warns that it cannot guess masses from
-        # numeric types; masses come from the dump itself (see above)
-        warnings.simplefilter("ignore")
-        try:
-            # dt only silences the reader's "no dt" warning; times come from
-            # the thermo history, steps from ts.data["step"]
-            universe = mda.Universe(str(path), format="LAMMPSDUMP", dt=1.0)
-        except Exception as exc:  # MDAnalysis raises assorted types
-            raise RunFileError(path, f"MDAnalysis cannot read it ({type(exc).__name__}: {exc})") from exc
-    if universe.trajectory.n_frames != len(blocks) or universe.atoms.n_atoms != len(ids):
-        raise RunFileError(path, "MDAnalysis sees a different number of frames or atoms than the file holds")
-    steps = np.array([b.step for b in blocks], dtype=np.int64)
-    box_lo = np.array([b.box[:, 0] for b in blocks])
-    return AtomTrajectory(path, universe, ids, types, masses, steps, box_lo)
+    return AtomTrajectory(path, blocks, ids, types, masses)
 
 
 class BondSnapshots:
@@ -511,11 +539,10 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
     """
     path = _require(path)
     wanted = None if steps is None else {int(s) for s in steps}
-    blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES",
-                        keep_rows=lambda i, step: wanted is None or step in wanted)
+    blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES")
     frames = []
     for b in blocks:
-        if b.rows is None:
+        if wanted is not None and b.step not in wanted:
             continue
         if len(b.columns) < 2:
             raise RunFileError(path, f"snapshot at step {b.step}: need two atom-id columns, found {b.columns}")
@@ -532,7 +559,7 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
     empty = pd.DataFrame({c: pd.Series(dtype=np.int64) for c in ("step", "atom1", "atom2", "btype")})
     table = pd.concat([empty] + frames, ignore_index=True)
     table = table.astype({"step": np.int64, "atom1": np.int64, "atom2": np.int64, "btype": np.int64})
-    loaded = [b.step for b in blocks if b.rows is not None]
+    loaded = [b.step for b in blocks if wanted is None or b.step in wanted]
     return BondSnapshots(path, np.array([b.step for b in blocks], dtype=np.int64), table, loaded)
 
 

@@ -19,7 +19,7 @@ def run(tmp_path):
     return d, write_tiny_run(d)
 
 
-def test_atom_dump_through_mdanalysis(run):
+def test_atom_dump_in_double_precision(run):
     d, ref = run
     traj = read_atom_dump(d / "dump.atoms")
     assert traj.n_frames == 3 and traj.n_atoms == 9
@@ -28,9 +28,9 @@ def test_atom_dump_through_mdanalysis(run):
     np.testing.assert_array_equal(traj.masses, ref["masses"])  # from the dump's mass column
     for f in range(3):
         x, v = traj.frame(f)
-        # float32 inside MDAnalysis; box origin added back
-        np.testing.assert_allclose(x, ref["positions"][f], atol=1e-7)
-        np.testing.assert_allclose(v, ref["velocities"][f], rtol=1e-6)
+        # the file's 10 digits, in the simulation's frame (no box shift)
+        np.testing.assert_allclose(x, ref["positions"][f], rtol=1e-10, atol=1e-300)
+        np.testing.assert_allclose(v, ref["velocities"][f], rtol=1e-10, atol=1e-300)
 
 
 def test_atom_dump_rows_in_any_order(run):
@@ -45,7 +45,7 @@ def test_atom_dump_rows_in_any_order(run):
     (d / "dump.atoms").write_text("".join(out))
     traj = read_atom_dump(d / "dump.atoms")
     np.testing.assert_array_equal(traj.masses, ref["masses"])
-    np.testing.assert_allclose(traj.frame(2)[1], ref["velocities"][2], rtol=1e-6)
+    np.testing.assert_allclose(traj.frame(2)[1], ref["velocities"][2], rtol=1e-10)
 
 
 def test_atom_dump_masses_from_types_when_no_mass_column(run):
@@ -332,10 +332,10 @@ def test_blank_line_between_snapshots(run):
 def test_a_malformed_row_of_a_later_snapshot(run):
     d, _ = run
     lines = (d / "dump.atoms").read_text().splitlines(keepends=True)
-    lines[-3] = "7 1 1 0.06 abc 0 -1 0 0\n"    # read by MDAnalysis only, when the frame is asked for
+    lines[-3] = "7 1 1 0.06 abc 0 -1 0 0\n"    # read only when the frame is asked for
     (d / "dump.atoms").write_text("".join(lines))
     traj = read_atom_dump(d / "dump.atoms")
-    with pytest.raises(RunFileError, match=r"dump.atoms: snapshot at step 100: MDAnalysis cannot read it"):
+    with pytest.raises(RunFileError, match=r"dump.atoms: snapshot at step 100: row 7: 'abc' is not a number"):
         traj.frame(2)
 
 
