@@ -259,3 +259,27 @@ def test_extend_a_settled_run_from_where_it_ended(tmp_path):
     lines = (out / "dump.atoms").read_text().splitlines()
     ts = [int(lines[i + 1]) for i, ln in enumerate(lines) if ln == "ITEM: TIMESTEP"]
     assert ts == sorted(set(ts)) and before["steps"] in ts and ts[-1] == after["steps"]
+
+
+def test_a_copied_run_directory_resumes_where_it_now_is(long_scene, tmp_path):
+    """Restart files hold no path: a stopped run copied elsewhere resumes
+    there, writes only there, and the original is left as it was."""
+    import shutil
+    out = tmp_path / "run"
+    proc = start(long_scene, out)
+    wait_for_step(out, 0)
+    wait_for_step(out, checkpoint_step(out) + 1)
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    no_process_left(out)
+    assert read_state(out)["state"] == "killed" and read_state(out)["checkpoints"]
+    copy = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(out, copy)
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    res = workflow("resume", copy, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert read_state(copy)["state"] == "complete"
+    check_continuous(copy)
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert read_state(out)["state"] == "killed"
+    assert str(out) not in (copy / "log.lammps").read_text()
