@@ -207,15 +207,12 @@ def read_state(run_dir):
     a ``running`` run whose lock is free is reported ``killed`` (``detail``
     says so). A directory without ``run.json`` gives ``{'state': None}``;
     an unreadable one raises ValueError naming the file."""
+    from analysis.io import read_json    # the one reader of run.json
     path = Path(run_dir) / RUN_JSON
     try:
-        info = json.loads(path.read_text(encoding="utf-8"))
+        info = read_json(path)
     except FileNotFoundError:
         return {"state": None}
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(info, dict):
-        raise ValueError(f"{path}: not a JSON object")
     state = info.get("state")
     if state is None and "end" in info:    # written before run states existed
         state = {"duration": "complete"}.get(info["end"], info["end"])
