@@ -18,21 +18,36 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
-find_package(LAMMPS REQUIRED)
-find_package(MPI REQUIRED COMPONENTS CXX)
-
 set(STYLE_SOURCES
   src/bond_harmonic_break.cpp
   src/pair_hardcore_inelastic.cpp
   src/fix_harmonic_break.cpp
   src/register_styles.cpp)
 
+# LAMMPS_VERSION_NUMBER for src/lammps_compat.h, yyyymmdd, from a version as
+# LAMMPS's CMake files give it: 20210929 (Debian 12) or 2025.7.22.4 (newer)
+function(lammps_version_number version out)
+  if(version MATCHES "^[0-9][0-9][0-9][0-9][0-9][0-9][0-9][0-9]$")
+    set(${out} ${version} PARENT_SCOPE)
+  elseif(version MATCHES "^([0-9][0-9][0-9][0-9])\\.([0-9]+)\\.([0-9]+)")
+    math(EXPR number "${CMAKE_MATCH_1} * 10000 + ${CMAKE_MATCH_2} * 100 + ${CMAKE_MATCH_3}")
+    set(${out} ${number} PARENT_SCOPE)
+  else()
+    message(FATAL_ERROR "Cannot read the LAMMPS version '${version}'")
+  endif()
+endfunction()
+
+find_package(LAMMPS REQUIRED)
+find_package(MPI REQUIRED COMPONENTS CXX)
+lammps_version_number("${LAMMPS_VERSION}" LAMMPS_VERSION_NUMBER)
+
 # Position-independent objects shared by the library and the driver.
 add_library(style_objects OBJECT ${STYLE_SOURCES})
 set_target_properties(style_objects PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(style_objects BEFORE PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/compat ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_definitions(style_objects PUBLIC OMPI_SKIP_MPICXX LAMMPS_SMALLBIG)
+target_compile_definitions(style_objects PUBLIC OMPI_SKIP_MPICXX LAMMPS_SMALLBIG
+  LAMMPS_VERSION_NUMBER=${LAMMPS_VERSION_NUMBER})
 target_compile_options(style_objects PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(style_objects PUBLIC LAMMPS::lammps MPI::MPI_CXX)
 

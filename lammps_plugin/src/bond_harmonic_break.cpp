@@ -18,6 +18,7 @@
 #include "fragment_format.h"
 #include "fix_harmonic_break.h"
 #include "force.h"
+#include "lammps_compat.h"
 #include "memory.h"
 #include "modify.h"
 #include "neighbor.h"
@@ -318,7 +319,7 @@ void BondHarmonicBreak::finish_breaks()
     for (std::size_t b = 0; b < break_atoms.size(); b++) count_delta[break_atoms[b]]++;
 
     fix_state->reverse_values = count_delta;
-    comm->reverse_comm_fix(fix_state, 1);
+    fragment::reverse_comm(comm, fix_state, 1);
     count = atom->ivector[count_index];
     fresh = atom->ivector[fresh_index];
     if (update->ntimestep != fresh_step) {
@@ -331,7 +332,7 @@ void BondHarmonicBreak::finish_breaks()
     }
     fix_state->forward_count = count;
     fix_state->forward_fresh = fresh;
-    comm->forward_comm_fix(fix_state, 2);
+    fragment::forward_comm(comm, fix_state, 2);
   }
 }
 
