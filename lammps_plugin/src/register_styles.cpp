@@ -1,7 +1,8 @@
 /* ----------------------------------------------------------------------
    Fragmentation styles for LAMMPS: registration in a LAMMPS instance.
    Debian's LAMMPS (29 Sep 2021) has no plugin command, so the styles are
-   inserted into the creator maps of Force and Modify directly.
+   inserted into the creator maps of Force and Modify directly. A LAMMPS
+   with the PLUGIN package loads them with `plugin load` (plugin.cpp).
    SPDX-License-Identifier: GPL-2.0-or-later
 ------------------------------------------------------------------------- */
 
@@ -16,30 +17,32 @@
 
 using namespace LAMMPS_NS;
 
-namespace {
-Bond *create_bond_harmonic_break(LAMMPS *lmp)
+const char *const fragment::BOND_STYLE = "harmonic/break";
+const char *const fragment::PAIR_STYLE = "hardcore/inelastic";
+const char *const fragment::FIX_STYLE = "HARMONIC/BREAK";
+
+Bond *fragment::create_bond(LAMMPS *lmp)
 {
   return new BondHarmonicBreak(lmp);
 }
 
-Pair *create_pair_hardcore_inelastic(LAMMPS *lmp)
+Pair *fragment::create_pair(LAMMPS *lmp)
 {
   return new PairHardcoreInelastic(lmp);
 }
 
-Fix *create_fix_harmonic_break(LAMMPS *lmp, int narg, char **arg)
+Fix *fragment::create_fix(LAMMPS *lmp, int narg, char **arg)
 {
   return new FixHarmonicBreak(lmp, narg, arg);
 }
-}    // namespace
 
 extern "C" int fragment_register_styles(void *handle)
 {
   if (!handle) return 1;
   auto lmp = static_cast<LAMMPS *>(handle);
-  (*lmp->force->bond_map)["harmonic/break"] = &create_bond_harmonic_break;
-  (*lmp->force->pair_map)["hardcore/inelastic"] = &create_pair_hardcore_inelastic;
-  (*lmp->modify->fix_map)["HARMONIC/BREAK"] = &create_fix_harmonic_break;
+  (*lmp->force->bond_map)[fragment::BOND_STYLE] = &fragment::create_bond;
+  (*lmp->force->pair_map)[fragment::PAIR_STYLE] = &fragment::create_pair;
+  (*lmp->modify->fix_map)[fragment::FIX_STYLE] = &fragment::create_fix;
   return 0;
 }
 

@@ -17,4 +17,22 @@ int fragment_register_styles(void *handle);
 const char *fragment_styles_version();
 }
 
+namespace LAMMPS_NS {
+class LAMMPS;
+class Bond;
+class Pair;
+class Fix;
+
+namespace fragment {
+// The styles' names and creators, shared by fragment_register_styles() and
+// the plugin entry point (plugin.cpp).
+extern const char *const BOND_STYLE;    // harmonic/break
+extern const char *const PAIR_STYLE;    // hardcore/inelastic
+extern const char *const FIX_STYLE;     // HARMONIC/BREAK, created by the bond style
+Bond *create_bond(LAMMPS *lmp);
+Pair *create_pair(LAMMPS *lmp);
+Fix *create_fix(LAMMPS *lmp, int narg, char **arg);
+}    // namespace fragment
+}    // namespace LAMMPS_NS
+
 #endif
