@@ -2,6 +2,10 @@
 # that registers them and otherwise behaves like LAMMPS's own executable, and
 # a shared library whose C entry point registers them in an instance made by
 # the Python `lammps` module.
+#
+# With -DFRAGMENT_PLUGIN=ON the same sources instead build
+# fragment_styles_plugin.so for `plugin load` in a LAMMPS with the PLUGIN
+# package (plugin.cmake; README.md, "On a modern LAMMPS").
 cmake_minimum_required(VERSION 3.16)
 project(fragment_styles LANGUAGES CXX)
 
@@ -36,6 +40,12 @@ function(lammps_version_number version out)
     message(FATAL_ERROR "Cannot read the LAMMPS version '${version}'")
   endif()
 endfunction()
+
+option(FRAGMENT_PLUGIN "Build fragment_styles_plugin.so for `plugin load` instead" OFF)
+if(FRAGMENT_PLUGIN)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/plugin.cmake)
+  return()
+endif()
 
 find_package(LAMMPS REQUIRED)
 find_package(MPI REQUIRED COMPONENTS CXX)
