@@ -4,7 +4,7 @@ NP      ?= 2
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test paper bench bench-styles bench-scaling bench-accuracy bench-sorting stress reliability clean
+.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting stress reliability clean
 all: build
 
 deps:
@@ -18,6 +18,15 @@ build: $(BUILD)/lmp
 
 test: build
 	$(PY) -m pytest -q tests
+
+# the styles as a plugin in a modern LAMMPS (PyPI wheel in .venv-modern,
+# tools/deps_modern.sh) against build/lmp: README "On a modern LAMMPS"
+test-modern: build
+	@./tools/deps_modern.sh
+	@cmake -S lammps_plugin -B $(BUILD)/modern -DFRAGMENT_PLUGIN=ON \
+		-DLAMMPS_PYTHON=$(CURDIR)/.venv-modern/bin/python >/dev/null
+	@cmake --build $(BUILD)/modern -j 2 -- --no-print-directory
+	FRAGMENT_REQUIRE_MODERN=1 $(PY) -m pytest -q tests/test_styles_modern.py
 
 paper: build
 	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force --pictures
