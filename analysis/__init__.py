@@ -7,6 +7,7 @@ Entry points:
   analyses one that is not, into ``DIR/partial/``).
 * :class:`FragmentAnalysis`: fragment catalog of one snapshot.
 * :func:`fit_power_law`: maximum-likelihood power-law fit of fragment sizes.
+* :func:`validate_run`: mass, momentum, bond accounting and energy of a run.
 * readers in :mod:`analysis.io`.
 """
 
@@ -23,6 +24,7 @@ _WHERE = {
     "read_log": "io", "LammpsLog": "io",
     "SUMMARY_KEYS": "pipeline", "run_analysis": "pipeline",
     "PowerLawFit": "powerlaw", "fit_power_law": "powerlaw",
+    "validate_run": "validation",
 }
 
 
@@ -38,4 +40,5 @@ __all__ = [
     "fit_power_law", "PowerLawFit",
     "RunFileError", "RunNotFinal", "read_atom_dump", "read_bond_dump", "read_breaks", "read_data_file",
     "read_json", "read_log_thermo", "read_thermo", "read_log", "LammpsLog",
+    "validate_run",
 ]

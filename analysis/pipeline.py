@@ -21,7 +21,9 @@ titles). A final analysis writes into the run directory itself, with
     One row per fragment at the last snapshot, sorted by size (see
     :class:`analysis.fragments.FragmentAnalysis` for the columns).
 ``summary.json``
-    The keys of :data:`SUMMARY_KEYS`.
+    The keys of :data:`SUMMARY_KEYS`; ``validation`` is
+    :func:`analysis.validation.validate_run` (mass, momentum, bond
+    accounting, energy).
 ``checks.json``
     Consistency checks: total mass and momentum of the catalog, fragments
     implied by the break record, breaks recorded vs bonds lost.
@@ -59,6 +61,7 @@ from .io import (
     read_data_file, read_json, read_log_thermo, read_thermo,
 )
 from .powerlaw import fit_power_law
+from .validation import validate_run
 
 __all__ = ["run_analysis", "SUMMARY_KEYS", "power_law_summary", "RunNotFinal"]
 
@@ -67,7 +70,7 @@ SUMMARY_KEYS = [
     "n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
     "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final",
     "bonds_initial", "bonds_broken", "mass_power_law", "wall_time_s", "steps",
-    "future_contacts", "run_state", "final",
+    "future_contacts", "validation", "run_state", "final",
 ]
 
 FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png", "sheet.png"]
@@ -415,10 +418,13 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         "wall_time_s": float(run_info["wall_time_s"]) if run_info.get("wall_time_s") is not None else None,
         "steps": int(steps),
         "future_contacts": _future_contacts(run_dir, traj, fa),
+        "validation": validate_run(run_dir),
         "run_state": state,
         "final": bool(final),
     }
     assert list(summary) == SUMMARY_KEYS
+    if not summary["validation"]["ok"]:
+        warnings.warn(f"{run_dir}: " + "; ".join(summary["validation"]["failures"]), stacklevel=2)
 
     p = res.momentum
     with np.errstate(all="ignore"):    # overflow is caught by the finiteness check
