@@ -393,3 +393,48 @@ run 0
     else:            # contact_j, contact_atoms grow by push_back
         candidates = 4 * pairs + 4 * (n - 1)
         assert fixed + candidates - resolution < extra < fixed + 2 * candidates + resolution
+
+
+LARGEST_DECK = HEADER + f"""
+newton {{NEWTON}}
+region box block -1 1 -1 1 -1 1
+create_box 1 box bond/types 1
+mass 1 {MASS}
+# three pairs far apart from each other, one per octant: closing at 10 m/s
+# and at 30 m/s within contact range, and one at rest, overlapping
+create_atoms 1 single -0.5 -0.5 -0.5
+create_atoms 1 single {{-0.5 + D + 0.001}} -0.5 -0.5
+create_atoms 1 single 0.5 0.5 0.5
+create_atoms 1 single {{0.5 + D + 0.001}} 0.5 0.5
+create_atoms 1 single -0.5 0.5 0.5
+create_atoms 1 single {{-0.5 + 0.98 * D}} 0.5 0.5
+set atom 2 vx -10.0
+set atom 4 vx -{{V_FAST}}
+pair_style hardcore/inelastic vmax 100 overlap 0.1 contactskin 0.002
+pair_coeff 1 1 {D} 0.2
+neighbor {D} bin
+compute p all pair hardcore/inelastic
+thermo_style custom step c_p c_p[4]
+fix 1 all nve
+timestep 1e-9
+run 0
+print "largest $(c_p[4]:%.17g) contact $(c_p:%.17g)" file out.txt
+"""
+
+
+@pytest.mark.parametrize("ranks, newton", [(1, "on"), (2, "on"), (2, "off")])
+@pytest.mark.parametrize("v_fast", [30.0, 1.0])
+def test_largest_pair_energy_is_the_largest_single_pair_on_any_ranks(tmp_path, ranks, newton, v_fast):
+    deck = (LARGEST_DECK.replace("{-0.5 + D + 0.001}", repr(-0.5 + D + 0.001))
+            .replace("{0.5 + D + 0.001}", repr(0.5 + D + 0.001))
+            .replace("{-0.5 + 0.98 * D}", repr(-0.5 + 0.98 * D))
+            .replace("{V_FAST}", repr(v_fast)).replace("{NEWTON}", newton))
+    run_lmp(deck, tmp_path, np_ranks=ranks)
+    words = (tmp_path / "out.txt").read_text().split()
+    largest, contact = float(words[1]), float(words[3])
+    # the overlapping pair at rest holds only its elastic energy, the
+    # contact energy (it is the only contact); the others their approach
+    # energy 0.5 m_red v^2
+    closing = [0.5 * (MASS / 2) * v * v for v in (10.0, v_fast)]
+    assert contact > 0
+    assert largest == pytest.approx(max(closing + [contact]), rel=1e-12)

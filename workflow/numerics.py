@@ -33,10 +33,12 @@ energy stop the run with a message naming the limit and a stable time step
 ``stable_step_length = min(max_move_fraction l0, halt_move_fraction l0, contact_w0_dt overlap d_min
 / vmax_safety)``). Auto-stop (``auto_stop``): the run ends on the first
 thermo step at which no bond has broken and no energetic contact has been
-seen for ``settle_time``: at every thermo step the contact energy, and the
-summed approach energy ``0.5 m_red v_n^2`` of the pairs within contact range
-that close on each other, are each at most ``settle_contact_energy`` times
-the energy of breaking one bond, ``0.5 k (lbar - l0)^2``. The settle time is
+seen for ``settle_time``: at every thermo step no single pair within
+contact range holds more than ``settle_contact_energy`` times the energy of
+breaking one bond, ``0.5 k (lbar - l0)^2``, counting the elastic energy of
+its overlap and its approach energy ``0.5 m_red v_n^2`` if it closes. A
+per-pair test: a sum over pairs grows with the number of contacts in a
+vibrating remnant and never settles a large one. The settle time is
 ``settle_time`` or by default ``settle_transits`` times the longest sound transit
 ``max(N) l0 / vs`` of a body). Resting and slow contacts between fragments
 persist to the end of the reference case, so "no contact at all"
@@ -299,9 +301,9 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     energy_floor = 1e-6 * snap.N * e_break
     settle_epair = nm.settle_contact_energy * e_break
     if nm.auto_stop:
-        steps.append(f"auto-stop: end once no bond broke and the contact energy and the "
-                     f"approach energy within contact range were each at most "
-                     f"{nm.settle_contact_energy:g} * E_break = {settle_epair:.6g} J (E_break = "
+        steps.append(f"auto-stop: end once no bond broke and no pair within contact range "
+                     f"held more than {nm.settle_contact_energy:g} * E_break = "
+                     f"{settle_epair:.6g} J (elastic plus approach energy; E_break = "
                      f"min 0.5 k (lbar - l0)^2 = {e_break:.6g} J) at {settle_samples} thermo "
                      f"steps in a row ({(settle_samples - 1) * thermo_every * dt:.6g} s)")
     else:

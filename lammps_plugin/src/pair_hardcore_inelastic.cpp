@@ -217,7 +217,10 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
    each other,
    and their summed approach energy 0.5 m_red v_n^2: what auto-stop needs
    to know whether a contact still to come could break bonds. Per rank;
-   compute pair sums them over ranks.
+   compute pair sums them over ranks. Also the largest energy of one pair
+   (elastic energy of its overlap plus its approach energy): whether any
+   single contact could still break a bond, whatever the size of the body
+   (a sum grows with the number of contacts of a vibrating remnant).
 ------------------------------------------------------------------------- */
 
 void PairHardcoreInelastic::approach_diagnostics()
@@ -229,7 +232,7 @@ void PairHardcoreInelastic::approach_diagnostics()
   const double *rmass = atom->rmass;
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
-  double approaching = 0.0, energy = 0.0, in_contact = 0.0;
+  double approaching = 0.0, energy = 0.0, in_contact = 0.0, largest = 0.0;
 
   // LAMMPS's full list, not the contact list: a pair may have closed to
   // within d + contact_skin since the contact list was built
@@ -250,18 +253,34 @@ void PairHardcoreInelastic::approach_diagnostics()
       if (rsq >= reach * reach || rsq <= 0.0) continue;
       // a pair with a ghost is seen on both ranks unless newton_pair is on
       const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
-      if (rsq < cutsq[itype][jtype]) in_contact += share;
+      const double mj = rmass ? rmass[j] : mass[jtype];
+      const double mred = mi * mj / (mi + mj);
+      double pair_energy = 0.0;
+      if (rsq < cutsq[itype][jtype]) {
+        in_contact += share;
+        const double w = omega[itype][jtype];
+        const double delta = d[itype][jtype] - sqrt(rsq);
+        pair_energy = 0.5 * mred * w * w * delta * delta;
+      }
       const double vdotr = (v[i][0] - v[j][0]) * delx + (v[i][1] - v[j][1]) * dely +
           (v[i][2] - v[j][2]) * delz;
-      if (vdotr >= 0.0) continue;    // separating or at rest
-      const double mj = rmass ? rmass[j] : mass[jtype];
-      approaching += share;
-      energy += share * 0.5 * (mi * mj / (mi + mj)) * vdotr * vdotr / rsq;
+      if (vdotr < 0.0) {    // closing
+        const double closing = 0.5 * mred * vdotr * vdotr / rsq;
+        approaching += share;
+        energy += share * closing;
+        pair_energy += closing;
+      }
+      largest = std::max(largest, pair_energy);
     }
   }
   pvector[APPROACHING] = approaching;
   pvector[APPROACH_ENERGY] = energy;
   pvector[IN_CONTACT] = in_contact;
+  // compute pair sums the vector over ranks: each rank holds its share of
+  // the global maximum, so that the sum is the maximum
+  double global = 0.0;
+  MPI_Allreduce(&largest, &global, 1, MPI_DOUBLE, MPI_MAX, world);
+  pvector[MAX_PAIR_ENERGY] = global / comm->nprocs;
 }
 
 /* ----------------------------------------------------------------------

@@ -55,7 +55,7 @@ class PairHardcoreInelastic : public Pair {
   bigint contact_ncalls;             // neighbor->ncalls when it was built
 
   // entries of pvector (compute pair hardcore/inelastic), on energy steps
-  enum { APPROACHING = 0, APPROACH_ENERGY = 1, IN_CONTACT = 2, NEXTRA = 3 };
+  enum { APPROACHING = 0, APPROACH_ENERGY = 1, IN_CONTACT = 2, MAX_PAIR_ENERGY = 3, NEXTRA = 4 };
 
   void allocate();
   void update_contact_list();
