@@ -742,6 +742,7 @@ class RunBlock:
     memory_mb: float | None = None                 # max per rank
     neighbor_builds: int | None = None
     cpu_percent: float | None = None               # CPU time / loop time, per rank
+    atoms_per_rank: tuple | None = None            # (ave, max, min) at the end of the run
 
     @property
     def cpu_time(self):
@@ -777,6 +778,7 @@ _LOG_MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = "
 _LOG_VERSION = re.compile(r"^LAMMPS \((.*)\)")
 _LOG_BUILDS = re.compile(r"^Neighbor list builds = (\d+)")
 _LOG_CPU = re.compile(r"^(\S+)% CPU use with")
+_LOG_NLOCAL = re.compile(r"^Nlocal:\s+(\S+) ave\s+(\S+) max\s+(\S+) min")
 
 
 def read_log(path) -> LammpsLog:
@@ -848,6 +850,13 @@ def read_log(path) -> LammpsLog:
                         try:
                             timing.sections[m.group(1)] = float(cols[1])
                         except (IndexError, ValueError):
+                            pass
+                        continue
+                    m = _LOG_NLOCAL.match(line)
+                    if m:
+                        try:
+                            timing.atoms_per_rank = tuple(float(g) for g in m.groups())
+                        except ValueError:
                             pass
                         continue
                     m = _LOG_BUILDS.match(line)
