@@ -34,22 +34,22 @@ paper: build
 bench: bench-styles bench-scaling bench-accuracy bench-sorting
 
 bench-styles: build
-	$(PY) -m benchmarks.styles --out docs/benchmarks.md
+	$(PY) -m benchmarks styles
 
 bench-scaling: build
-	$(PY) -m benchmarks.scaling --out docs/benchmarks.md
+	$(PY) -m benchmarks scaling
 
 bench-accuracy: build
-	$(PY) -m benchmarks.accuracy --out docs/benchmarks.md
+	$(PY) -m benchmarks accuracy
 
 bench-sorting: build
-	$(PY) -m benchmarks.sorting --out docs/benchmarks.md
+	$(PY) -m benchmarks sorting
 
 reliability: build
 	$(PY) tools/reliability.py --out docs/reliability.md
 
 stress: build
-	$(PY) -m benchmarks.stress --out docs/benchmarks.md
+	$(PY) -m benchmarks stress
 
 clean:
 	rm -rf $(BUILD) results .pytest_cache

@@ -1,14 +1,14 @@
-"""Benchmarks of the project's LAMMPS styles and workflow.
+"""Benchmarks of the project's LAMMPS styles and workflow, as consumers of
+the workflow's API: ``python -m benchmarks SUBCOMMAND`` (:mod:`benchmarks.__main__`).
 
-Each benchmark is a module runnable as ``python -m benchmarks.NAME`` (called
-by a ``make`` target) that writes its own marked section of
-``docs/benchmarks.md``. Shared machinery is in :mod:`benchmarks.common`:
-running ``build/lmp`` (under ``mpirun`` for more than one rank), parsing a
-LAMMPS log (loop time, CPU share, per-section timings, memory, thermo), the
-machine stamp, and the marked sections.
-
-:mod:`benchmarks.styles` (``make bench-styles``, issue 2 item 6) compares the
-new styles with ``bond_style harmonic`` + ``pair_style zero`` on a
-simple-cubic block; its :class:`~benchmarks.styles.Scene` takes the block
-size, so ``bench-scaling`` (issue 5 item 2) can sweep it with the same decks.
+Each measurement module (:mod:`~benchmarks.styles`, :mod:`~benchmarks.scaling`,
+:mod:`~benchmarks.accuracy`, :mod:`~benchmarks.sorting`,
+:mod:`~benchmarks.stress`) plans and runs its scenes through the workflow
+(``workflow.rundir.plan``/``generate`` on scene dicts,
+``workflow.runner.run_lammps``, ``run.json`` for the outcome,
+:func:`analysis.validation.validate_run` for the checks) or, for the decks
+that compare with stock LAMMPS styles, through :mod:`workflow.launch`, and
+writes one JSON record (``docs/bench/NAME.json``). :mod:`benchmarks.render`
+turns the records into the marked sections of ``docs/benchmarks.md`` and the
+README's generated block. Shared machinery: :mod:`benchmarks.common`.
 """

@@ -1,4 +1,5 @@
-"""Run time against error (``make bench-accuracy``; issue 5, item 1).
+"""Run time against error (``python -m benchmarks accuracy``, ``make
+bench-accuracy``; issue 5, item 1).
 
 Fragmentation is chaotic, so settings are compared as *ensembles*: members
 of one setting differ only by ``[numerics] perturbation`` (every coordinate
@@ -9,6 +10,10 @@ setting (difference of means with its standard error), and the pooled
 fragment-size distributions by a two-sample Kolmogorov-Smirnov distance.
 The spread of the reference ensemble is the floor no setting can beat.
 
+Every member is a scene dict planned, generated and run by the workflow;
+its catalog is :class:`analysis.fragments.FragmentAnalysis` of the last
+snapshot, and :func:`analysis.validation.validate_run` checks it.
+
 Deterministic errors, measured alongside: energy drift of an undamped,
 unbreaking block vibrating for 1e5 steps; restitution and deepest overlap
 of two-element collisions up to 20 km/s; the speed of a longitudinal wave
@@ -17,30 +22,27 @@ along a bar against ``l0 sqrt(k/m)``.
 Timings: each member runs on one rank, two members at a time (the machine
 has two cores); the cost of a setting is the mean LAMMPS loop time of its
 members. Cases are interleaved (member i of every setting before member
-i + 1 of any), so machine noise spreads over all settings alike.
+i + 1 of any), so machine noise spreads over all settings alike. The record
+is rewritten after every member, so that ``--resume`` continues a sweep.
 
-    python -m benchmarks.accuracy --out docs/benchmarks.md          # ~40 min
-    python -m benchmarks.accuracy --out docs/benchmarks.md --full   # ~60 min
+    python -m benchmarks accuracy            # ~40 min
+    python -m benchmarks accuracy --full     # ~60 min
 """
-import argparse
 from concurrent.futures import ThreadPoolExecutor
 import copy
-import json
 import math
 from pathlib import Path
 import shutil
-import sys
 import threading
 import time
 import tomllib
 
 import numpy as np
 
-from benchmarks.common import (REPO, machine_stamp, parse_log, replace_section,
-                               run_lammps, stamp_line)
+from .common import PAPER, machine_stamp, read_record, run_deck, run_generated, write_record
 
-SECTION = "accuracy"
-PAPER = REPO / "inputs" / "paper_test_case.toml"
+NAME = "accuracy"
+HELP = "run time against error: ensembles of the reference case, deterministic errors (make bench-accuracy)"
 PERTURBATION = 1e-6
 
 
@@ -57,13 +59,10 @@ def impact_scene(refine=1):
         data["materials"]["aluminium"]["l0"] /= refine
         for body in data["bodies"].values():
             body["elements"] = [n * refine for n in body["elements"]]
-    # only the catalog at the end and the energy are used: two snapshots
-    # (a single snapshot interval would let the whole-intervals rounding of
-    # the run length double the step count: 20 intervals keep it below 5 %)
+    # only the catalog at the end and the energy are used: 20 snapshot
+    # intervals keep the whole-intervals rounding of the run length below 5 %
     data["output"] = {"thermo_interval": 2e-5, "snapshot_interval": data["numerics"]["duration"] / 20}
     # the final KE ratio is compared at the full duration: no auto-stop
-    # (on by default since e2214d5; a settled run would end early and the
-    # kinetic energy at its last step is not the one at 2e-3 s)
     data["numerics"]["auto_stop"] = False
     return data
 
@@ -76,46 +75,42 @@ def with_numerics(data, **kw):
 
 # ---------------------------------------------------------------- one run
 
-def generate_run(data, out):
-    """Write the scene and its run directory; returns the generator result."""
+def run_scene(data, out):
+    """Plan, generate and run the scene dict ``data`` in ``out`` on one rank
+    (through the workflow); ``(Generated, run.json, LAMMPS loop time)``."""
+    from analysis.io import read_log
     from workflow.rundir import generate
     out = Path(out)
     if out.exists():
         shutil.rmtree(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    return generate(data, out, force=True)
-
-
-def run_dir_lammps(out, np_=1):
-    out = Path(out).resolve()
-    res = run_lammps(out / "impact.in", out, np_=np_, variables={"run_dir": out},
-                     timeout=3600)
-    return res
+    gen = generate(data, out, force=True)
+    info = run_generated(gen, 1)
+    if info["state"] not in ("complete", "settled"):
+        raise RuntimeError(f"{out}: the run ended {info['state']}: {info.get('detail') or info.get('error')}")
+    loop = sum(b.loop_time for b in read_log(out / "log.lammps").finished_runs)
+    return gen, info, loop
 
 
 def measure_impact(out):
-    """Catalog measures of a finished run directory: fragments are the
-    connected components of the initial bonds minus the broken ones."""
-    from analysis.fragments import find_fragments
-    from analysis.io import read_breaks, read_data_file, read_thermo
+    """Catalog measures of a finished run directory (the analysis's
+    fragments of the last snapshot) and its validation."""
+    from analysis.fragments import FragmentAnalysis
+    from analysis.io import read_atom_dump, read_bond_dump, read_thermo
+    from analysis.validation import validate_run
     out = Path(out)
-    data = read_data_file(out / "system.data")
-    breaks = read_breaks(out / "breaks.txt")
+    traj = read_atom_dump(out / "dump.atoms")
+    last = int(traj.steps[-1])
+    x, v = traj.frame(traj.n_frames - 1)
+    bonds = read_bond_dump(out / "dump.bonds", steps={last}).at(last)
+    cat = FragmentAnalysis(traj.ids, traj.masses, x, v, bonds).run().results.catalog
     thermo = read_thermo(out / "thermo.txt")
-    masses = data.masses
-    n = len(masses)
-    bonds = np.sort(np.asarray(data.bonds, dtype=np.int64).reshape(-1, 2), axis=1)
-    broken = np.sort(breaks[["id1", "id2"]].to_numpy(np.int64).reshape(-1, 2), axis=1)
-    key = bonds[:, 0] * (n + 1) + bonds[:, 1]
-    left = bonds[~np.isin(key, broken[:, 0] * (n + 1) + broken[:, 1])]
-    labels, sizes = find_fragments(n, left - 1, masses)
-    frag_mass = np.bincount(labels, weights=masses)
+    valid = validate_run(out)
     e0 = float(thermo["ke_J"].iloc[0] + thermo["pe_J"].iloc[0])
-    return dict(largest_fraction=float(frag_mass.max() / masses.sum()),
-                n_fragments=int(len(sizes)),
-                ke_ratio=float(thermo["ke_J"].iloc[-1] / e0),
-                sizes=[int(s) for s in sizes], bonds_broken=int(len(broken)),
-                t_end=float(thermo["time_s"].iloc[-1]))
+    return dict(largest_fraction=float(cat["mass_kg"].max() / cat["mass_kg"].sum()),
+                n_fragments=int(len(cat)), ke_ratio=float(thermo["ke_J"].iloc[-1] / e0),
+                sizes=[int(s) for s in cat["n_elements"]], bonds_broken=valid["bonds"]["broken"],
+                t_end=float(thermo["time_s"].iloc[-1]), valid=bool(valid["ok"]))
 
 
 # ---------------------------------------------------------------- ensembles
@@ -125,9 +120,8 @@ def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None
     """Run every ``(name, scene dict)`` of ``cases`` for ``members`` seeds,
     ``workers`` one-rank runs at a time, interleaved by member. Returns
     ``{name: [record, ...]}``; a case may carry its own member count as a
-    third item. Members already in ``existing`` (same dict
-    shape, e.g. from the saved JSON) are kept and not run again;
-    ``on_record(results)`` is called after every member (intermediate JSON)."""
+    third item. Members already in ``existing`` are kept and not run again;
+    ``on_record(results)`` is called after every member."""
     existing = existing or {}
     cases = [c if len(c) == 3 else (c[0], c[1], None) for c in cases]
     jobs = []
@@ -138,24 +132,23 @@ def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None
                 continue
             if any(r["member"] == i for r in existing.get(name, [])):
                 continue
-            jobs.append((name, i, with_numerics(data, seed=1000 + i,
-                                                perturbation=PERTURBATION)))
+            jobs.append((name, i, with_numerics(data, seed=1000 + i, perturbation=PERTURBATION)))
     results = {name: list(existing.get(name, [])) for name, _, _ in cases}
     t0 = time.perf_counter()
     done = [0]
     lock = threading.Lock()
 
     def one(job):
+        from workflow.runner import git_commit
         name, i, data = job
         out = Path(work) / f"{name}-m{i}"
-        gen = generate_run(data, out)
-        res = run_dir_lammps(out)
+        gen, info, loop = run_scene(data, out)
         rec = measure_impact(out)
-        rec.update(member=i, loop_time=sum(r.loop_time for r in res["runs"]), wall_s=res["wall_s"],
-                   nsteps=gen.numerics.nsteps, dt=gen.numerics.dt,
-                   natoms=gen.snapshot.N, version=res["version"],
-                   l0=gen.placed[0].material.l0, commit=_commit(),
-                   auto_stop=bool(gen.numerics.auto_stop))
+        num = gen.numerics
+        rec.update(member=i, loop_time=loop, wall_s=info.get("wall_time_s"), nsteps=num.nsteps,
+                   dt=num.dt, w0_dt=num.w0_max * num.dt, natoms=gen.snapshot.N,
+                   version=info.get("lammps_version"), l0=gen.placed[0].material.l0,
+                   commit=git_commit(short=True), auto_stop=bool(num.auto_stop))
         with lock:
             results[name].append(rec)
             results[name].sort(key=lambda r: r["member"])
@@ -172,15 +165,6 @@ def ensemble_runs(cases, members, work, progress=print, workers=2, existing=None
     with ThreadPoolExecutor(workers) as pool:
         list(pool.map(one, jobs))
     return results
-
-
-def _commit():
-    import subprocess
-    try:
-        return subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO,
-                              capture_output=True, text=True).stdout.strip()
-    except OSError:
-        return "unknown"
 
 
 def ks_distance(a, b):
@@ -244,26 +228,26 @@ def ks_floor(ref):
 def block_scene(steps_per_period, nsteps=100_000, eta=1.0):
     """An undamped 10 x 10 x 10 aluminium block (reference-case lattice) set
     vibrating by displacements of 1e-3 l0 (strain far below lbar/l0 - 1);
-    dt = T_spring / steps_per_period given, nsteps steps."""
+    dt = T_spring / steps_per_period (the workflow's spring period), nsteps
+    steps."""
+    from workflow.rundir import plan
     data = tomllib.loads(PAPER.read_text())
     mat = data["materials"]["aluminium"]
     mat.pop("tau_over_l0_vs")
     mat["tau"] = 0.0
     mat["eta"] = eta
-    m = mat["density"] * mat["l0"] ** 3
-    k = m * (mat["vs"] / mat["l0"]) ** 2
-    t_spring = 2 * math.pi * math.sqrt(0.5 * m / k)
-    dt = t_spring / steps_per_period
-    return dict(title="undamped vibrating block", materials=data["materials"],
-                bodies={"block": {"material": "aluminium", "elements": [10, 10, 10]}},
-                # the spring integrator is measured: a contact soft enough
-                # (overlap 0.2 at the workflow's vmax for a body at rest)
-                # that the coarsest step stays inside its stability limit
-                # (auto-stop off: a block that breaks nothing would settle)
-                numerics={"duration": nsteps * dt, "dt": dt, "seed": 7,
-                          "perturbation": 1e-3, "contact_overlap": 0.2,
-                          "auto_stop": False},
-                output={"thermo_interval": 200 * dt, "snapshot_interval": nsteps * dt})
+    scene = dict(title="undamped vibrating block", materials=data["materials"],
+                 bodies={"block": {"material": "aluminium", "elements": [10, 10, 10]}},
+                 # the spring integrator is measured: a contact soft enough
+                 # (overlap 0.2 at the workflow's vmax for a body at rest)
+                 # that the coarsest step stays inside its stability limit
+                 # (auto-stop off: a block that breaks nothing would settle)
+                 numerics={"duration": 1e-3, "seed": 7, "perturbation": 1e-3,
+                           "contact_overlap": 0.2, "auto_stop": False})
+    dt = plan(scene).numerics.t_spring_min / steps_per_period
+    scene["numerics"].update(duration=nsteps * dt, dt=dt)
+    scene["output"] = {"thermo_interval": 200 * dt, "snapshot_interval": nsteps * dt}
+    return scene
 
 
 def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 0.2)),
@@ -276,19 +260,15 @@ def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 
     rows = []
     for p, eta in cases:
         out = Path(work) / f"drift-{p}-{eta}"
-        gen = generate_run(block_scene(p, nsteps, eta), out)
-        res = run_dir_lammps(out)
+        gen, info, loop = run_scene(block_scene(p, nsteps, eta), out)
         th = read_thermo(out / "thermo.txt")
         if int(th["step"].iloc[-1]) != gen.numerics.nsteps:
-            raise RuntimeError(f"{out}: ended at step {th['step'].iloc[-1]} of "
-                               f"{gen.numerics.nsteps}")
+            raise RuntimeError(f"{out}: ended at step {th['step'].iloc[-1]} of {gen.numerics.nsteps}")
         e = (th["ke_J"] + th["pe_J"]).to_numpy()
-        rows.append(dict(steps_per_period=p, eta=eta, dt=gen.numerics.dt,
-                         nsteps=gen.numerics.nsteps,
+        rows.append(dict(steps_per_period=p, eta=eta, dt=gen.numerics.dt, nsteps=gen.numerics.nsteps,
                          max_rel=float(np.abs(e - e[0]).max() / e[0]),
                          drift_rel=float((e[-1] - e[0]) / e[0]),
-                         bonds_broken=int(th["bonds_broken"].iloc[-1]),
-                         loop_time=res["runs"][-1].loop_time))
+                         bonds_broken=int(th["bonds_broken"].iloc[-1]), loop_time=loop))
         shutil.rmtree(out, ignore_errors=True)
     return rows
 
@@ -317,8 +297,7 @@ def wave_speed(work, periods=(10, 20, 50, 100), n=120):
     rows = []
     for p in periods:
         out = Path(work) / f"bar-{p}"
-        gen = generate_run(bar_scene(p, n), out)
-        run_dir_lammps(out)
+        gen, _, _ = run_scene(bar_scene(p, n), out)
         traj = read_atom_dump(out / "dump.atoms")
         mat = gen.placed[0].material
         c = mat.l0 * math.sqrt(mat.k / mat.m)
@@ -343,56 +322,67 @@ def wave_speed(work, periods=(10, 20, 50, 100), n=120):
     return rows
 
 
-def collisions(contact_w0_dt=(0.05, 0.1, 0.2), overlaps=(0.05, 0.1, 0.2),
-               speeds=(100.0, 1e3, 3162.0, 1e4, 2e4), vmax=1.5 * 3162.0, eta=0.2):
-    """Two reference-case elements head on at each speed, contact stiffness
-    set as the workflow sets it for the reference case (vmax = 1.5 x 3162
-    m/s, overlap), dt = contact_w0_dt / w0: measured restitution and
-    deepest overlap / d."""
-    from workflow.lammps_styles import load_styles
-    from lammps import lammps
-    mass, d = 0.0216, 0.018
-    rows = []
-    for wdt in contact_w0_dt:
-        for ov in overlaps:
-            w0 = vmax / (ov * d)
-            dt = wdt / w0
-            for v in speeds:
-                lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-                load_styles(lmp)
-                gap = 0.02 * d
-                lmp.commands_string(f"""
-units si
+def collision_deck(mass, d, vmax, overlap, eta, dt, speed, nsteps):
+    """Two elements head on at ``speed``, ``0.02 d`` apart on each side of
+    contact, the contact's position and relative velocity every step."""
+    gap = 0.02 * d
+    return f"""units si
 atom_style bond
 boundary s s s
 special_bonds lj/coul 1.0 1.0 1.0
 comm_modify vel yes cutoff 0.06
 region box block -1 1 -1 1 -1 1
 create_box 1 box bond/types 1
-mass 1 {mass}
-create_atoms 1 single {-(d / 2 + gap)} 0 0
-create_atoms 1 single {d / 2 + gap} 0 0
-set atom 1 vx {v / 2}
-set atom 2 vx {-v / 2}
-pair_style hardcore/inelastic vmax {vmax} overlap {ov} maxoverlap 0.99
-pair_coeff 1 1 {d} {eta}
-neighbor {d} nsq
+mass 1 {mass!r}
+create_atoms 1 single {-(d / 2 + gap)!r} 0 0
+create_atoms 1 single {d / 2 + gap!r} 0 0
+set atom 1 vx {speed / 2!r}
+set atom 2 vx {-speed / 2!r}
+pair_style hardcore/inelastic vmax {vmax!r} overlap {overlap!r} maxoverlap 0.99
+pair_coeff 1 1 {d!r} {eta!r}
+neighbor {d!r} nsq
 fix 1 all nve
-timestep {dt}
+timestep {dt!r}
 variable r equal abs(x[2]-x[1])
 variable g equal vx[2]-vx[1]
-""")
-                closest, steps = np.inf, 0
-                nmax = int((2 * gap / v + 40 / w0) / dt) + 10
-                while steps < nmax:
-                    lmp.command("run 1 pre no post no")
-                    steps += 1
-                    closest = min(closest, lmp.extract_variable("r"))
-                g = lmp.extract_variable("g")
-                lmp.close()
-                rows.append(dict(contact_w0_dt=wdt, overlap=ov, speed=v,
-                                 restitution=float(g / v), eta=eta,
-                                 deepest=float((d - closest) / d)))
+thermo_style custom step v_r v_g
+thermo_modify format float %.17g
+thermo 1
+run {nsteps}
+"""
+
+
+def collisions(work, contact_w0_dt=(0.05, 0.1, 0.2), overlaps=(0.05, 0.1, 0.2),
+               speeds=(100.0, 1e3, 3162.0, 1e4, 2e4)):
+    """Two reference-case elements head on at each speed, with the contact
+    the workflow plans for the reference case at each overlap (vmax = its
+    design speed) and dt = contact_w0_dt / w0 (its contact limit): measured
+    restitution and deepest overlap / d. The impact speed goes beyond the
+    design speed, which a scene cannot ask for (vmax_safety >= 1), so this
+    is a deck of its own (run by the project's driver)."""
+    from workflow.rundir import plan
+    rows = []
+    base = tomllib.loads(PAPER.read_text())
+    for wdt in contact_w0_dt:
+        for ov in overlaps:
+            p = plan(with_numerics(base, contact_w0_dt=wdt, contact_overlap=ov))
+            num, mat = p.numerics, p.placed[0].material
+            pair = num.pair[(1, 1)]
+            w0, dt = num.w0_max, num.dt_limits["contact"]
+            for v in speeds:
+                gap = 0.02 * pair["d"]
+                nsteps = int((2 * gap / v + 40 / w0) / dt) + 10
+                workdir = Path(work) / f"collision-{wdt}-{ov}-{v:g}"
+                workdir.mkdir(parents=True, exist_ok=True)
+                deck = workdir / "in.lammps"
+                deck.write_text(collision_deck(mat.m, pair["d"], num.vmax, ov, pair["eta"], dt, v, nsteps))
+                _, log = run_deck(deck, workdir)
+                block = log.finished_runs[-1]
+                r = np.array([row[block.thermo_header.index("v_r")] for row in block.thermo_rows])
+                g = block.thermo(-1)["v_g"]
+                rows.append(dict(contact_w0_dt=wdt, overlap=ov, speed=v, restitution=float(g / v),
+                                 eta=pair["eta"], deepest=float((pair["d"] - r.min()) / pair["d"])))
+                shutil.rmtree(workdir, ignore_errors=True)
     return rows
 
 
@@ -507,251 +497,17 @@ def physics_scene(over):
     return data
 
 
-# ---------------------------------------------------------------- report
-
-def fmt(x, se=None, digits=3):
-    if se is None:
-        return f"{x:.{digits}g}"
-    return f"{x:+.{digits}g} ± {se:.2g}"
-
-
-SCENE_STYLE = {"paper": ("o", "C0"), "fine": ("s", "C1"), "fine3": ("D", "C2")}
-SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice", "fine3": "3x finer lattice"}
-COST_ONLY_KEYS = ("skin_over_l0", "neighbor_style", "nsq_max_atoms")
+def finish_scene(res):
+    ref = res["reference"]
+    runs = res["runs"]
+    res["compare"] = {n: compare(r, runs[ref]) for n, r in runs.items() if len(r) > 1}
+    res["ks_floor"] = ks_floor(runs[ref])
 
 
-def scene_title(scene, res):
-    c0 = res["compare"][res["reference"]]
-    return f"{SCENE_NAME.get(scene, scene)} ({c0['natoms']} elements)"
-
-
-def twin_of(name, res):
-    """The setting whose trajectory a cost-only setting shares (same
-    numerics but for the skin or the list style), or None."""
-    o = res["overrides"][name]
-    if not any(k in o for k in COST_ONLY_KEYS):
-        return None
-    base = {k: v for k, v in o.items() if k not in COST_ONLY_KEYS}
-    for n, other in res["overrides"].items():
-        if other == base and n in res["runs"]:
-            return n
-    return None
-
-
-def same_catalogs(name, res):
-    """A cost-only setting's members against the twin's members of the same
-    seed: (identical catalogs, members compared, twin, largest difference
-    in bonds broken, in n_fragments), or None for other settings."""
-    twin = twin_of(name, res)
-    if twin is None:
-        return None
-    by_member = {r["member"]: r for r in res["runs"][twin]}
-    pairs = [(r, by_member[r["member"]]) for r in res["runs"][name] if r["member"] in by_member]
-    equal = sum(sorted(a["sizes"]) == sorted(b["sizes"]) and a["bonds_broken"] == b["bonds_broken"]
-                for a, b in pairs)
-    dbonds = max((abs(a["bonds_broken"] - b["bonds_broken"]) for a, b in pairs), default=0)
-    dfrag = max((abs(a["n_fragments"] - b["n_fragments"]) for a, b in pairs), default=0)
-    return equal, len(pairs), twin, dbonds, dfrag
-
-
-def plot(results, path, base=None):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 4, figsize=(17, 4.8))
-    labels = [("largest_fraction", "|Δ largest_fraction|"),
-              ("n_fragments", "|Δ n_fragments|"),
-              ("ke_ratio", "|Δ KE ratio|"), ("ks_mass", "KS distance, mass distribution")]
-    for ax, (key, lab) in zip(axes, labels):
-        for scene, res in results.items():
-            marker, col = SCENE_STYLE.get(scene, ("^", "C3"))
-            cmp_, ref = res["compare"], res["reference"]
-            first = True
-            for name, c in cmp_.items():
-                if name == ref or res["overrides"][name].get("auto_stop") \
-                        or twin_of(name, res):
-                    continue
-                if key == "ks_mass":
-                    y, e = c[key]["value"], c[key]["se"]
-                else:
-                    y, e = abs(c[key]["diff"]), c[key]["se"]
-                default = is_default(res["overrides"][name], base)
-                ax.errorbar(c["cost_s"], y, yerr=e, fmt=marker, capsize=2, color=col,
-                            mfc="white" if not default else col, ms=8 if default else 5,
-                            label=scene_title(scene, res) if first else None)
-                first = False
-                ax.annotate(name + (" (default)" if default else ""), (c["cost_s"], y),
-                            fontsize=6, xytext=(3, 3), textcoords="offset points", color=col)
-            c = cmp_[ref]
-            floor = res["ks_floor"] if key == "ks_mass" else c[key]["ref_std"]
-            ax.axhline(floor, ls="--", lw=0.8, color=col)
-            ax.axvline(c["cost_s"], ls=":", lw=0.8, color=col)
-        ax.set_xscale("log")
-        ax.set_yscale("log", nonpositive="clip")
-        ax.set_xlabel("loop time per member, 1 rank (s)")
-        ax.set_ylabel(lab)
-    axes[0].set_title("dashed: spread of one run in the reference ensemble (KS: half vs half);"
-                      " dotted: reference cost; filled: the defaults", fontsize=8, loc="left")
-    handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=3, fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def effective_w0_dt(overrides, dt, refine, base=None):
-    """w0 dt the run actually used (the rule rounds the run to whole
-    snapshot intervals, which can shorten dt a little); keys left out had
-    the values of ``base``."""
-    base = base or default_numerics()
-    get = lambda k: overrides.get(k, base[k])
-    w0 = get("vmax_safety") * 3162.0 / (get("contact_overlap") * 0.018 / refine)
-    return w0 * dt
-
-
-def scene_table(scene, res, base=None):
-    c0 = res["compare"][res["reference"]]
-    L = [f"#### {scene_title(scene, res)}: reference `{res['reference']}`", "",
-         "| setting | numerics | w0 dt used | steps | members | cost (s) | speed-up | "
-         "largest_fraction | n_fragments | KE ratio | KS mass |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
-    order = [res["reference"]] + [n for n in res["compare"] if n != res["reference"]]
-    notes = []
-    for name in order:
-        c = res["compare"][name]
-        ov = res["overrides"][name]
-        o = ", ".join(f"{k}={v}" for k, v in ov.items())
-        label = f"**{name}** (default)" if is_default(ov, base) else name
-        if name == res["reference"]:
-            cells = [f"{c[k]['mean']:.3g} (spread {c[k]['std']:.2g})" for k in OBS]
-            ks = f"floor {res['ks_floor']:.3f}"
-        else:
-            cells = [f"{c[k]['mean']:.3g}: {fmt(c[k]['diff'], c[k]['se'])}" for k in OBS]
-            ks = f"{c['ks_mass']['value']:.3f} ± {c['ks_mass']['se']:.3f}"
-        same = same_catalogs(name, res)
-        if same:
-            # the forces are those of the twin, but the lists' order changes
-            # the round-off of force sums, which chaos can amplify: the
-            # members are compared with the twin's, seed by seed
-            eq, n, twin, db, dn = same
-            cells = [f"forces of `{twin}`: {eq} of {n} catalogs identical"
-                     + (f", the others within {db} bonds broken and {dn} fragments"
-                        if eq < n else "")] + ["-"] * (len(OBS) - 1)
-            ks = "-"
-        eff = effective_w0_dt(ov, res["runs"][name][0]["dt"], c0.get("refine", 1), base)
-        runs = res["runs"][name]
-        if not all(r.get("t_end", 2e-3) >= 2e-3 * (1 - 1e-9) for r in runs):
-            t = np.mean([r["t_end"] for r in runs])
-            cost = f"{c['cost_s']:.2f}, ends at {t * 1e3:.2f} ms"
-            speed = "-"
-        else:
-            cost = f"{c['cost_s']:.2f} ± {c['cost_se']:.2f}"
-            speed = f"{c0['cost_s'] / c['cost_s']:.2f}"
-        L.append(f"| {label} | {o} | {eff:.3f} | {c['nsteps']} | {c['members']} | {cost} | "
-                 f"{speed} | " + " | ".join(cells) + f" | {ks} |")
-    L += [""]
-    return L
-
-
-def report(saved, png_rel):
-    results, physics = saved["results"], saved.get("physics")
-    drift, waves, coll = saved["drift"], saved["waves"], saved["collisions"]
-    d = default_numerics()
-    L = ["## Run time against error (`make bench-accuracy`)", "",
-         f"{saved.get('command', 'python -m benchmarks.accuracy')} "
-         f"({saved['total_s'] / 60:.0f} min in all, with the additions below). "
-         + stamp_line(saved["stamp"]), ""]
-    if saved.get("added"):
-        L += ["Settings added to this sweep afterwards, on the same machine: "
-              + "; ".join(saved["added"]) + ".", ""]
-    L += [
-         "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
-         "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
-         "on one rank, two members at a time, cases interleaved by member; cost = mean LAMMPS "
-         "loop time per member ± its standard error. Every run covers the full 2e-3 s "
-         "(`auto_stop = false`) except the `autostop` row. Errors are "
-         "differences of ensemble means from the reference ensemble ± their standard error; "
-         "*spread* is the standard deviation of one run in the reference ensemble, the floor "
-         "no setting can beat for a single run. KS: two-sample Kolmogorov-Smirnov "
-         "distance between the pooled mass-weighted fragment-size "
-         "distributions (the cumulative mass distribution), ± bootstrap "
-         "over members; its floor is the KS distance between the two halves "
-         "of the reference ensemble. Settings that change only the neighbour lists "
-         "(skin, list style) run fewer members: their catalogs are compared with the "
-         "same-seed members of the setting they share the forces with. "
-         "Numerics of every row are explicit; **bold** marks the row equal to the workflow's "
-         f"defaults at this commit ({', '.join(f'{k} = {v}' for k, v in d.items())}; "
-         "auto-stop aside); keys a row leaves out had the defaults of the sweep's commit ("
-         + ", ".join(f"{k} = {v}" for k, v in saved.get("base_numerics", d).items()
-                     if k != "auto_stop")
-         + "). Interpretation: docs/accuracy_findings.md.", ""]
-    for scene in ("paper", "fine", "fine3"):
-        if scene in results:
-            L += scene_table(scene, results[scene], saved.get("base_numerics"))
-    L += [f"![work-precision]({png_rel})", ""]
-    if physics and "paper" in results:
-        res = results["paper"]
-        L += ["#### Disruption of the reference case: numerics or model?", "",
-              "Physical and geometric settings (at the sweep's base numerics, the defaults "
-              "when it ran: "
-              + ", ".join(f"{k} = {v}" for k, v in (saved.get("base_numerics") or d).items()
-                          if k in ("contact_w0_dt", "contact_overlap"))
-              + ") against the numerical ones above:", "",
-              "| setting | largest_fraction | n_fragments | KE ratio | members |",
-              "|---|---|---|---|---|"]
-        rows = [(n, c) for n, c in res["compare"].items() if not twin_of(n, res)]
-        for name, c in rows + list(physics.items()):
-            L.append(f"| {name} | {c['largest_fraction']['mean']:.3f} ± "
-                     f"{c['largest_fraction']['std'] / math.sqrt(c['members']):.3f} "
-                     f"(spread {c['largest_fraction']['std']:.3f}) | "
-                     f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
-                     f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
-        L.append("")
-    L += ["#### Deterministic errors", "",
-          "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
-          "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
-          "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
-          "|---|---|---|---|---|---|"]
-    for r in drift:
-        L.append(f"| {r['steps_per_period']} | {r.get('eta', 0.2)} | {r['dt']:.3g} | {r['max_rel']:.2e} | "
-                 f"{r['drift_rel']:+.2e} | {r['bonds_broken']} |")
-    L += ["", "Longitudinal wave along a 1-element-wide bar of 120 elements "
-          "(front at half its plateau particle speed, elements 20 to 100), "
-          "against c = l0 sqrt(k/m):", "",
-          "| steps per spring period | dt (s) | c model (m/s) | measured (m/s) | rel. error |",
-          "|---|---|---|---|---|"]
-    for r in waves:
-        L.append(f"| {r['steps_per_period']} | {r['dt']:.3g} | {r['c_model']:.1f} | "
-                 f"{r['c_measured']:.1f} | {r['rel_error']:+.2e} |")
-    L += ["", "Two elements head on (eta = 0.2), contact stiffness as the workflow "
-          "sets it for the reference case (vmax = 1.5 x 3162 m/s): measured "
-          "restitution / deepest overlap as a fraction of d:", ""]
-    speeds = sorted({r["speed"] for r in coll})
-    L += ["| w0 dt | overlap | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
-          "|---|---|" + "---|" * len(speeds)]
-    keys = sorted({(r["contact_w0_dt"], r["overlap"]) for r in coll})
-    for kk in keys:
-        cells = [next(f"{r['restitution']:.3f} / {r['deepest']:.3f}" for r in coll
-                      if (r["contact_w0_dt"], r["overlap"]) == kk and r["speed"] == v)
-                 for v in speeds]
-        L.append(f"| {kk[0]} | {kk[1]} | " + " | ".join(cells) + " |")
-    L.append("")
-    return "\n".join(L)
-
-
-def _save(path, saved):
-    """Write the JSON atomically (a partial run is never lost or torn)."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(saved, indent=1))
-    tmp.replace(path)
-
-
-def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
-               workers=2):
+def run_sweeps(saved, full, members, work, save, scenes=None, only=None, workers=2):
     """Run the sweeps' ensembles into ``saved["results"]``, keeping every
-    member already there (``--resume``); the JSON is rewritten after every
-    member. ``scenes``/``only``: restrict to these scenes / case names."""
+    member already there (``--resume``); ``save()`` after every member.
+    ``scenes``/``only``: restrict to these scenes / case names."""
     for scene, refine, cases, ref in sweep_cases(full):
         if scenes and scene not in scenes:
             continue
@@ -766,111 +522,96 @@ def run_sweeps(saved, full, members, work, json_path, scenes=None, only=None,
 
         def on_record(runs, res=res):
             res["runs"].update(runs)
-            _save(json_path, saved)
+            save()
 
         runs = ensemble_runs([(n, with_numerics(base, **o), m) for n, o, m in todo],
-                             members, work / scene, workers=workers,
+                             members, Path(work) / scene, workers=workers,
                              existing={n: res["runs"].get(n, []) for n, _, _ in todo},
                              on_record=on_record)
         res["runs"].update(runs)
         finish_scene(res)
-        _save(json_path, saved)
-    for res in saved["results"].values():
-        if len(res["runs"].get(res["reference"], [])) > 1:
-            finish_scene(res)
+        save()
 
 
-def finish_scene(res):
-    ref = res["reference"]
-    runs = res["runs"]
-    res["compare"] = {n: compare(r, runs[ref]) for n, r in runs.items() if len(r) > 1}
-    res["ks_floor"] = ks_floor(runs[ref])
+# ---------------------------------------------------------------- command line
 
-
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/benchmarks.md")
-    ap.add_argument("--full", action="store_true",
-                    help="more settings on the finer scene")
-    ap.add_argument("--members", type=int, default=None)
+def add_arguments(ap):
+    ap.add_argument("--full", action="store_true", help="more settings on the finer scene")
+    ap.add_argument("--members", type=int, default=16, help="members per ensemble (16)")
     ap.add_argument("--workers", type=int, default=2,
                     help="one-rank members run at once (1 on a shared machine)")
-    ap.add_argument("--work", default=str(REPO / "results" / "bench-accuracy"))
-    ap.add_argument("--json", default=str(REPO / "docs" / "accuracy.json"))
-    ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--no-physics", action="store_true", help="skip the physical settings")
     ap.add_argument("--fine-only", action="store_true",
-                    help="keep the saved JSON's deterministic, physics and reference-case "
-                         "results; run the finer scene (and --cases on the reference case)")
-    ap.add_argument("--cases", default="",
-                    help="comma-separated case names to run (with their scene's reference)")
-    ap.add_argument("--scenes", default="", help="comma-separated: paper,fine")
+                    help="keep the record's deterministic, physics and reference-case results; "
+                         "run the finer scene (and --cases on the reference case)")
+    ap.add_argument("--cases", default="", help="comma-separated case names to run (with their "
+                                                "scene's reference)")
+    ap.add_argument("--scenes", default="", help="comma-separated: paper,fine,fine3")
     ap.add_argument("--resume", action="store_true",
-                    help="keep the members already in the JSON, run only the missing ones")
-    ap.add_argument("--report-only", action="store_true",
-                    help="rewrite the section from the saved JSON")
-    args = ap.parse_args(argv)
-    members = args.members or 16
-    work = Path(args.work)
-    work.mkdir(parents=True, exist_ok=True)
+                    help="keep the members already in the record, run only the missing ones")
+    ap.add_argument("--quick", action="store_true",
+                    help="2 members of two settings of the reference case and a few deterministic "
+                         "cases: a check, not a measurement")
+
+
+QUICK_CASES = ("finest", "w0dt0.2-ov0.05")
+
+
+def measure(args, workdir, command, record_path):
+    """The record of ``python -m benchmarks accuracy``; an existing record at
+    ``record_path`` is continued (``--resume``, ``--cases``, ``--scenes``,
+    ``--fine-only``) and rewritten after every member."""
+    from workflow.runner import git_commit
     t0 = time.perf_counter()
     subset = args.fine_only or args.cases or args.scenes
-    if args.report_only or subset or args.resume:
-        saved = json.loads(Path(args.json).read_text())
+    if (subset or args.resume) and Path(record_path).exists():
+        saved = read_record(record_path)
     else:
-        saved = dict(results={}, physics={}, base_numerics=default_numerics())
+        saved = dict(benchmark=NAME, results={}, physics={}, base_numerics=default_numerics())
     partial = subset or (args.resume and "stamp" in saved)
-    if not args.report_only:
+
+    def save():
+        write_record(record_path, saved)
+
+    if args.quick:
+        saved["collisions"] = collisions(workdir, (0.2,), (0.05,), (1e3, 2e4))
+        saved["drift"] = energy_drift(workdir, ((50, 1.0),), nsteps=10_000)
+        saved["waves"] = wave_speed(workdir, (50,))
+        run_sweeps(saved, False, 2, workdir, save, {"paper"}, set(QUICK_CASES), args.workers)
+    else:
         if not subset:
             # deterministic errors: a resumed run keeps those already measured
-            for key, fn in (("collisions", collisions), ("drift", lambda: energy_drift(work)),
-                            ("waves", lambda: wave_speed(work))):
+            for key, fn in (("collisions", lambda: collisions(workdir)),
+                            ("drift", lambda: energy_drift(workdir)),
+                            ("waves", lambda: wave_speed(workdir))):
                 if key not in saved:
                     saved[key] = fn()
-                    _save(args.json, saved)
+                    save()
                     print(f"{key} done", flush=True)
         scenes = set(filter(None, args.scenes.split(","))) or None
         only = set(filter(None, args.cases.split(","))) or None
         if args.fine_only:
             scenes = (scenes or set()) | {"fine"} | ({"paper"} if only else set())
-        run_sweeps(saved, args.full, members, work, args.json, scenes, only,
-                   args.workers)
+        run_sweeps(saved, args.full, args.members, workdir, save, scenes, only, args.workers)
         if not args.no_physics and not subset:
-            old = saved.get("physics_runs", {})
-
             def on_record(runs):
                 saved["physics_runs"] = runs
-                _save(args.json, saved)
+                save()
 
             runs = ensemble_runs([(n, physics_scene(o)) for n, o in physics_cases(args.full)],
-                                 members, work / "physics", workers=args.workers,
-                                 existing=old, on_record=on_record)
+                                 args.members, Path(workdir) / "physics", workers=args.workers,
+                                 existing=saved.get("physics_runs", {}), on_record=on_record)
             ref = saved["results"]["paper"]["runs"]["ref"]
             saved["physics"] = {n: compare(r, ref) for n, r in runs.items()}
             saved["physics_runs"] = runs
-        version = next(iter(saved["results"]["paper"]["runs"]["ref"]))["version"]
-        # a resumed or partial run keeps the first stamp and adds its time
-        command = "`python -m benchmarks.accuracy " + " ".join(
-            argv if argv is not None else sys.argv[1:]) + "`"
-        if not partial or "stamp" not in saved:
-            saved["stamp"] = machine_stamp(version)
-            saved["total_s"] = 0.0
-            saved["command"] = command
-        else:    # settings added to a finished sweep: say so
-            saved.setdefault("added", []).append(
-                f"{command} at commit {_commit()} ({(time.perf_counter() - t0) / 60:.0f} min)")
-        saved["full"] = args.full
-        saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
-        _save(args.json, saved)
-    for res in saved["results"].values():   # members may have been added
-        if len(res["runs"].get(res["reference"], [])) > 1:
-            finish_scene(res)
-    out = Path(args.out)
-    png = out.parent / "accuracy_work_precision.png"
-    plot(saved["results"], png, saved.get("base_numerics"))
-    text = report(saved, png.name)
-    replace_section(out, SECTION, text)
-    print(f"wrote {out} ({SECTION}) and {png}")
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    ref_runs = saved["results"]["paper"]["runs"][saved["results"]["paper"]["reference"]]
+    version = ref_runs[0]["version"]
+    # a resumed or partial run keeps the first stamp and adds its time
+    if not partial or "stamp" not in saved:
+        saved.update(stamp=machine_stamp(version), total_s=0.0, command=f"`{command}`")
+    else:    # settings added to a finished sweep: say so
+        saved.setdefault("added", []).append(
+            f"`{command}` at commit {git_commit(short=True)} ({(time.perf_counter() - t0) / 60:.0f} min)")
+    saved.update(full=args.full, quick=args.quick)
+    saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
+    return saved
