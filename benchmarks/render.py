@@ -622,9 +622,13 @@ def _autostop_report(a):
             r = next(r for r in a["replay"] if r["settle"] == settle and r["x"] == x)
             cells.append("never" if r["stop"] is None else f"{r['stop']:.3g} s ({r['later']} later breaks)")
         lines.append(f"| {settle:.3g} | " + " | ".join(cells) + " |")
-    lines += ["", "Defaults: `settle_transits = 4`, `settle_contact_energy = 10` (no criterion "
-              "above lost a break; shorter settle times stop earlier but leave less margin "
-              "for late breaks, which occur up to about 6e-4 s here).", ""]
+    safe = all(r["later"] == 0 for r in a["replay"] if r["settle"] >= on["settle_time"])
+    lines += ["", f"Defaults: `settle_transits = 4` ({on['settle_time']:.3g} s here), "
+              "`settle_contact_energy = 10`; "
+              + ("no criterion at the default settle time or longer lost a break" if safe else
+                 "**a criterion at the default settle time or longer lost a break**")
+              + "; shorter settle times stop earlier but leave less margin for late breaks (the "
+              f"last one at {a['last_break']:.3g} s here).", ""]
     return lines
 
 
