@@ -438,3 +438,23 @@ def test_the_pair_style_limit_is_the_workflow_limit(tmp_path, factor, ok):
     assert (proc.returncode == 0) == ok, proc.output[-1500:]
     if not ok:
         assert "pair_style hardcore/inelastic: timestep" in proc.output
+
+
+@pytest.mark.lammps
+def test_the_pair_style_default_overlap_is_the_workflow_default(tmp_path):
+    """Without 'overlap', hardcore/inelastic sizes its cores with the
+    workflow's measured contact_overlap: the timestep it asks for names
+    omega0 = vmax / (overlap d)."""
+    import re
+    from workflow.scene import NumericsSpec
+    vmax, d = 1000.0, 0.018
+    deck = (HEADER + "region box block -1 1 -1 1 -1 1\ncreate_box 1 box bond/types 1 "
+            "extra/bond/per/atom 2\nmass 1 0.0216\ncreate_atoms 1 single 0 0 0\n"
+            "create_atoms 1 single 0.02 0 0\ncreate_bonds single/bond 1 1 2\n"
+            + BOND + BOND_COEFF + f"pair_style hardcore/inelastic vmax {vmax}\n"
+            + f"pair_coeff * * {d} 0.2\nneighbor 0.005 nsq\nfix 1 all nve\ntimestep 1e-3\nrun 2\n")
+    proc = run_lmp(deck, tmp_path, check=False)
+    m = re.search(r"use timestep <= (\S+) or lower vmax", proc.output)
+    assert m, proc.output[-1500:]
+    omega = 0.3 / float(m.group(1))     # OMEGA_DT_ACCURATE / omega0
+    assert vmax / (omega * d) == pytest.approx(NumericsSpec(duration=1.0).contact_overlap, rel=1e-5)

@@ -143,7 +143,7 @@ run {steps}
 
 
 def test_time_step_too_large_is_an_error_naming_the_stable_step(tmp_path):
-    # omega0 = 2e4 / (0.1 * 0.018) = 1.11e7 /s; dt = 1e-7 gives omega0 dt = 1.1
+    # defaults: omega0 = 2e4 / (0.025 * 0.018) = 4.4e7 /s; dt = 1e-7 gives omega0 dt = 4.4
     proc = run_lmp(deck_two_atoms(timestep=1e-7), tmp_path, check=False)
     assert proc.returncode != 0
     assert "is unstable for the contact" in proc.output
@@ -151,7 +151,8 @@ def test_time_step_too_large_is_an_error_naming_the_stable_step(tmp_path):
 
 
 def test_coarse_time_step_is_a_warning(tmp_path):
-    proc = run_lmp(deck_two_atoms(timestep=3e-8), tmp_path)
+    # omega0 = 2e4 / (0.1 * 0.018) = 1.1e7 /s: omega0 dt = 0.33, above 0.3
+    proc = run_lmp(deck_two_atoms(timestep=3e-8, extra_pair="overlap 0.1"), tmp_path)
     assert "resolves the contact of types 1,1 coarsely" in proc.output
 
 
@@ -168,7 +169,7 @@ def test_needs_pairs_between_bonded_elements(tmp_path):
 
 def test_overlap_beyond_maxoverlap_stops_the_run(tmp_path):
     # an approach 12x faster than vmax goes deeper than half the contact distance
-    proc = run_lmp(deck_two_atoms(extra_pair="vmax 1000", timestep=1e-8, speed=12000.0,
+    proc = run_lmp(deck_two_atoms(extra_pair="vmax 1000 overlap 0.1", timestep=1e-8, speed=12000.0,
                                   steps=1000),
                    tmp_path, check=False)
     assert proc.returncode != 0

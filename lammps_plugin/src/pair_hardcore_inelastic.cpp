@@ -86,7 +86,8 @@ double calibrated_damping_ratio(double restitution, double wdt)
 /* ---------------------------------------------------------------------- */
 
 PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
-    Pair(lmp), vmax(2.0e4), overlap(0.1), maxoverlap(0.5), d(nullptr), eta(nullptr),
+    Pair(lmp), vmax(DEFAULT_VMAX), overlap(DEFAULT_OVERLAP), maxoverlap(DEFAULT_MAXOVERLAP),
+    d(nullptr), eta(nullptr),
     zeta(nullptr), omega(nullptr), contact_skin_user(-1.0), contact_skin(0.0),
     contact_ncalls(-1)
 {
@@ -385,9 +386,9 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
 {
   // LAMMPS reuses the instance when pair_style names the same style again:
   // keywords left out go back to their defaults
-  vmax = 2.0e4;
-  overlap = 0.1;
-  maxoverlap = 0.5;
+  vmax = DEFAULT_VMAX;
+  overlap = DEFAULT_OVERLAP;
+  maxoverlap = DEFAULT_MAXOVERLAP;
   contact_skin_user = -1.0;
   int iarg = 0;
   while (iarg < narg) {

@@ -34,6 +34,11 @@ class PairHardcoreInelastic : public Pair {
   // omega0 * dt above these is an error / a warning
   static constexpr double OMEGA_DT_STABLE = 0.5;
   static constexpr double OMEGA_DT_ACCURATE = 0.3;
+  // keyword defaults; overlap is the workflow's measured default
+  // (contact_overlap, docs/benchmarks.md "accuracy")
+  static constexpr double DEFAULT_VMAX = 2.0e4;
+  static constexpr double DEFAULT_OVERLAP = 0.025;
+  static constexpr double DEFAULT_MAXOVERLAP = 0.5;
 
  protected:
   double vmax;           // approach speed the core is sized for (velocity units)
