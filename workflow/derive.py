@@ -6,9 +6,15 @@ run directory so that a user can check it by hand.
 import math
 
 from .errors import SceneError, bad
-from .materials import (TABLE, TABLE_SOURCE, PBAR_DEFAULT, Material,
-                        breakup_ratio, core_ratio, element_mass,
-                        pair_damping_tau, sound_speed, spring_constant)
+from .lattice import site_volume
+from .materials import (CORE_EDGE, TABLE, TABLE_SOURCE, PBAR_DEFAULT, Material,
+                        breakup_ratio, core_ratio, element_mass, lattice_moduli,
+                        pair_damping_tau, sound_speed, spring_constant,
+                        spring_from_modulus, weibull_breakup_strains)
+from .scene import lattices
+
+#: Bond types of a Weibull strength distribution unless ``weibull_types``.
+WEIBULL_TYPES_DEFAULT = 32
 
 
 def _check_lattice(spec, mat):
@@ -33,29 +39,62 @@ def _check_lattice(spec, mat):
         raise bad(f"{path}.{key}", b, "must be > 1 (bonds would break at rest)")
 
 
-def _from_table(spec):
+def _from_table(spec, lattice="sc"):
     path = f"materials.{spec.name}"
     v = spec.values
     row = TABLE[v["table"]]
+    src = row["sources"]
     steps = [f"material {spec.name}: table entry {v['table']!r} "
-             f"({row['note']}; {TABLE_SOURCE})"]
-    rho, vs, l0 = v["density"], v["vs"], v["l0"]
-    m = element_mass(rho, l0)
-    steps.append(f"(2),(4) m = rho l0^3 = {rho:g} * {l0:g}^3 = {m:.6g} kg")
-    k = spring_constant(m, vs, l0)
-    steps.append(f"(3) k = m (vs/l0)^2 = {m:.6g} * ({vs:g}/{l0:g})^2 = {k:.6g} N/m")
+             f"({row['note']}; {'sources below' if src else TABLE_SOURCE})"]
+
+    def figure(key, label):
+        """A figure from the scene, else the table (with its source)."""
+        if key in v:
+            return v[key]
+        value = row.get(key)
+        if value is not None and key in src:
+            steps.append(f"    {label} = {value:g} from the table: {src[key]}")
+        return value
+
+    l0 = v["l0"]
+    rho = figure("density", "density")
+    m = element_mass(rho, l0, lattice)
+    if lattice == "sc":
+        steps.append(f"(2),(4) m = rho l0^3 = {rho:g} * {l0:g}^3 = {m:.6g} kg")
+    else:
+        steps.append(f"(2) fcc: m = rho l0^3 / sqrt(2) (4 sites per cubic cell of edge sqrt(2) l0)"
+                     f" = {rho:g} * {l0:g}^3 / sqrt(2) = {m:.6g} kg")
+    if "E" in v or ("vs" not in v and row.get("vs") is None):
+        E = figure("E", "E")
+        k = spring_from_modulus(E, l0, lattice)
+        vs = sound_speed(m, k, l0)
+        if lattice == "sc":
+            steps.append(f"k = E l0 (sc: C11 = k/l0 = E) = {E:g} * {l0:g} = {k:.6g} N/m; "
+                         f"(3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
+        else:
+            steps.append(f"k = (3 sqrt(2)/4) E l0 (fcc: E[100] = 4k/(3a), a = sqrt(2) l0) = "
+                         f"{k:.6g} N/m; (3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
+    else:
+        vs = figure("vs", "vs")
+        k = spring_constant(m, vs, l0)
+        steps.append(f"(3) k = m (vs/l0)^2 = {m:.6g} * ({vs:g}/{l0:g})^2 = {k:.6g} N/m")
+    if lattice == "fcc":
+        mod = lattice_moduli(k, l0, lattice)
+        steps.append(f"    fcc moduli: C11 = 2k/a = {mod['C11']:.4g} Pa, C12 = C44 = k/a = "
+                     f"{mod['C12']:.4g} Pa, bulk (C11 + 2 C12)/3 = {mod['K']:.4g} Pa; "
+                     f"vs = sqrt(C11/rho) along a cube axis")
 
     if "r0_over_l0" in v:
         ratio = v["r0_over_l0"]
         steps.append(f"(6) r0/l0 = {ratio:g} (given by r0_over_l0)")
-        eps = v.get("eps", row["eps"])
+        eps = figure("eps", "eps")
         if eps is not None:
             pbar = v.get("Pbar", PBAR_DEFAULT)
             if pbar < eps:
                 steps.append(f"    eq. (6) would give 0.5 sqrt(1 - {pbar:g}/{eps:g})"
                              f" = {core_ratio(pbar, eps):.6g}")
     else:
-        eps = v.get("eps", row["eps"])
+        eps = figure("eps", "eps")
         if eps is None:
             raise SceneError(f"{path}: table entry {v['table']!r} has no eps; "
                              "give eps (Pa) or r0_over_l0")
@@ -68,8 +107,10 @@ def _from_table(spec):
     r0 = ratio * l0
     steps.append(f"    r0 = {ratio:.6g} * {l0:g} = {r0:.6g} m")
 
-    lam = v.get("lambda", row["lam"])
-    tf = v.get("Tf", row["Tf"])
+    lam = v["lambda"] if "lambda" in v else row["lam"]
+    tf = figure("Tf", "Tf")
+    if "lambda" not in v and row["lam"] is not None and "lam" in src:
+        steps.append(f"    lambda = {row['lam']:g} from the table: {src['lam']}")
     if "lbar_over_l0" in v:
         bratio = v["lbar_over_l0"]
         steps.append(f"(7) lbar/l0 = {bratio:g} (given by lbar_over_l0)")
@@ -99,13 +140,13 @@ def _from_table(spec):
                      f" / {m:.6g}) = {tau:.6g} s")
     steps.append(f"eta = {v['eta']:g}, f = {v['f']:g}")
     return Material(spec.name, m=m, k=k, l0=l0, r0=r0, lbar=lbar, tau=tau,
-                    eta=v["eta"], f=v["f"], steps=steps)
+                    eta=v["eta"], f=v["f"], steps=steps, lattice=lattice)
 
 
-def _direct(spec):
+def _direct(spec, lattice="sc"):
     v = spec.values
-    mat = Material(spec.name, **{k: v[k] for k in
-                                 ("m", "k", "l0", "r0", "lbar", "tau", "eta", "f")})
+    mat = Material(spec.name, lattice=lattice, **{k: v[k] for k in
+                                                  ("m", "k", "l0", "r0", "lbar", "tau", "eta", "f")})
     mat.steps = [
         f"material {spec.name}: given directly",
         f"m = {mat.m:g} kg, k = {mat.k:g} N/m, l0 = {mat.l0:g} m",
@@ -117,12 +158,48 @@ def _direct(spec):
     return mat
 
 
-def derive_material(spec):
+def _weibull(spec, mat):
+    """The Weibull strength distribution of a material, if asked for."""
+    v = spec.values
+    if "weibull_modulus" not in v:
+        return
+    scale = v.get("weibull_scale", mat.lbar / mat.l0 - 1)
+    types = v.get("weibull_types", WEIBULL_TYPES_DEFAULT)
+    mat.weibull = dict(modulus=v["weibull_modulus"], scale=scale, types=types)
+    e = weibull_breakup_strains(scale, v["weibull_modulus"], types)
+    mat.steps.append(
+        f"Weibull strengths: breakup strain lbar/l0 - 1 of each bond drawn from P(< e) = 1 - "
+        f"exp(-(e/{scale:.6g})^{v['weibull_modulus']:g}) ({'weibull_scale' if 'weibull_scale' in v else 'scale = the breakup strain above'}),"
+        f" as {types} equally likely bond types at the mid-quantiles: strains {e[0]:.4g} to {e[-1]:.4g}"
+        f" (median {scale * math.log(2) ** (1 / v['weibull_modulus']):.4g})")
+
+
+def _edge_warnings(spec, mat):
+    """Derived values near the edge of the valid range (docs/model.md 5.2.30)."""
+    path = f"materials.{spec.name}"
+    ratio = mat.r0 / mat.l0
+    if ratio > 0.5 * (1 - CORE_EDGE):
+        key = "r0" if spec.mode == "direct" else (
+            "r0_over_l0" if "r0_over_l0" in spec.values else "r0_over_l0 (eq. 6)")
+        mat.warnings.append(
+            f"{path}.{key}: r0/l0 = {ratio:.6g} is within {CORE_EDGE:.0%} of 0.5: the hard cores "
+            "of neighbours nearly touch at rest, so the lattice stiffens almost at once under "
+            "compression (an impact barely breaks it); the reference case uses r0_over_l0 = 0.45 "
+            "(docs/model.md 5.2.30)")
+    runaway = (mat.l0 / mat.lbar) ** (1 / 3)
+    if mat.f < 1 and mat.f < runaway:
+        mat.warnings.append(
+            f"{path}.f = {mat.f:g}: below (l0/lbar)^(1/3) = {runaway:.6g}: three breaks next to a "
+            "bond break it at rest, a chain reaction through the body (docs/model.md 5.2.5)")
+
+
+def derive_material(spec, lattice="sc"):
     """A :class:`~workflow.materials.Material` from a validated
-    :class:`~workflow.scene.MaterialSpec`; raises SceneError if the result
-    is not a valid lattice (``r0 >= l0/2``, ``lbar <= l0``)."""
+    :class:`~workflow.scene.MaterialSpec` for bodies on ``lattice``; raises
+    SceneError if the result is not a valid lattice (``r0 >= l0/2``,
+    ``lbar <= l0``); values near an edge are in its ``warnings``."""
     try:
-        mat = _from_table(spec) if spec.mode == "table" else _direct(spec)
+        mat = _from_table(spec, lattice) if spec.mode == "table" else _direct(spec, lattice)
     except (OverflowError, ZeroDivisionError):
         given = ", ".join(f"{k} = {v!r}" for k, v in spec.values.items()
                           if isinstance(v, (int, float)) and not isinstance(v, bool))
@@ -130,6 +207,9 @@ def derive_material(spec):
                          f"by zero for the values given ({given})") from None
     _check_finite(spec, mat)
     _check_lattice(spec, mat)
+    mat.site_volume = site_volume(lattice, mat.l0)
+    _weibull(spec, mat)
+    _edge_warnings(spec, mat)
     return mat
 
 
@@ -156,6 +236,7 @@ def _check_finite(spec, mat):
 
 
 def derive_materials(scene):
-    """Derived materials of a scene, by name (only those used by a body)."""
-    used = {b.material for b in scene.bodies.values()}
-    return {n: derive_material(s) for n, s in scene.materials.items() if n in used}
+    """Derived materials of a scene, by name (only those used by a body or
+    a layer), each for the lattice of the bodies using it."""
+    used = lattices(scene)
+    return {n: derive_material(s, used[n]) for n, s in scene.materials.items() if n in used}

@@ -3,7 +3,8 @@
 Equations (numbers as in docs/model.md, after Cordelli & Farinella):
 
 (2) ``m = M / (Nx Ny Nz)``; for a block of density ``rho`` this is
-    ``m = rho l0^3``.
+    ``m = rho l0^3`` (the volume of one site: ``l0^3/sqrt(2)`` on the fcc
+    lattice).
 (3) ``k = m (vs / l0)^2``.
 (4) ``l0 = lx/Nx = ly/Ny = lz/Nz``.
 (6) ``r0 / l0 = 0.5 sqrt(1 - Pbar/eps)``.
@@ -12,14 +13,27 @@ Equations (numbers as in docs/model.md, after Cordelli & Farinella):
 from dataclasses import dataclass, field
 import math
 
+import numpy as np
+
 N_PER_CM2 = 1.0e4  # Pa per N/cm^2
 
-#: Source of every figure in :data:`TABLE`.
+#: Source of the figures of the entries without their own ``sources``.
 TABLE_SOURCE = ("Cordelli & Farinella, 'Numerical simulation of fragmentation "
                 "processes', as quoted in docs/model.md section 1")
 
-#: Material figures: ``eps`` bulk modulus (Pa), ``lam`` linear thermal
+CRC = "CRC Handbook of Chemistry and Physics (W. M. Haynes ed., 95th ed., 2014)"
+CRC_SOUND = CRC + ", section 14, 'Speed of sound in various media', Table 1"
+BA99 = ("Benz & Asphaug (1999), 'Catastrophic disruptions revisited', Icarus 142, 5-20, "
+        "Table II (Tillotson bulk modulus A and shear modulus)")
+CORNING = "Corning Pyrex 7740 borosilicate glass data sheet (Corning Inc.)"
+
+#: Material figures, SI: ``eps`` bulk modulus (Pa), ``lam`` linear thermal
 #: dilatation (1/C), ``Tf`` melting temperature (C); None = not given there.
+#: Entries with ``sources`` (one per figure) also give ``density`` (kg/m^3),
+#: ``vs`` (longitudinal sound speed, m/s), ``E`` (Young's modulus, Pa) and
+#: ``mu`` (shear modulus, Pa), used when the scene leaves them out; the
+#: others are the source's (Cordelli & Farinella) and need ``density`` and
+#: ``vs`` (or ``E``) in the scene (docs/model.md section 1.4).
 TABLE = {
     "Al": dict(eps=1.3e7 * N_PER_CM2, lam=24e-6, Tf=660.0,
                note="aluminium"),
@@ -30,10 +44,49 @@ TABLE = {
     "C_diamond": dict(eps=None, lam=1.2e-6, Tf=4027.0, note="diamond"),
     "C_graphite": dict(eps=None, lam=7.9e-6, Tf=None, note="graphite"),
     "Cu": dict(eps=None, lam=None, Tf=1083.0, note="copper"),
+    "iron": dict(
+        density=7874.0, vs=5950.0, E=211e9, eps=170e9, lam=11.8e-6, Tf=1538.0,
+        note="iron (pure, alpha); sound speed of electrolytic iron",
+        sources=dict(density=CRC + ", 'Physical constants of the elements' (7.874 g/cm^3)",
+                     vs=CRC_SOUND + " (iron, electrolytic: vl 5950 m/s; thin rod 5120 m/s)",
+                     E=CRC + ", 'Elastic constants of metals' (211 GPa)",
+                     eps=CRC + ", 'Elastic constants of metals' (bulk modulus 170 GPa)",
+                     lam=CRC + ", 'Thermal expansion of metals' (11.8e-6 /K at 25 C)",
+                     Tf=CRC + ", 'Physical constants of the elements' (1538 C)")),
+    "basalt": dict(
+        density=2700.0, vs=4593.0, eps=26.7e9, mu=22.7e9, lam=None, Tf=None,
+        note="basalt as in impact simulations; vs = sqrt((eps + 4 mu/3)/density); "
+             "no melting temperature or dilatation given: set lbar_over_l0 or a Weibull strength",
+        sources=dict(density=BA99, eps=BA99, mu=BA99,
+                     vs="derived here: sqrt((A + 4 mu/3)/rho) from " + BA99)),
+    "ice": dict(
+        density=917.0, vs=3794.0, eps=9.47e9, mu=2.8e9, lam=None, Tf=0.0,
+        note="water ice (Ih) as in impact simulations; vs = sqrt((eps + 4 mu/3)/density); "
+             "eq. (7) gives lbar = l0 at Tf = 0 C: set lbar_over_l0 or a Weibull strength",
+        sources=dict(density=BA99, eps=BA99, mu=BA99,
+                     vs="derived here: sqrt((A + 4 mu/3)/rho) from " + BA99,
+                     Tf="melting point of ice at 1 atm (definition of the Celsius scale)")),
+    "glass_pyrex": dict(
+        density=2230.0, vs=5640.0, E=62.75e9, eps=34.9e9, lam=3.25e-6, Tf=820.0,
+        note="borosilicate glass (Pyrex 7740); Tf is the softening point (a glass has no "
+             "melting point); eps = E/(3 (1 - 2 nu)) with nu = 0.20",
+        sources=dict(density=CORNING + " (2.23 g/cm^3)",
+                     vs=CRC_SOUND + " (glass, pyrex: vl 5640 m/s)",
+                     E=CORNING + " (62.75 GPa, Poisson's ratio 0.20)",
+                     eps="derived here: E/(3 (1 - 2 nu)) from " + CORNING,
+                     lam=CORNING + " (3.25e-6 /C, 0-300 C)",
+                     Tf=CORNING + " (softening point 820 C)")),
 }
+for _row in TABLE.values():
+    _row.setdefault("sources", {})
 
 #: Default linear-compression pressure Pbar of eq. (6): 1e3 N/cm^2.
 PBAR_DEFAULT = 1.0e3 * N_PER_CM2
+
+#: Warnings when a derived value lands near the edge of the valid lattice
+#: (docs/model.md 5.2.30): a hard-core radius within this fraction of
+#: ``l0/2`` (neighbouring cores nearly touch at rest).
+CORE_EDGE = 0.01
 
 
 def spring_constant(m, vs, l0):
@@ -46,9 +99,61 @@ def sound_speed(m, k, l0):
     return l0 * math.sqrt(k / m)
 
 
-def element_mass(rho, l0):
-    """Eq. (2) with ``M = rho lx ly lz`` and eq. (4): ``m = rho l0^3`` (kg)."""
-    return rho * l0 ** 3
+def element_mass(rho, l0, lattice="sc"):
+    """Eq. (2) with ``M = rho V``: the mass of one site's volume, ``m = rho
+    l0^3`` (sc, eq. (4)) or ``rho l0^3 / sqrt(2)`` (fcc: 4 sites per cubic
+    cell of edge ``sqrt(2) l0``), kg."""
+    if lattice == "sc":
+        return rho * l0 ** 3
+    return rho * l0 ** 3 / math.sqrt(2.0)
+
+
+def spring_from_modulus(E, l0, lattice="sc"):
+    """Spring constant giving the lattice the Young's modulus ``E`` along a
+    cube axis (docs/model.md 5.2.26): sc ``k = E l0`` (C11 = k/l0, C12 =
+    0); fcc ``k = 3 a E / 4 = (3 sqrt(2)/4) E l0`` (C11 = 2k/a, C12 = C44 =
+    k/a, E[100] = 4k/(3a), a = sqrt(2) l0)."""
+    if lattice == "sc":
+        return E * l0
+    return 0.75 * math.sqrt(2.0) * E * l0
+
+
+def lattice_moduli(k, l0, lattice="sc"):
+    """Elastic constants (Pa) of the lattice with nearest-neighbour springs
+    ``k``: ``C11, C12, C44`` and the bulk modulus ``(C11 + 2 C12)/3``."""
+    if lattice == "sc":
+        c11, c12, c44 = k / l0, 0.0, 0.0
+    else:
+        a = math.sqrt(2.0) * l0
+        c11, c12, c44 = 2 * k / a, k / a, k / a
+    return dict(C11=c11, C12=c12, C44=c44, K=(c11 + 2 * c12) / 3)
+
+
+def weibull_breakup_strains(scale, modulus, ntypes):
+    """The breakup strains ``lbar/l0 - 1`` of ``ntypes`` equally probable
+    bond types approximating a Weibull distribution ``P(strain < e) = 1 -
+    exp(-(e/scale)^modulus)``: the quantiles at the mid-probabilities
+    ``(q + 1/2)/ntypes`` (docs/model.md 5.2.29)."""
+    p = (0.5 + np.arange(ntypes)) / ntypes
+    return scale * (-np.log1p(-p)) ** (1.0 / modulus)
+
+
+def interface_bond(a, b):
+    """Coefficients of a bond across an interface between materials ``a``
+    and ``b`` (same ``l0``; docs/model.md 5.2.28): the two half-springs in
+    series, ``k = 2 ka kb/(ka + kb)``; it breaks when either half reaches
+    its own breakup strain, ``lbar - l0 = min(ea (ka + kb)/(2 kb), eb (ka +
+    kb)/(2 ka)) l0`` with ``e = lbar/l0 - 1``; damping rates averaged,
+    ``1/tau = (1/tau_a + 1/tau_b)/2`` (``tau = 0``: no damping, rate 0);
+    ``f = min(fa, fb)``. For ``a = b`` these are ``a``'s own figures.
+    Returns ``dict(k, l0, lbar, tau, f)``."""
+    ka, kb = a.k, b.k
+    k = 2 * ka * kb / (ka + kb)
+    ea, eb = a.lbar / a.l0 - 1, b.lbar / b.l0 - 1
+    strain = min(ea * (ka + kb) / (2 * kb), eb * (ka + kb) / (2 * ka))
+    rate = 0.5 * ((1 / a.tau if a.tau > 0 else 0.0) + (1 / b.tau if b.tau > 0 else 0.0))
+    return dict(k=k, l0=a.l0, lbar=a.l0 * (1 + strain), tau=1 / rate if rate > 0 else 0.0,
+                f=min(a.f, b.f))
 
 
 def core_ratio(pbar, eps):
@@ -76,7 +181,11 @@ class Material:
     ``m`` element mass (kg), ``k`` spring constant (N/m), ``l0`` spacing (m),
     ``r0`` hard-core radius (m), ``lbar`` breakup length (m), ``tau`` damping
     time (s, 0 = none), ``eta`` restitution, ``f`` neighbour weakening.
-    ``steps`` is the human-readable derivation, one line per value.
+    ``steps`` is the human-readable derivation, one line per value;
+    ``lattice`` ('sc' or 'fcc') the lattice of the bodies using it,
+    ``site_volume`` (m^3) the volume of one element; ``weibull`` None or
+    ``dict(modulus, scale, types)`` (breakup strains drawn per bond);
+    ``warnings`` values at the edge of the valid range.
     """
     name: str
     m: float
@@ -88,6 +197,10 @@ class Material:
     eta: float
     f: float
     steps: list = field(default_factory=list)
+    lattice: str = "sc"
+    site_volume: float | None = None
+    weibull: dict | None = None
+    warnings: list = field(default_factory=list)
 
     @property
     def vs(self):
@@ -96,4 +209,6 @@ class Material:
     def as_dict(self):
         return dict(m=self.m, k=self.k, l0=self.l0, r0=self.r0,
                     lbar=self.lbar, tau=self.tau, eta=self.eta, f=self.f,
-                    vs=self.vs, derivation=list(self.steps))
+                    vs=self.vs, lattice=self.lattice, site_volume=self.site_volume,
+                    weibull=self.weibull, warnings=list(self.warnings),
+                    derivation=list(self.steps))

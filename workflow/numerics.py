@@ -115,16 +115,55 @@ class Numerics:
 
 
 def contact_pairs(placed):
-    """Contact parameters per type pair (i <= j): d = r0_i + r0_j, and
+    """Contact parameters per atom-type pair (i <= j): d = r0_i + r0_j, and
     eta = mean of the two materials' restitution (decision for unlike
     materials; for like materials it is that material's eta)."""
+    from .assemble import atom_types
+    types = atom_types(placed)
     out = {}
-    for a in placed:
-        for b in placed:
+    for a in types:
+        for b in types:
             if a.index <= b.index:
                 out[(a.index, b.index)] = dict(
                     d=a.material.r0 + b.material.r0,
                     eta=0.5 * (a.material.eta + b.material.eta))
+    return out
+
+
+#: The fcc lattice's fastest mode is 2 omega_pair (omega_pair^2 = 2k/m,
+#: the isolated pair), the sc lattice's sqrt(2) omega_pair: an fcc body's
+#: spring limit is shortened by sqrt(2) so that both lattices resolve their
+#: fastest mode with the same number of steps (docs/model.md 5.2.26).
+FASTEST_MODE_FACTOR = {"sc": 1.0, "fcc": math.sqrt(2.0)}
+
+
+def spring_periods(placed):
+    """The spring period that limits the step, per bond type (or material):
+    ``2 pi sqrt(m_red/k)`` of the pair, ``m_red`` from the masses the bond
+    joins (``m/2`` inside a material), over the lattice's
+    :data:`FASTEST_MODE_FACTOR`. Returns ``{label: (period, text)}``."""
+    out = {}
+    for b in placed:
+        for m in b.materials:
+            if m.name in out:
+                continue
+            t = 2 * math.pi * math.sqrt(0.5 * m.m / m.k)
+            text = f"2 pi sqrt({0.5 * m.m:.6g}/{m.k:.6g}) = {t:.6g} s"
+            factor = FASTEST_MODE_FACTOR[m.lattice]
+            if factor != 1.0:
+                t /= factor
+                text += f", / sqrt(2) on the fcc lattice = {t:.6g} s"
+            out[m.name] = (t, text)
+        by_name = {p.material.name: p.material for p in b.parts}
+        for bt in b.bond_table:
+            if bt.kind != "interface":
+                continue
+            ma, mb = by_name[bt.materials[0]], by_name[bt.materials[1]]
+            m_red = ma.m * mb.m / (ma.m + mb.m)
+            t = 2 * math.pi * math.sqrt(m_red / bt.coeffs[0]) / FASTEST_MODE_FACTOR[b.lattice]
+            out[f"{b.name}: {ma.name}/{mb.name}"] = (
+                t, f"2 pi sqrt({m_red:.6g}/{bt.coeffs[0]:.6g})"
+                   + (" / sqrt(2)" if b.lattice == "fcc" else "") + f" = {t:.6g} s")
     return out
 
 
@@ -154,14 +193,18 @@ def time_to_reach(scene, placed):
 def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     """The :class:`Numerics` of a scene (placed bodies, COM-frame snapshot)."""
     nm, out = scene.numerics, scene.output
-    mats = {b.material.name: b.material for b in placed}
+    mats = {m.name: m for b in placed for m in b.materials}
     steps = []
-    t_spring = {n: 2 * math.pi * math.sqrt(0.5 * m.m / m.k) for n, m in mats.items()}
+    periods = spring_periods(placed)
+    t_spring = {n: t for n, (t, _) in periods.items()}
+    for n, (t, text) in periods.items():
+        if n in mats:
+            steps.append(f"T_spring({n}) = 2 pi sqrt(m_red/k), m_red = m/2: {text}")
+        else:
+            steps.append(f"T_spring(interface {n}) = 2 pi sqrt(m_red/k): {text}")
     for n, t in t_spring.items():
-        steps.append(f"T_spring({n}) = 2 pi sqrt(m_red/k), m_red = m/2: "
-                     f"2 pi sqrt({0.5 * mats[n].m:.6g}/{mats[n].k:.6g}) = {t:.6g} s")
-    for n, t in t_spring.items():
-        _derived(f"T_spring({n})", t, f"the mass and spring constant of materials.{n}")
+        _derived(f"T_spring({n})", t, f"the mass and spring constant of materials.{n}"
+                 if n in mats else f"the masses and interface spring of {n}")
     t_min = min(t_spring.values())
     speeds = np.linalg.norm(snap.velocities, axis=1)
     v_fast = float(speeds.max()) if snap.N else 0.0
@@ -284,13 +327,13 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         settle = nm.settle_time
         steps.append(f"settle time {settle:.6g} s (given)")
     else:
-        transit = max(max(b.n) * b.material.l0 / b.material.vs for b in placed)
+        transit = max(b.extent / b.material.vs for b in placed)
         settle = nm.settle_transits * transit
-        steps.append(f"settle time = {nm.settle_transits:g} * longest transit max(N) l0/vs"
+        steps.append(f"settle time = {nm.settle_transits:g} * longest transit extent/vs"
                      f" ({transit:.6g} s) = {settle:.6g} s")
     # a window of one thermo step would settle at the first quiet step after contact
     settle_samples = max(3, math.ceil(settle / (thermo_every * dt) * (1 - 1e-9)) + 1)
-    transit_min = min(max(b.n) * b.material.l0 / b.material.vs for b in placed)
+    transit_min = min(b.extent / b.material.vs for b in placed)
     if nm.auto_stop and settle < transit_min:
         warnings.append(f"auto-stop: the settle time {settle:.4g} s is shorter than a sound "
                         f"transit of the smallest body ({transit_min:.4g} s); the run may end "

@@ -11,7 +11,7 @@ import shutil
 
 import numpy as np
 
-from .assemble import build_system
+from .assemble import atom_types, bond_types, build_system
 from .datafile import data_text
 from .derive import derive_materials
 from .atomic import atomic_write_text
@@ -92,24 +92,34 @@ def prepare_out(out, force=False, lock=None):
 def _derived_dict(scene, materials, placed, snap, num):
     bodies = {}
     for b in placed:
-        sel = snap.types == b.index
+        sel = snap.bodies == b.index
         m = float(snap.masses[sel].sum())
         com = snap.masses[sel] @ snap.positions[sel] / m
         vcom = snap.masses[sel] @ snap.velocities[sel] / m
+        shape = b.shape.kind
         bodies[b.name] = dict(
-            type=b.index, material=b.material.name, elements=list(b.n),
+            type=b.parts[0].index, material=b.material.name,
+            elements=list(b.n) if b.n is not None else None,
             count=int(sel.sum()), mass=m,
-            size=[n * b.material.l0 for n in b.n],
+            size=(list(b.shape.size) if shape == "block"
+                  else (2 * b.shape.half_extent()).tolist()),
             bonds_lattice=b.nbonds_lattice, flaws=b.nflaws,
             bonds=int(len(b.bonds)), orientation_matrix=b.rotation.tolist(),
             center=com.tolist(), velocity=vcom.tolist(), **b.info)
+        if b.n is None:
+            bodies[b.name].pop("elements")
     ke = snap.kinetic_energy()
     out = dict(
         units="si", title=scene.title,
         materials={n: m.as_dict() for n, m in materials.items()},
         bodies=bodies,
+        atom_types={str(t.index): dict(body=t.body, material=t.material.name,
+                                       mass=t.material.m, r0=t.material.r0,
+                                       site_volume=t.material.site_volume)
+                    for t in atom_types(placed)},
+        bond_types={str(t.index): t.as_dict() for t in bond_types(placed)},
         system=dict(atoms=snap.N, bonds=int(len(snap.bonds)),
-                    atom_types=snap.ntypes, bond_types=len(placed),
+                    atom_types=snap.ntypes, bond_types=len(bond_types(placed)),
                     mass=snap.total_mass(), kinetic_energy=ke,
                     momentum=snap.momentum().tolist(), frame="centre of mass"),
         numerics=num.as_dict(), seed=scene.numerics.seed)
@@ -136,10 +146,35 @@ def _derivation_text(scene, materials, placed, derived, num):
                             f"{m.lbar:.6g} m, tau = {m.tau:.6g} s", ""]
     for b in placed:
         d = derived["bodies"][b.name]
-        lines.append(f"body {b.name} (type {b.index}, material {b.material.name}):"
-                     f" {b.n[0]} x {b.n[1]} x {b.n[2]} = {d['count']} elements")
-        lines.append(f"    (4) size = N l0 = {' x '.join(f'{s:.6g}' for s in d['size'])} m;"
-                     f" (2) M = N m = {d['mass']:.6g} kg")
+        if b.shape.kind == "block" and b.lattice == "sc" and len(b.parts) == 1 and not b.cavities:
+            lines.append(f"body {b.name} (type {b.index}, material {b.material.name}):"
+                         f" {b.n[0]} x {b.n[1]} x {b.n[2]} = {d['count']} elements")
+            lines.append(f"    (4) size = N l0 = {' x '.join(f'{s:.6g}' for s in d['size'])} m;"
+                         f" (2) M = N m = {d['mass']:.6g} kg")
+        else:
+            info = b.info
+            lines.append(f"body {b.name} (molecule {b.index}, {b.lattice} lattice): "
+                         f"{b.shape.describe()}, {d['count']} elements")
+            exact = b.shape.volume() - sum(c.volume() for c in b.cavities)
+            lines.append(f"    volume: {d['count']} sites x {info['site_volume']:.6g} m^3 = "
+                         f"{info['volume_lattice']:.6g} m^3 (shape less cavities: {exact:.6g} m^3);"
+                         f" M = {d['mass']:.6g} kg")
+            for c in b.cavities:
+                lines.append(f"    cavity: {c.describe()} at {list(c.center)} m")
+            for p in b.parts:
+                lines.append(f"    atom type {p.index}: {p.material.name}, "
+                             f"{info['elements_by_material'][p.material.name]} elements")
+        for t in b.bond_table:
+            if t.kind == "interface":
+                k, l0, lbar, tau, f = t.coeffs
+                lines.append(f"    bond type {t.index}: interface {t.materials[0]}/{t.materials[1]}"
+                             f" ({t.rule}): k = {k:.6g} N/m, lbar/l0 = {lbar / l0:.6g}, "
+                             f"tau = {tau:.6g} s, f = {f:g}")
+        weib = [t for t in b.bond_table if t.kind == "weibull"]
+        if weib:
+            lines.append(f"    bond types {weib[0].index}-{weib[-1].index}: Weibull quantiles of "
+                         f"{weib[0].materials[0]}, lbar/l0 {weib[0].coeffs[2] / weib[0].coeffs[1]:.6g}"
+                         f" to {weib[-1].coeffs[2] / weib[-1].coeffs[1]:.6g}")
         lines.append(f"    bonds: {d['bonds_lattice']} nearest-neighbour, {d['flaws']}"
                      f" flaws, {d['bonds']} at start")
         lines.append(f"    centre of mass (COM frame) {np.round(d['center'], 9).tolist()} m,"
@@ -232,15 +267,15 @@ def plan(scene, limits=DEFAULT_LIMITS):
     materials = derive_materials(scene)
     placed, snap = build_system(scene, materials)
     num = choose_numerics(scene, placed, snap, limits)
+    num.warnings[:0] = [w for m in materials.values() for w in m.warnings]
     derived = _derived_dict(scene, materials, placed, snap, num)
-    bond_coeffs = {b.index: (b.material.k, b.material.l0, b.material.lbar,
-                             b.material.tau, b.material.f) for b in placed}
+    bond_coeffs = {t.index: t.coeffs for t in bond_types(placed)}
     pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
     files = {
         "scene.toml": scene.source,
         "system.data": data_text(snap, title=scene.title, bond_coeffs=bond_coeffs,
                                  pair_coeffs=pair_coeffs,
-                                 type_names={b.index: b.name for b in placed},
+                                 type_names={t.index: t.body for t in atom_types(placed)},
                                  margin=max(m.l0 for m in materials.values())),
         "settings.in": settings_text(scene, num),
         "impact.in": DECK.read_text(),

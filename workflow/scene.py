@@ -14,8 +14,10 @@ import tomllib
 
 from .errors import SceneError, bad
 from .lammps_text import identifier, title
+from .lattice import LATTICES, cell_edge, site_step, site_volume, sites_per_cell
 from .limits import DEFAULT_LIMITS
 from .materials import TABLE
+from .shapes import MASK_VOXELS_PER_ELEMENT, SHAPES, Shape, load_mask
 
 _REQUIRED = object()
 
@@ -30,27 +32,60 @@ class MaterialSpec:
 
 
 @dataclass(frozen=True)
-class BodySpec:
-    """A rectangular block of a simple-cubic lattice.
+class LayerSpec:
+    """A region of a body made of another material: ``shape`` (with its
+    ``center`` and ``orientation`` in the body's frame)."""
+    material: str
+    shape: Shape
 
-    ``elements`` (Nx, Ny, Nz); ``center`` (m), position of its centre of
-    mass; ``orientation`` (deg) rotations about x, then y, then z (fixed
-    axes); ``velocity`` (m/s); ``flaws`` fraction of bonds broken at t=0;
-    ``size`` (m) optional lx, ly, lz checked against eq. (4).
+
+@dataclass(frozen=True)
+class BodySpec:
+    """A body: a lattice filling a shape.
+
+    ``shape`` (:class:`~workflow.shapes.Shape`); for a block, ``elements``
+    (Nx, Ny, Nz: sites along each axis on the sc lattice, cubic cells of 4
+    sites on the fcc one) and/or ``size`` (m, checked against eq. (4));
+    ``lattice`` 'sc' or 'fcc'; ``layers`` regions of other materials (a
+    site takes the material of the last layer holding it, else the body's);
+    ``cavities`` shapes left empty; ``center`` (m), position of its centre
+    of mass; ``orientation`` (deg) rotations about x, then y, then z (fixed
+    axes); ``velocity`` (m/s); ``flaws`` fraction of bonds broken at t=0.
     """
     name: str
     material: str
-    elements: tuple
+    elements: tuple | None = None
     center: tuple = (0.0, 0.0, 0.0)
     orientation: tuple = (0.0, 0.0, 0.0)
     velocity: tuple = (0.0, 0.0, 0.0)
     flaws: float = 0.0
     size: tuple | None = None
     given: frozenset = frozenset()
+    shape: Shape = Shape("block")
+    lattice: str = "sc"
+    layers: tuple = ()
+    cavities: tuple = ()
+
+    @property
+    def materials(self):
+        """The materials of the body, its own first, each once."""
+        out = [self.material]
+        for layer in self.layers:
+            if layer.material not in out:
+                out.append(layer.material)
+        return out
 
 
 @dataclass(frozen=True)
 class ImpactSpec:
+    """The impact: ``direction`` of flight (a 3-D vector, or ``azimuth_deg``
+    and ``elevation_deg``); the line of flight's offset from the target's
+    centre of mass in the plane perpendicular to the flight, ``offset``
+    (u, v) along (e1, e2) of :func:`workflow.assemble.impact_frame`, or
+    ``impact_parameter`` b at ``offset_angle_deg`` phi from e1, or
+    ``impact_angle_deg`` theta (sphere targets: b = R sin theta from the
+    sphere's centre). When ``direction`` is given, ``azimuth_deg`` and
+    ``elevation_deg`` hold its angles."""
     projectile: str
     target: str
     speed: float
@@ -59,6 +94,10 @@ class ImpactSpec:
     placement: str = "line_of_flight"
     gap: float = 1.0
     impact_parameter: float = 0.0
+    direction: tuple | None = None
+    offset: tuple | None = None
+    impact_angle_deg: float | None = None
+    offset_angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -110,6 +149,8 @@ class Scene:
     numerics: NumericsSpec
     output: OutputSpec
     source: str = field(default="", repr=False)
+    interfaces: dict = field(default_factory=dict)
+    base_dir: str | None = None
 
 
 # ---------------------------------------------------------------- checks
@@ -202,6 +243,45 @@ def counts3(key, v):
     return tuple(v)
 
 
+def bounded2(limit, unit):
+    """A list of 2 numbers each within +-limit."""
+    def check(key, v):
+        if not isinstance(v, list) or len(v) != 2:
+            raise bad(key, v, "must be a list of 2 numbers")
+        out = tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(v))
+        for i, x in enumerate(out):
+            if abs(x) > limit:
+                raise bad(f"{key}[{i}]", x, f"must be in [-{limit:g}, {limit:g}] {unit}")
+        return out
+    return check
+
+
+def nonzero3(key, v):
+    """A direction: 3 numbers, not all zero, each of magnitude <= 1e6."""
+    out = bounded3(1e6, "")(key, v)
+    if not any(out):
+        raise bad(key, list(v), "must be a non-zero vector")
+    return out
+
+
+def lengths3(key, v):
+    """3 lengths (m), each in (0, MAX_DISTANCE]."""
+    out = vector3(key, v)
+    for i, x in enumerate(out):
+        if not 0 < x <= MAX_DISTANCE:
+            raise bad(f"{key}[{i}]", x, f"must be in (0, {MAX_DISTANCE:g}] m")
+    return out
+
+
+def tables(key, v):
+    """A list of tables (TOML: an array of inline tables or [[...]])."""
+    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+        raise bad(key, v, "must be a list of tables, e.g. [{shape = \"sphere\", radius = 0.01}]")
+    if len(v) > 100:
+        raise bad(key, f"{len(v)} entries", "at most 100")
+    return v
+
+
 def boolean(key, v):
     if not isinstance(v, bool):
         raise bad(key, v, "must be true or false")
@@ -276,14 +356,56 @@ _DIRECT_MATERIAL = {
     "eta": (interval(0, 1), _REQUIRED),
     "f": (interval(0, 1, lo_open=True), 1.0),
 }
+_WEIBULL = {
+    "weibull_modulus": (interval(0.5, 100), None),
+    "weibull_scale": (interval(0, 10, lo_open=True), None),     # breakup strain
+    "weibull_types": (interval_int(2, 1000), None),
+}
+_TABLE_MATERIAL.update({"E": (interval(0, 1e13, lo_open=True), None)}, **_WEIBULL)
+_TABLE_MATERIAL["density"] = (interval(0, 1e5, lo_open=True), None)
+_TABLE_MATERIAL["vs"] = (interval(0, 1e5, lo_open=True), None)
+_DIRECT_MATERIAL.update(_WEIBULL)
+_LENGTH = interval(0, MAX_DISTANCE, lo_open=True)     # m
+#: The keys of each shape (a body's block may also give ``elements``).
+SHAPE_KEYS = {
+    "block": {"size": positive3},
+    "sphere": {"radius": _LENGTH},
+    "ellipsoid": {"semi_axes": lengths3},
+    "cylinder": {"radius": _LENGTH, "height": _LENGTH},
+    "mask": {"mask": None, "voxel": _LENGTH},
+}
+_ALL_SHAPE_KEYS = sorted({k for keys in SHAPE_KEYS.values() for k in keys} | {"elements"})
+_PLACE = {
+    "center": (bounded3(MAX_DISTANCE, "m"), None),
+    "orientation": (bounded3(360.0, "deg"), None),
+}
 _BODY = {
     "material": (string, _REQUIRED),
-    "elements": (counts3, _REQUIRED),
+    "shape": (one_of(*SHAPES), None),
+    "lattice": (one_of(*LATTICES), None),
+    "elements": (counts3, None),
+    "size": (positive3, None),
+    "radius": (_LENGTH, None),
+    "height": (_LENGTH, None),
+    "semi_axes": (lengths3, None),
+    "mask": (string, None),
+    "voxel": (_LENGTH, None),
     "center": (bounded3(MAX_DISTANCE, "m"), None),
     "orientation": (bounded3(360.0, "deg"), None),
     "velocity": (bounded3(MAX_SPEED, "m/s"), None),
     "flaws": (interval(0, 1, hi_open=True), None),
-    "size": (positive3, None),
+    "layers": (tables, None),
+    "cavities": (tables, None),
+}
+_REGION = dict({k: (v[0], None) for k, v in _BODY.items() if k in _ALL_SHAPE_KEYS
+                and k != "elements"}, shape=(one_of(*SHAPES), _REQUIRED), **_PLACE)
+_LAYER = dict(_REGION, material=(string, _REQUIRED))
+_INTERFACE = {
+    "materials": (lambda key, v: v, _REQUIRED),
+    "k": (positive, None),                                       # N/m
+    "lbar_over_l0": (interval(1, 10, lo_open=True), None),
+    "tau": (nonneg, None),                                       # s
+    "f": (interval(0, 1, lo_open=True), None),
 }
 # Defaults of optional keys are those of the dataclasses (None here: left
 # to the dataclass), so each default is written once.
@@ -296,6 +418,10 @@ _IMPACT = {
     "placement": (one_of("line_of_flight", "given"), None),
     "gap": (interval(0, 1e4, lo_open=True), None),              # lattice spacings
     "impact_parameter": (interval(0, MAX_DISTANCE), None),     # m
+    "direction": (nonzero3, None),
+    "offset": (bounded2(MAX_DISTANCE, "m"), None),
+    "impact_angle_deg": (interval(0, 90, hi_open=True), None),
+    "offset_angle_deg": (interval(-180, 180), None),
 }
 _NUMERICS = {
     "duration": (positive, _REQUIRED),
@@ -334,6 +460,7 @@ _TOP = {
     "impact": (_table, None),
     "numerics": (_table, _REQUIRED),
     "output": (_table, {}),
+    "interfaces": (tables, None),
 }
 
 
@@ -348,11 +475,68 @@ def _material(name, raw):
         if len(given) != 1:
             raise SceneError(f"{path}: give exactly one of tau (s), "
                              f"tau_over_l0_vs, Q; got {given or 'none'}")
-        return MaterialSpec(name, "table", v)
-    return MaterialSpec(name, "direct", _parse(path, raw, _DIRECT_MATERIAL))
+        row = TABLE[v["table"]]
+        if "density" not in v and row.get("density") is None:
+            raise SceneError(f"{path}.density: missing required key (table entry "
+                             f"{v['table']!r} has no density)")
+        if "vs" in v and "E" in v:
+            raise SceneError(f"{path}: give one of vs (m/s) or E (Pa) for the spring "
+                             "constant, not both")
+        if "vs" not in v and "E" not in v and row.get("vs") is None and row.get("E") is None:
+            raise SceneError(f"{path}.vs: missing required key (table entry "
+                             f"{v['table']!r} has no sound speed; give vs or E)")
+        mode = "table"
+    else:
+        v = _parse(path, raw, _DIRECT_MATERIAL)
+        mode = "direct"
+    for key in ("weibull_scale", "weibull_types"):
+        if key in v and "weibull_modulus" not in v:
+            raise SceneError(f"{path}.{key}: only used with weibull_modulus")
+    return MaterialSpec(name, mode, v)
 
 
-def _body(name, raw, materials):
+def _shape_of(path, v, kind, base_dir, limits, own):
+    """The :class:`Shape` of a body (``own``), layer or cavity from its
+    validated keys ``v``: the keys of ``kind`` present, no other shape's."""
+    allowed = set(SHAPE_KEYS[kind]) | ({"elements"} if own and kind == "block" else set())
+    extra = [k for k in _ALL_SHAPE_KEYS if k in v and k not in allowed]
+    if extra:
+        raise SceneError(f"{path}.{extra[0]}: not a key of shape = {kind!r} (its keys: "
+                         f"{', '.join(sorted(allowed))})")
+    if kind == "block" and not ({"elements", "size"} & set(v)):
+        raise SceneError(f"{path}.{'elements' if own else 'size'}: missing required key"
+                         + (" (a block gives elements or size)" if own else ""))
+    need = [k for k in SHAPE_KEYS[kind] if k != "size" and k not in v]
+    if need:
+        raise SceneError(f"{path}: shape = {kind!r} needs {', '.join(need)}")
+    mask = info = None
+    if kind == "mask":
+        mask, info = load_mask(f"{path}.mask", v["mask"], base_dir,
+                               MASK_VOXELS_PER_ELEMENT * limits.max_elements)
+    return Shape(kind=kind, size=v.get("size"), radius=v.get("radius"),
+                 height=v.get("height"), semi_axes=v.get("semi_axes"), mask=mask,
+                 voxel=v.get("voxel"), mask_info=info,
+                 center=v.get("center", (0.0, 0.0, 0.0)),
+                 orientation=v.get("orientation", (0.0, 0.0, 0.0)))
+
+
+def _regions(path, entries, schema, materials, base_dir, limits):
+    out = []
+    for i, raw in enumerate(entries):
+        where = f"{path}[{i}]"
+        v = _parse(where, raw, schema)
+        shape = _shape_of(where, v, v["shape"], base_dir, limits, own=False)
+        if "material" in v:
+            if v["material"] not in materials:
+                raise bad(f"{where}.material", v["material"], "must name a table under "
+                          "[materials]: " + ", ".join(sorted(materials)))
+            out.append(LayerSpec(v["material"], shape))
+        else:
+            out.append(shape)
+    return tuple(out)
+
+
+def _body(name, raw, materials, base_dir=None, limits=DEFAULT_LIMITS):
     path = f"bodies.{name}"
     identifier("bodies: table name", name)
     v = _parse(path, raw, _BODY)
@@ -360,66 +544,185 @@ def _body(name, raw, materials):
         raise bad(f"{path}.material", v["material"],
                   "must name a table under [materials]: "
                   + ", ".join(sorted(materials)))
+    kind = v.pop("shape", "block")
+    # the body's own shape is not placed: its centre is the body's
+    shape = _shape_of(path, {k: x for k, x in v.items() if k not in _PLACE}, kind,
+                      base_dir, limits, own=True)
+    for key in ("radius", "height", "semi_axes", "mask", "voxel"):
+        v.pop(key, None)
+    layers = _regions(f"{path}.layers", v.pop("layers", []), _LAYER, materials, base_dir, limits)
+    cavities = _regions(f"{path}.cavities", v.pop("cavities", []), _REGION, materials,
+                        base_dir, limits)
     given = frozenset(k for k in ("center", "velocity") if k in v)
-    return BodySpec(name=name, given=given, **v)
+    spec = BodySpec(name=name, given=given, shape=shape, layers=layers, cavities=cavities, **v)
+    l0 = materials[spec.material].values["l0"]
+    for i, layer in enumerate(layers):
+        other = materials[layer.material].values["l0"]
+        if other != l0:
+            raise bad(f"{path}.layers[{i}].material", layer.material,
+                      f"has l0 = {other:g} m; the body's lattice has l0 = {l0:g} m "
+                      f"(materials.{spec.material}): every material of a body shares its lattice")
+    return spec
 
 
-def _check_size(bodies, limits):
+def _estimated_count(spec, materials):
+    """An upper estimate of a body's element count and the size of the
+    grid its lattice is laid over, before anything is allocated."""
+    l0 = materials[spec.material].values["l0"]
+    lat = spec.lattice
+    step = site_step(lat, l0)
+    if spec.shape.kind == "block":
+        if spec.elements is not None:
+            cells = spec.elements
+        else:
+            cells = [max(1, round(x / cell_edge(lat, l0))) for x in spec.size]
+        count = math.prod(cells) * sites_per_cell(lat)
+        half = [0.5 * c * cell_edge(lat, l0) for c in cells]
+    else:
+        half = spec.shape.half_extent().tolist()
+        count = math.ceil(spec.shape.volume() / site_volume(lat, l0)) + 1
+    grid = math.prod(2 * h / step + 2 for h in half)
+    return count, grid
+
+
+def _check_size(bodies, limits, materials=None):
     """The element count, before any array is allocated."""
     total = 0
     for b in bodies.values():
-        n = b.elements[0] * b.elements[1] * b.elements[2]
+        if b.shape.kind == "block" and b.elements is not None and b.lattice == "sc":
+            n = b.elements[0] * b.elements[1] * b.elements[2]
+            key, shown, grid = "elements", list(b.elements), n
+        else:
+            n, grid = _estimated_count(b, materials)
+            key = {"block": "size" if b.elements is None else "elements", "sphere": "radius",
+                   "ellipsoid": "semi_axes", "cylinder": "radius", "mask": "voxel"}[b.shape.kind]
+            shown = getattr(b.shape, key, None) if key != "elements" else list(b.elements)
+            shown = list(shown) if isinstance(shown, tuple) else shown
         if n > limits.max_elements:
-            raise bad(f"bodies.{b.name}.elements", list(b.elements),
+            raise bad(f"bodies.{b.name}.{key}", shown,
                       f"{n:,} elements; at most {limits.max_elements:,} "
                       "(raise with --max-elements)")
+        if grid > 8 * limits.max_elements + 1e6:
+            raise bad(f"bodies.{b.name}.{key}", shown,
+                      f"its bounding box holds {grid:,.0f} lattice points; at most "
+                      f"{8 * limits.max_elements + 10**6:,} (raise with --max-elements)")
         total += n
     if total > limits.max_elements:
         raise SceneError(f"bodies: {total:,} elements in all; at most "
                          f"{limits.max_elements:,} (raise with --max-elements)")
 
 
-def parse_scene(data, source="", limits=DEFAULT_LIMITS):
-    """Validate a scene given as a dict (as returned by ``tomllib``)."""
+def _interfaces(entries, materials):
+    """Overrides of the interface bond rule, by sorted material pair."""
+    out = {}
+    for i, raw in enumerate(entries):
+        path = f"interfaces[{i}]"
+        v = _parse(path, raw, _INTERFACE)
+        pair = v.pop("materials")
+        if (not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(x, str) for x in pair)
+                or pair[0] == pair[1]):
+            raise bad(f"{path}.materials", pair, "must be a list of two different material names")
+        for name in pair:
+            if name not in materials:
+                raise bad(f"{path}.materials", pair, "must name tables under [materials]: "
+                          + ", ".join(sorted(materials)))
+        key = tuple(sorted(pair))
+        if key in out:
+            raise bad(f"{path}.materials", pair, "given twice")
+        if not v:
+            raise SceneError(f"{path}: give at least one of k, lbar_over_l0, tau, f")
+        out[key] = v
+    return out
+
+
+def _lattice_of_materials(bodies):
+    """Each material's lattice; a material on two lattices is an error."""
+    out = {}
+    for b in bodies.values():
+        for m in b.materials:
+            if out.setdefault(m, (b.lattice, b.name))[0] != b.lattice:
+                raise bad(f"bodies.{b.name}.lattice", b.lattice,
+                          f"materials.{m} is also used on the {out[m][0]!r} lattice (bodies."
+                          f"{out[m][1]}); its derived parameters depend on the lattice, so "
+                          "define a second material for it")
+    return {m: lat for m, (lat, _) in out.items()}
+
+
+def _impact(raw, bodies):
+    iv = _parse("impact", raw, _IMPACT)
+    for role in ("projectile", "target"):
+        if iv[role] not in bodies:
+            raise bad(f"impact.{role}", iv[role], "must name a table "
+                      "under [bodies]: " + ", ".join(sorted(bodies)))
+    if iv["projectile"] == iv["target"]:
+        raise bad("impact.target", iv["target"],
+                  "must differ from impact.projectile")
+    proj = bodies[iv["projectile"]]
+    if "velocity" in proj.given:
+        raise SceneError(f"bodies.{proj.name}.velocity: not allowed, "
+                         "the projectile's velocity is set by [impact]")
+    if "direction" in iv:
+        for key in ("azimuth_deg", "elevation_deg"):
+            if key in iv:
+                raise SceneError(f"impact.{key}: give the direction of flight either as "
+                                 "impact.direction or by azimuth_deg and elevation_deg")
+        dx, dy, dz = iv["direction"]
+        iv["azimuth_deg"] = math.degrees(math.atan2(dy, dx))
+        iv["elevation_deg"] = math.degrees(math.atan2(dz, math.hypot(dx, dy)))
+    aims = [k for k in ("impact_parameter", "offset", "impact_angle_deg") if k in iv]
+    if len(aims) > 1:
+        raise SceneError(f"impact.{aims[1]}: give one of impact.impact_parameter, "
+                         f"impact.offset, impact.impact_angle_deg (got {', '.join(aims)})")
+    if "offset_angle_deg" in iv and not {"impact_parameter", "impact_angle_deg"} & set(iv):
+        raise SceneError("impact.offset_angle_deg: only used with impact.impact_parameter "
+                         "or impact.impact_angle_deg")
+    if iv.get("placement", ImpactSpec.placement) == "line_of_flight":
+        if "center" in proj.given:
+            raise SceneError(
+                f"bodies.{proj.name}.center: not allowed with "
+                "impact.placement = 'line_of_flight' (the projectile is "
+                "placed on the line of flight); use placement = 'given'")
+        if "impact_angle_deg" in iv:
+            target = bodies[iv["target"]]
+            if target.shape.kind != "sphere":
+                raise bad("impact.impact_angle_deg", iv["impact_angle_deg"],
+                          f"needs a target of shape = 'sphere' (offset = R sin(angle)); "
+                          f"bodies.{target.name} is a {target.shape.kind}: give "
+                          "impact.offset or impact.impact_parameter")
+    else:
+        for key in ("gap", "impact_parameter", "offset", "impact_angle_deg", "offset_angle_deg"):
+            if key in iv:
+                raise SceneError(f"impact.{key}: only used with "
+                                 "impact.placement = 'line_of_flight'")
+    return ImpactSpec(**iv)
+
+
+def parse_scene(data, source="", limits=DEFAULT_LIMITS, base_dir=None):
+    """Validate a scene given as a dict (as returned by ``tomllib``).
+    ``base_dir`` is the scene file's directory, against which mask files
+    are found (None: a scene without a file, which cannot use masks)."""
     top = _parse("", data, _TOP)
     if not top["materials"]:
         raise SceneError("materials: at least one material is required")
     materials = {n: _material(n, r) for n, r in top["materials"].items()}
     if not top["bodies"]:
         raise SceneError("bodies: at least one body is required")
-    bodies = {n: _body(n, r, materials) for n, r in top["bodies"].items()}
-    _check_size(bodies, limits)
-    impact = None
-    if "impact" in top:
-        iv = _parse("impact", top["impact"], _IMPACT)
-        for role in ("projectile", "target"):
-            if iv[role] not in bodies:
-                raise bad(f"impact.{role}", iv[role], "must name a table "
-                          "under [bodies]: " + ", ".join(sorted(bodies)))
-        if iv["projectile"] == iv["target"]:
-            raise bad("impact.target", iv["target"],
-                      "must differ from impact.projectile")
-        proj = bodies[iv["projectile"]]
-        if "velocity" in proj.given:
-            raise SceneError(f"bodies.{proj.name}.velocity: not allowed, "
-                             "the projectile's velocity is set by [impact]")
-        if iv.get("placement", ImpactSpec.placement) == "line_of_flight":
-            if "center" in proj.given:
-                raise SceneError(
-                    f"bodies.{proj.name}.center: not allowed with "
-                    "impact.placement = 'line_of_flight' (the projectile is "
-                    "placed on the line of flight); use placement = 'given'")
-        else:
-            for key in ("gap", "impact_parameter"):
-                if key in iv:
-                    raise SceneError(f"impact.{key}: only used with "
-                                     "impact.placement = 'line_of_flight'")
-        impact = ImpactSpec(**iv)
+    bodies = {n: _body(n, r, materials, base_dir, limits) for n, r in top["bodies"].items()}
+    _check_size(bodies, limits, materials)
+    _lattice_of_materials(bodies)
+    interfaces = _interfaces(top.get("interfaces", []), materials)
+    impact = _impact(top["impact"], bodies) if "impact" in top else None
     numerics = NumericsSpec(**_parse("numerics", top["numerics"], _NUMERICS))
     output = OutputSpec(**_parse("output", top["output"], _OUTPUT))
     return Scene(title=top["title"], materials=materials, bodies=bodies,
                  impact=impact, numerics=numerics, output=output,
-                 source=source)
+                 source=source, interfaces=interfaces,
+                 base_dir=None if base_dir is None else str(base_dir))
+
+
+def lattices(scene):
+    """The lattice of each material used by a body of ``scene``."""
+    return _lattice_of_materials(scene.bodies)
 
 
 def load_scene(path, limits=DEFAULT_LIMITS):
@@ -447,7 +750,8 @@ def load_scene(path, limits=DEFAULT_LIMITS):
         raise SceneError(f"scene file {path}: not valid TOML: {exc}") from None
     except RecursionError:
         raise SceneError(f"scene file {path}: not valid TOML: nested too deeply") from None
-    return parse_scene(data, source=text, limits=limits)
+    return parse_scene(data, source=text, limits=limits,
+                       base_dir=os.path.dirname(os.path.abspath(path)))
 
 
 def _toml_value(v):
@@ -461,6 +765,8 @@ def _toml_value(v):
         return json.dumps(v)    # JSON string escapes are TOML basic-string escapes
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):    # an inline table (a layer, a cavity, an interface)
+        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise SceneError(f"a scene value of type {type(v).__name__} has no TOML form: {v!r:.60}")
 
 
