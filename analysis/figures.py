@@ -22,7 +22,7 @@ from .io import atomic_write_bytes
 __all__ = [
     "new_figure", "save_figure",
     "plot_energy", "plot_speeds", "plot_mass", "plot_azimuth", "plot_elevation", "plot_speed_mass",
-    "write_figures", "write_sheet", "mark_not_final",
+    "plot_sizes", "plot_mass_speed", "write_figures", "write_sheet", "mark_not_final",
 ]
 
 DPI = 110
@@ -48,14 +48,22 @@ def _plain_log_ticks(axis):
     axis.set_minor_formatter(NullFormatter())
 
 
-def plot_energy(ax, thermo, e0):
+def plot_energy(ax, thermo, e0, log_time=False):
     """Kinetic (and total) energy over the initial total energy vs time.
 
     ``e0 = ke + pe`` at step 0 (docs/model.md section 4, Figure 1 of the source);
-    when it is 0 the energies are drawn in J.
+    when it is 0 the energies are drawn in J. ``log_time``: a logarithmic
+    time axis (from the first thermo step after 0), where the fast drop of
+    the first microseconds and the slow damping afterwards both show.
     """
     t = thermo["time_s"].to_numpy()
     scale, unit = (1e6, "\u00b5s") if t.max() < 1e-4 else (1e3, "ms")
+    if log_time:
+        thermo = thermo[thermo["time_s"] > 0]
+        t = thermo["time_s"].to_numpy()
+        if not len(t):
+            ax.text(0.5, 0.5, "no thermo step after t = 0", ha="center", va="center", transform=ax.transAxes)
+            return
     norm, per = (e0, " / E₀") if e0 != 0 else (1.0, "")
     ax.plot(t * scale, thermo["ke_J"].to_numpy() / norm, color="C0", label=f"kinetic{per}")
     etot = thermo["ke_J"].to_numpy() + thermo["pe_J"].to_numpy()
@@ -64,9 +72,13 @@ def plot_energy(ax, thermo, e0):
     ax.set_ylabel("energy / initial total energy E₀ (-)" if e0 != 0 else "energy (J; initial total energy E₀ = 0)")
     if e0 > 0:
         ax.set_ylim(bottom=0)
-    ax.set_xlim(left=0)
+    if log_time:
+        ax.set_xscale("log")
+        ax.set_title("energy history (logarithmic time)")
+    else:
+        ax.set_xlim(left=0)
+        ax.set_title("energy history")
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title("energy history")
 
 
 def plot_speeds(ax, catalog):
@@ -112,27 +124,67 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
     ax.set_title("cumulative mass distribution")
 
 
-def _angle_histogram(ax, values, limit, tick_step, color, xlabel, title):
-    """Histogram of angles in [-limit, limit] degrees, 10-degree bins."""
-    ax.hist(values, bins=np.arange(-limit, limit + 1, 10), color=color, edgecolor="white", lw=0.3)
+def _angle_histogram(ax, values, limit, tick_step, color, xlabel, title, weights=None):
+    """Histogram of angles in [-limit, limit] degrees, 10-degree bins, of
+    the fragments' count or (``weights``, kg) their mass."""
+    ax.hist(values, bins=np.arange(-limit, limit + 1, 10), weights=weights, color=color,
+            edgecolor="white", lw=0.3)
     ax.set_xlim(-limit, limit)
     ax.set_xticks(np.arange(-limit, limit + 1, tick_step))
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("number of fragments")
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title(title)
+    if weights is None:
+        ax.set_ylabel("number of fragments")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    else:
+        ax.set_ylabel("mass of fragments (kg)")
+    ax.set_title(title if weights is None else f"{title}, by mass")
 
 
-def plot_azimuth(ax, catalog):
-    """Histogram of fragment azimuths (xy plane, from +x)."""
+def plot_azimuth(ax, catalog, by_mass=False):
+    """Histogram of fragment azimuths (xy plane, from +x), by count or mass."""
     _angle_histogram(ax, catalog["azimuth_deg"].to_numpy(), 180, 60, "C2",
-                     "azimuth of velocity in xy plane, from +x (deg)", "azimuth")
+                     "azimuth of velocity in xy plane, from +x (deg)", "azimuth",
+                     catalog["mass_kg"].to_numpy() if by_mass else None)
 
 
-def plot_elevation(ax, catalog):
-    """Histogram of fragment elevations (from the xy plane)."""
+def plot_elevation(ax, catalog, by_mass=False):
+    """Histogram of fragment elevations (from the xy plane), by count or mass."""
     _angle_histogram(ax, catalog["elevation_deg"].to_numpy(), 90, 30, "C4",
-                     "elevation of velocity from xy plane (deg)", "elevation")
+                     "elevation of velocity from xy plane (deg)", "elevation",
+                     catalog["mass_kg"].to_numpy() if by_mass else None)
+
+
+def plot_sizes(ax, table):
+    """The cumulative size distribution N(>= D) against the equivalent
+    diameter D, log-log (``table``: :func:`analysis.fragments.size_distribution`)."""
+    ax.set_xlabel("equivalent diameter D (m)")
+    ax.set_ylabel("number of fragments N(>= D)")
+    ax.set_title("cumulative size distribution")
+    if not len(table):
+        ax.text(0.5, 0.5, "no fragment volumes\n(derived.json has no site volumes)",
+                ha="center", va="center", transform=ax.transAxes)
+        return
+    d, n = table["diameter_m"].to_numpy(), table["n_fragments_ge"].to_numpy()
+    ax.step(d, n, where="post", color="C0", lw=1)
+    ax.plot(d, n, "o", ms=3, color="C0")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    _plain_log_ticks(ax.yaxis)
+
+
+def plot_mass_speed(ax, table):
+    """The cumulative mass fraction M(>= v)/M against the fragment speed v
+    (``table``: :func:`analysis.fragments.mass_above_speed`)."""
+    v, f = table["speed_m_s"].to_numpy(), table["mass_fraction_ge"].to_numpy()
+    ax.step(v, f, where="post", color="C3", lw=1)
+    ax.plot(v, f, "o", ms=3, color="C3")
+    ax.set_xlabel("fragment speed v (m/s, centre-of-mass frame)")
+    ax.set_ylabel("mass fraction at speed >= v")
+    ax.set_ylim(0, 1.02)
+    if (v > 0).sum() > 1:
+        ax.set_xscale("log")
+        ax.set_xlim(left=v[v > 0].min() * 0.8)
+    ax.set_title("cumulative mass against speed")
 
 
 def plot_speed_mass(ax, catalog):
@@ -154,10 +206,12 @@ def plot_speed_mass(ax, catalog):
 
 
 def _angles_figure(catalog):
-    fig = new_figure((10.0, 4.0))
-    a1, a2 = fig.subplots(1, 2)
+    fig = new_figure((10.0, 7.6))
+    (a1, a2), (a3, a4) = fig.subplots(2, 2)
     plot_azimuth(a1, catalog)
     plot_elevation(a2, catalog)
+    plot_azimuth(a3, catalog, by_mass=True)
+    plot_elevation(a4, catalog, by_mass=True)
     fig.tight_layout()
     return fig
 
@@ -171,7 +225,7 @@ def mark_not_final(fig, note):
 
 
 def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
-    """Write the five figures of a run; returns their file names.
+    """Write the figures of a run; returns their file names.
 
     ``note``, when given, is written in red above each figure (the mark of
     a run that is not final)."""
@@ -185,7 +239,11 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
         save_figure(fig, run_dir / name)
         out[name] = name
 
+    from .fragments import mass_above_speed, size_distribution
     one("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0))
+    one("fig_energy_log.png", lambda ax: plot_energy(ax, thermo, e0, log_time=True))
+    one("fig_size.png", lambda ax: plot_sizes(ax, size_distribution(catalog)))
+    one("fig_mass_speed.png", lambda ax: plot_mass_speed(ax, mass_above_speed(catalog)))
     one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
     one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
     fig = _angles_figure(catalog)

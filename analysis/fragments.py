@@ -17,16 +17,74 @@ from scipy.sparse.csgraph import connected_components
 
 from MDAnalysis.analysis.base import Results
 
-__all__ = ["find_fragments", "FragmentAnalysis", "CATALOG_COLUMNS", "fragments_after_breaks"]
+__all__ = ["find_fragments", "FragmentAnalysis", "CATALOG_COLUMNS", "fragments_after_breaks",
+           "principal_axes", "spins", "material_column", "body_column", "size_distribution",
+           "mass_above_speed", "weighted_median", "shape_medians"]
 
-#: Columns of ``fragments.csv``, in order.
+#: Columns of ``fragments.csv``, in order; then ``mass_<material>_kg`` for
+#: each material and ``mass_from_<body>_kg`` for each body when they are
+#: known (:func:`material_column`, :func:`body_column`).
 CATALOG_COLUMNS = [
     "fragment_id", "n_elements", "mass_kg",
     "x_m", "y_m", "z_m",
     "vx_m_s", "vy_m_s", "vz_m_s",
     "speed_m_s", "azimuth_deg", "elevation_deg",
     "first_atom_id",
+    "diameter_m", "a_m", "b_m", "c_m",
+    "spin_x_rad_s", "spin_y_rad_s", "spin_z_rad_s", "spin_period_s",
 ]
+
+
+def material_column(name):
+    """The catalog column of the mass of material ``name`` in each fragment."""
+    return f"mass_{name}_kg"
+
+
+def body_column(name):
+    """The catalog column of the mass that came from body ``name``."""
+    return f"mass_from_{name}_kg"
+
+
+def _per_fragment(labels, nf, weights):
+    """Sums over each fragment: ``weights`` (N, ...) -> (nf, ...)."""
+    w = np.asarray(weights, dtype=np.float64)
+    flat = w.reshape(len(w), -1)
+    out = np.stack([np.bincount(labels, weights=flat[:, k], minlength=nf) for k in range(flat.shape[1])], axis=1)
+    return out.reshape((nf,) + w.shape[1:])
+
+
+def principal_axes(labels, nf, masses, rel, extent):
+    """Edges ``a >= b >= c`` (nf, 3) of the uniform box with each fragment's
+    mass distribution's principal second moments, ``edge = sqrt(12
+    lambda)`` with ``lambda`` the eigenvalues of ``sum m r r^T / M`` about
+    the fragment's centre of mass plus each element's own extent, a cube of
+    edge ``extent`` (its second moment ``extent^2/12``): a rod of ``n``
+    cubic elements of edge ``l0`` has ``a = n l0, b = c = l0``
+    (docs/model.md 5.2.31). ``rel``: positions relative to the fragment's
+    centre of mass (N, 3)."""
+    m = np.asarray(masses, dtype=np.float64)
+    outer = m[:, None, None] * rel[:, :, None] * rel[:, None, :]
+    outer += (m * np.asarray(extent, dtype=np.float64) ** 2 / 12.0)[:, None, None] * np.eye(3)
+    mf = np.bincount(labels, weights=m, minlength=nf)
+    second = _per_fragment(labels, nf, outer) / mf[:, None, None]
+    lam = np.linalg.eigvalsh(second)[:, ::-1]
+    return np.sqrt(12.0 * np.clip(lam, 0.0, None))
+
+
+def spins(labels, nf, masses, rel, vrel):
+    """Angular velocity (nf, 3) of each fragment: ``omega = I^+ L`` with
+    ``L = sum m r x v`` and ``I = sum m (|r|^2 1 - r r^T)`` of the point
+    masses about the fragment's centre of mass (``I^+`` the pseudo-inverse:
+    a single element has no spin, a straight rod none about its axis). A
+    fragment turning as a rigid body, ``v = V + omega x r``, gives its
+    ``omega`` exactly (docs/model.md 5.2.31)."""
+    m = np.asarray(masses, dtype=np.float64)
+    ang = _per_fragment(labels, nf, m[:, None] * np.cross(rel, vrel))
+    r2 = np.einsum("ij,ij->i", rel, rel)
+    inertia = m[:, None, None] * (r2[:, None, None] * np.eye(3) - rel[:, :, None] * rel[:, None, :])
+    inertia = _per_fragment(labels, nf, inertia)
+    pinv = np.linalg.pinv(inertia, rcond=1e-10, hermitian=True)
+    return np.einsum("fij,fj->fi", pinv, ang)
 
 
 def find_fragments(n_atoms, pairs, masses=None):
@@ -129,6 +187,14 @@ class FragmentAnalysis:
         m/s.
     bonds : array_like, shape (M, 2)
         Atom ids of each surviving bond.
+    volumes : array_like, shape (N,), optional
+        Volume of each element (m^3: its lattice site's, ``l0^3`` on the
+        simple-cubic lattice); without it the elements are points and
+        ``diameter_m`` is NaN.
+    materials, bodies : (codes, names), optional
+        Per element an index into ``names``; each name gets a column of the
+        mass it holds in every fragment (:func:`material_column`,
+        :func:`body_column`), in the order of ``names``.
 
     Notes
     -----
@@ -149,7 +215,12 @@ class FragmentAnalysis:
     [-90, 90] degrees (from the xy plane). The direction is that of the
     fragment's velocity; a fragment at rest has azimuth and elevation 0.
     ``first_atom_id`` is the smallest atom id in the fragment (a handle to
-    find it in the dumps).
+    find it in the dumps). ``diameter_m`` is the equivalent diameter
+    ``(6 V/pi)^(1/3)`` of the fragment's volume ``V`` (the sum of its
+    elements'); ``a_m >= b_m >= c_m`` its principal axes
+    (:func:`principal_axes`); ``spin_*_rad_s`` its angular velocity
+    (:func:`spins`) and ``spin_period_s = 2 pi / |omega|`` (inf when it
+    does not turn).
 
     Examples
     --------
@@ -157,7 +228,8 @@ class FragmentAnalysis:
     >>> fa.results.catalog.head()
     """
 
-    def __init__(self, ids, masses, positions, velocities, bonds):
+    def __init__(self, ids, masses, positions, velocities, bonds, volumes=None, materials=None,
+                 bodies=None):
         ids = np.asarray(ids, dtype=np.int64)
         n = len(ids)
         order = np.argsort(ids)
@@ -172,6 +244,20 @@ class FragmentAnalysis:
         if np.any(self.masses <= 0):
             raise ValueError("masses must be positive")
         self.bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+        self.volumes = None if volumes is None else self._check(volumes, (n,), "volumes")[order]
+        if self.volumes is not None and np.any(self.volumes < 0):
+            raise ValueError("volumes must not be negative")
+        self.groups = []
+        for kind, given in (("materials", materials), ("bodies", bodies)):
+            if given is None:
+                continue
+            codes, names = given
+            codes = np.asarray(codes)
+            if codes.shape != (n,) or not np.issubdtype(codes.dtype, np.integer) or \
+                    (n and (codes.min() < 0 or codes.max() >= len(names))):
+                raise ValueError(f"{kind}: codes must be integers 0..{len(names) - 1}, one per element")
+            column = material_column if kind == "materials" else body_column
+            self.groups.append((codes[order], [column(x) for x in names]))
         self._results = None
 
     @staticmethod
@@ -233,6 +319,21 @@ class FragmentAnalysis:
         elevation = np.degrees(np.arctan2(V[:, 2], np.hypot(V[:, 0], V[:, 1])))
         first = np.full(nf, np.iinfo(np.int64).max)
         np.minimum.at(first, labels, self.ids)
+        rel = r - R[labels]
+        if self.volumes is not None:
+            extent = np.cbrt(self.volumes)
+            diameter = np.cbrt(6.0 * np.bincount(labels, weights=self.volumes, minlength=nf) / np.pi)
+        else:
+            extent, diameter = np.zeros(len(m)), np.full(nf, np.nan)
+        axes = principal_axes(labels, nf, m, rel, extent)
+        omega = spins(labels, nf, m, rel, v - V[labels])
+        rate = np.linalg.norm(omega, axis=1)
+        with np.errstate(divide="ignore"):
+            period = np.where(rate > 0, 2 * np.pi / np.where(rate > 0, rate, 1.0), np.inf)
+        extra = {}
+        for codes, columns in self.groups:
+            for k, column in enumerate(columns):
+                extra[column] = np.bincount(labels, weights=np.where(codes == k, m, 0.0), minlength=nf)
         catalog = pd.DataFrame(
             {
                 "fragment_id": np.arange(1, nf + 1),
@@ -244,8 +345,13 @@ class FragmentAnalysis:
                 "azimuth_deg": azimuth,
                 "elevation_deg": elevation,
                 "first_atom_id": first,
+                "diameter_m": diameter,
+                "a_m": axes[:, 0], "b_m": axes[:, 1], "c_m": axes[:, 2],
+                "spin_x_rad_s": omega[:, 0], "spin_y_rad_s": omega[:, 1], "spin_z_rad_s": omega[:, 2],
+                "spin_period_s": period,
+                **extra,
             },
-            columns=CATALOG_COLUMNS,
+            columns=CATALOG_COLUMNS + list(extra),
         )
         res = Results()
         res.ids = self.ids
@@ -258,3 +364,51 @@ class FragmentAnalysis:
         res.momentum = mf @ V
         self._results = res
         return self
+
+
+def size_distribution(catalog):
+    """The cumulative size distribution ``N(>= D)``: one row per distinct
+    equivalent diameter, largest first (columns ``diameter_m``,
+    ``n_fragments_ge``); empty when the diameters are unknown."""
+    d = catalog["diameter_m"].to_numpy(dtype=np.float64)
+    d = np.sort(d[np.isfinite(d)])
+    values = np.unique(d)[::-1]
+    return pd.DataFrame({"diameter_m": values,
+                         "n_fragments_ge": len(d) - np.searchsorted(d, values, side="left")})
+
+
+def mass_above_speed(catalog):
+    """The cumulative mass against speed ``M(>= v)``: one row per distinct
+    fragment speed, slowest first (columns ``speed_m_s``, ``mass_ge_kg``,
+    ``mass_fraction_ge``)."""
+    v = catalog["speed_m_s"].to_numpy(dtype=np.float64)
+    m = catalog["mass_kg"].to_numpy(dtype=np.float64)
+    order = np.argsort(v, kind="stable")
+    v, m = v[order], m[order]
+    values, first = np.unique(v, return_index=True)
+    above = np.cumsum(m[::-1])[::-1]      # mass at speeds >= v[i]
+    total = float(m.sum())
+    return pd.DataFrame({"speed_m_s": values, "mass_ge_kg": above[first],
+                         "mass_fraction_ge": above[first] / total if total > 0 else above[first]})
+
+
+def weighted_median(values, weights):
+    """The smallest value at which the cumulative weight (values ascending)
+    reaches half the total: half of the mass moves at most this fast."""
+    values = np.asarray(values, dtype=np.float64)
+    weights = np.asarray(weights, dtype=np.float64)
+    order = np.argsort(values, kind="stable")
+    cum = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1], side="left")])
+
+
+def shape_medians(catalog, min_elements=10):
+    """Medians of ``b/a`` and ``c/a`` over fragments of at least
+    ``min_elements`` elements (and a non-zero extent), ``(None, None)``
+    when there is none."""
+    big = catalog[(catalog["n_elements"] >= min_elements) & (catalog["a_m"] > 0)]
+    if not len(big):
+        return None, None
+    a = big["a_m"].to_numpy(dtype=np.float64)
+    return (float(np.median(big["b_m"].to_numpy(dtype=np.float64) / a)),
+            float(np.median(big["c_m"].to_numpy(dtype=np.float64) / a)))

@@ -43,6 +43,7 @@ the file and the problem) and :class:`~analysis.io.RunNotFinal`, plus
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import shutil
@@ -50,12 +51,15 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from workflow.runstate import FINAL_STATES, PARTIAL_DIR, read_state
 
 from .figures import write_figures, write_sheet
 from .encounters import bounding_radii, future_contacts
-from .fragments import FragmentAnalysis, fragments_after_breaks
+from .composition import element_info
+from .fragments import (FragmentAnalysis, body_column, fragments_after_breaks, mass_above_speed,
+                        shape_medians, size_distribution, weighted_median)
 from .io import (
     MAX_INT, RunFileError, RunNotFinal, atomic_write_text, read_atom_dump, read_bond_dump, read_breaks,
     read_data_file, read_json, read_log_thermo, read_thermo,
@@ -70,10 +74,17 @@ SUMMARY_KEYS = [
     "n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
     "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final",
     "bonds_initial", "bonds_broken", "mass_power_law", "wall_time_s", "steps",
+    "Q_J_kg", "projectile_mass_kg", "target_mass_kg", "mass_weighted_median_speed_m_s",
+    "median_b_over_a", "median_c_over_a", "largest_projectile_fraction",
     "future_contacts", "validation", "run_state", "final",
 ]
+#: The entries of :func:`impact_summary`.
+IMPACT_KEYS = SUMMARY_KEYS[SUMMARY_KEYS.index("Q_J_kg"):SUMMARY_KEYS.index("future_contacts")]
 
-FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png", "sheet.png"]
+FIGURES = ["fig_energy.png", "fig_energy_log.png", "fig_speed.png", "fig_mass.png", "fig_angles.png",
+           "fig_speed_mass.png", "fig_size.png", "fig_mass_speed.png", "sheet.png"]
+#: The tables of the catalog besides fragments.csv.
+TABLES = ["size_distribution.csv", "mass_speed.csv", "fragments.dump", "fragment_labels.csv"]
 PICTURES = ["snapshots.png", "impact.gif"]
 
 
@@ -247,35 +258,30 @@ def _remove_stale_partial(run_dir):
         shutil.rmtree(stale)
 
 
-def _core_radii(run_dir, types):
-    """Hard-core radius r0 of each element from ``derived.json`` (atom type
-    of each body -> its material's r0), or None without it."""
+def _element_info(run_dir, types):
+    """:class:`analysis.composition.ElementInfo` of the elements (atom
+    ``types``, in the dump's order) from ``derived.json``, and its content;
+    ``(None, {})`` without it or when it does not describe the bodies."""
     path = run_dir / "derived.json"
     if not path.exists():
-        return None
+        return None, {}
     derived = read_json(path)
-    if "bodies" not in derived or "materials" not in derived:
-        return None    # not written by the workflow (e.g. a hand-built run)
     try:
-        r0_of_type = {int(b["type"]): float(derived["materials"][b["material"]]["r0"])
-                      for b in derived["bodies"].values()}
-        radii = np.array([r0_of_type[int(t)] for t in types], dtype=np.float64)
+        info = element_info(derived, types)
     except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
         raise RunFileError(path, f"no hard-core radius for every atom type ({_text(repr(err), 100)})") from None
-    if not np.all(np.isfinite(radii)) or np.any(radii < 0):
-        raise RunFileError(path, "a hard-core radius r0 is negative or not finite")
-    return radii
+    return info, derived
 
 
-def _future_contacts(run_dir, traj, fa):
+def _future_contacts(info, traj, fa):
     """The ``future_contacts`` entry (:mod:`analysis.encounters`): pairs of
     fragments that may still touch after the last snapshot; None without
     ``derived.json`` (no core radii)."""
+    if info is None:
+        return None
     res = fa.results
     order = np.argsort(traj.ids)    # FragmentAnalysis works in id order
-    radii = _core_radii(run_dir, traj.types[order])
-    if radii is None:
-        return None
+    radii = info.r0[order]
     cat = res.catalog
     com = cat[["x_m", "y_m", "z_m"]].to_numpy()
     vel = cat[["vx_m_s", "vy_m_s", "vz_m_s"]].to_numpy()
@@ -283,6 +289,58 @@ def _future_contacts(run_dir, traj, fa):
     with np.errstate(all="ignore"):    # overflow is caught by the finiteness check of the summary
         bound = bounding_radii(labels, fa.positions - res.com_position, radii, com)
         return future_contacts(com, vel, bound)
+
+
+def impact_summary(catalog, derived, min_elements=10):
+    """The summary entries of the impact and of the catalog's shapes and
+    composition (docs/model.md 5.2.31, 5.2.32): ``Q_J_kg`` (the
+    projectile's kinetic energy relative to the target over the target's
+    mass), ``projectile_mass_kg``, ``target_mass_kg``,
+    ``mass_weighted_median_speed_m_s``, ``median_b_over_a`` and
+    ``median_c_over_a`` (fragments of at least ``min_elements`` elements)
+    and ``largest_projectile_fraction`` (the projectile's share of the
+    heaviest fragment). Entries that cannot be known are None."""
+    impact = derived.get("impact") if isinstance(derived.get("impact"), dict) else None
+    bodies = derived.get("bodies") if isinstance(derived.get("bodies"), dict) else {}
+    out = dict.fromkeys(IMPACT_KEYS)
+    if impact is not None:
+        try:
+            mp = float(bodies[impact["projectile"]]["mass"])
+            mt = float(bodies[impact["target"]]["mass"])
+            q = 0.5 * mp * float(impact["speed"]) ** 2 / mt
+        except (KeyError, TypeError, ValueError, ZeroDivisionError, OverflowError):
+            pass
+        else:
+            out.update(Q_J_kg=q, projectile_mass_kg=mp, target_mass_kg=mt)
+        column = body_column(str(impact.get("projectile")))
+        if column in catalog:
+            heaviest = int(np.argmax(catalog["mass_kg"].to_numpy()))
+            out["largest_projectile_fraction"] = float(catalog[column].iloc[heaviest]
+                                                       / catalog["mass_kg"].iloc[heaviest])
+    out["mass_weighted_median_speed_m_s"] = weighted_median(catalog["speed_m_s"], catalog["mass_kg"])
+    out["median_b_over_a"], out["median_c_over_a"] = shape_medians(catalog, min_elements)
+    return out
+
+
+def write_labels(out, ids, types, masses, bodies, x, v, labels, step):
+    """The last snapshot with each element's fragment: ``fragments.dump``
+    (LAMMPS dump text, ``id type mol mass x y z vx vy vz fragment``, which
+    OVITO reads as is: colour by the ``fragment`` property) and
+    ``fragment_labels.csv`` (``atom_id,fragment_id`` and, when known,
+    ``mol``: the body's molecule id), both in ascending atom id."""
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    header = (f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{len(ids)}\n"
+              "ITEM: BOX BOUNDS ss ss ss\n" + "".join(f"{lo[k]!r} {hi[k]!r}\n" for k in range(3))
+              + "ITEM: ATOMS id type mol mass x y z vx vy vz fragment\n")
+    buf = io.StringIO()
+    mol = bodies if bodies is not None else np.zeros(len(ids), dtype=np.int64)
+    np.savetxt(buf, np.column_stack([ids, types, mol, masses, x, v, labels]),
+               fmt="%d %d %d %.10g %.10g %.10g %.10g %.10g %.10g %.10g %d")
+    atomic_write_text(out / "fragments.dump", header + buf.getvalue())
+    table = pd.DataFrame({"atom_id": ids, "fragment_id": labels})
+    if bodies is not None:
+        table["mol"] = bodies
+    atomic_write_text(out / "fragment_labels.csv", table.to_csv(index=False, lineterminator="\n"))
 
 
 def _load_thermo(run_dir):
@@ -374,12 +432,20 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         _check_bond_ids(run_dir / "system.data", data.bonds, traj.ids, "Bonds section")
 
     x, v = traj.frame(traj.n_frames - 1)
+    info, derived = _element_info(run_dir, traj.types)
     with np.errstate(all="ignore"):    # overflow is caught below
-        fa = FragmentAnalysis(traj.ids, traj.masses, x, v, final_bonds).run()
+        fa = FragmentAnalysis(traj.ids, traj.masses, x, v, final_bonds,
+                              volumes=None if info is None else info.volume,
+                              materials=None if info is None else info.materials,
+                              bodies=None if info is None else info.bodies).run()
     res = fa.results
     cat = res.catalog
     total = res.total_mass
-    if not np.all(np.isfinite(cat.to_numpy(dtype=np.float64))) or not math.isfinite(total):
+    # diameters are NaN without site volumes, a fragment that does not turn has an infinite period
+    finite = cat.drop(columns=["diameter_m", "spin_period_s"])
+    if (not np.all(np.isfinite(finite.to_numpy(dtype=np.float64))) or not math.isfinite(total)
+            or np.isinf(cat["diameter_m"].to_numpy(dtype=np.float64)).any()
+            or np.isnan(cat["spin_period_s"].to_numpy(dtype=np.float64)).any()):
         raise RunFileError(traj.path, f"snapshot at step {last_step}: masses, positions or velocities too "
                                       "large, the fragment catalog overflows (inf)")
 
@@ -417,7 +483,8 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         "mass_power_law": pl_entry,
         "wall_time_s": float(run_info["wall_time_s"]) if run_info.get("wall_time_s") is not None else None,
         "steps": int(steps),
-        "future_contacts": _future_contacts(run_dir, traj, fa),
+        **impact_summary(cat, derived),
+        "future_contacts": _future_contacts(info, traj, fa),
         "validation": validate_run(run_dir),
         "run_state": state,
         "final": bool(final),
@@ -463,8 +530,20 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         out.mkdir(exist_ok=True)
     atomic_write_text(out / "fragments.csv",
                       cat.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+
     atomic_write_text(out / "summary.json", summary_text)
     atomic_write_text(out / "checks.json", checks_text)
+    sizes_table, speed_table = size_distribution(cat), mass_above_speed(cat)
+    atomic_write_text(out / "size_distribution.csv",
+                      sizes_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+    atomic_write_text(out / "mass_speed.csv",
+                      speed_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+    order = np.argsort(traj.ids)
+    body_index = None
+    if info is not None:    # molecule id = the body's index (1-based, derived.json's order)
+        body_index = info.bodies[0][order] + 1
+    write_labels(out, traj.ids[order], traj.types[order], traj.masses[order], body_index,
+                 x[order], v[order], res.labels, last_step)
 
     element_mass = float(np.mean(traj.masses))
     title = f"run {run_dir.resolve().name}: fragments at step {last_step}"
