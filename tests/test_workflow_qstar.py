@@ -1,0 +1,87 @@
+"""The Q* search on synthetic largest-fraction functions with a known
+threshold: bracketing from either side, refinement, the line fit and the
+bootstrap interval; the universal law of Stewart & Leinhardt."""
+import math
+
+import numpy as np
+import pytest
+
+from workflow.qstar import QPoint, bootstrap, estimate, search, universal_law
+
+QSTAR = 1000.0      # J/kg, the threshold of the synthetic functions
+
+
+def speed_axis(f, noise=0.0, members=6, seed=1):
+    """An evaluate(x) of the search: Q = 0.1 x^2 (x: a speed), member values
+    f(Q) plus normal noise."""
+    rng = np.random.default_rng(seed)
+    calls = []
+
+    def evaluate(x):
+        q = 0.1 * x * x
+        calls.append(x)
+        return QPoint(x, q, f(q) + rng.normal(0.0, noise, members))
+    return evaluate, calls
+
+
+def log_law(q):
+    """Falls linearly in ln Q through 0.5 at QSTAR: 0.5 - 0.4 ln(Q/QSTAR)."""
+    return np.clip(0.5 - 0.4 * np.log(q / QSTAR), 0.0, 1.0)
+
+
+def sl_law(q):
+    return universal_law(q / QSTAR)
+
+
+@pytest.mark.parametrize("x0", [30.0, 300.0])      # Q0 = 90 and 9000 J/kg: below and above
+def test_noise_free_threshold_found_exactly(x0):
+    evaluate, calls = speed_axis(log_law)
+    points, bracketed = search(evaluate, x0, factor=1.5, refine=3)
+    assert bracketed and len(points) == len(calls) <= 12
+    qstar, a, b, window = estimate(points)
+    # the function is a line in ln Q near the threshold: the fit is exact
+    assert qstar == pytest.approx(QSTAR, rel=1e-9)
+    assert b == pytest.approx(-0.4, rel=1e-9) and len(window) >= 2
+    low, high, used = bootstrap(points, window, n=500)
+    assert low == pytest.approx(QSTAR, rel=1e-9) and high == pytest.approx(QSTAR, rel=1e-9)
+
+
+def test_bracketing_steps():
+    evaluate, calls = speed_axis(log_law)
+    search(evaluate, 30.0, factor=2.0, refine=0)
+    # 30 (Q = 90, f > 0.5), 60 (Q = 360), 120 (Q = 1440, f < 0.5): bracket after three
+    assert calls == [30.0, 60.0, 120.0]
+    evaluate, calls = speed_axis(log_law)
+    search(evaluate, 30.0, factor=2.0, refine=1)
+    # the line through f(360) and f(1440) in ln x crosses 0.5 at Q = 1000 exactly
+    assert 0.1 * calls[3] ** 2 == pytest.approx(QSTAR, rel=1e-9)
+
+
+def test_noisy_universal_law_interval_covers_the_threshold():
+    evaluate, _ = speed_axis(sl_law, noise=0.03, members=8, seed=4)
+    points, bracketed = search(evaluate, 50.0, factor=1.5, refine=3)
+    qstar, a, b, window = estimate(points)
+    low, high, used = bootstrap(points, window, n=2000, seed=1)
+    assert bracketed and used > 1900
+    assert low < QSTAR < high and low < qstar < high
+    assert abs(qstar / QSTAR - 1) < 0.05 and high / low < 1.2
+
+
+def test_no_crossing_is_reported():
+    evaluate, calls = speed_axis(lambda q: np.full_like(q, 0.9) if np.ndim(q) else 0.9 + 0 * q)
+    points, bracketed = search(evaluate, 30.0, factor=2.0, refine=2, max_points=5)
+    assert not bracketed and len(points) == 5
+    assert math.isnan(estimate(points)[0])
+    assert bootstrap(points, None)[2] == 0
+
+
+def test_estimate_by_hand():
+    # two points in ln Q: f = 0.7 at Q = e^6, 0.3 at Q = e^7: crossing at e^6.5
+    pts = [QPoint(1.0, math.exp(6.0), np.array([0.6, 0.8])),
+           QPoint(2.0, math.exp(7.0), np.array([0.3, 0.3]))]
+    qstar, a, b, window = estimate(pts)
+    assert window == [0, 1] and b == pytest.approx(-0.4) and qstar == pytest.approx(math.exp(6.5))
+
+
+def test_universal_law():
+    assert list(universal_law([0.0, 1.0, 2.0, 3.0])) == [1.0, 0.5, 0.0, 0.0]
