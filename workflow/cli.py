@@ -1,4 +1,4 @@
-"""Command line: ``python -m workflow generate|run|resume``.
+"""Command line: ``python -m workflow generate|run|resume|sweep|ensemble|qstar``.
 
 Every error ends in one line on stderr and an exit status of
 :class:`~workflow.errors.ExitStatus` (``--debug`` shows the traceback).
@@ -67,6 +67,43 @@ def _seconds(text):
     return value
 
 
+def _set_option(p):
+    p.add_argument("--set", action="append", default=[], dest="overrides",
+                   metavar="KEY=VALUE",
+                   help="override a scene key, e.g. impact.speed=5000 or "
+                        "bodies.target.elements=[10,10,10] (repeatable; validated as "
+                        "the scene file)")
+
+
+def _limit_options(p):
+    p.add_argument("--max-elements", type=_positive_int,
+                   default=DEFAULT_LIMITS.max_elements,
+                   help=f"refuse larger scenes (default {DEFAULT_LIMITS.max_elements:,})")
+    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_LIMITS.max_steps,
+                   help=f"refuse longer runs (default {DEFAULT_LIMITS.max_steps:,})")
+
+
+def _study_options(p):
+    """Options of sweep, ensemble and qstar."""
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show the Python traceback of an error")
+    p.add_argument("--out", required=True, help="output directory (members under DIR/members)")
+    p.add_argument("--force", action="store_true",
+                   help="remove the members and tables of an earlier sweep in --out first")
+    p.add_argument("--ranks-per-member", type=_ranks, default=1, metavar="R",
+                   help="MPI ranks of each member (default 1)")
+    p.add_argument("--jobs", type=_ranks, default=None, metavar="N",
+                   help="without mpirun: members run at once (default: cores / R)")
+    p.add_argument("--engine", choices=("mpirun", "library"), default="mpirun",
+                   help="under mpirun: run each member as its own mpirun job (default) or "
+                        "through the LAMMPS Python module on the group's communicator")
+    p.add_argument("--mode", choices=("auto", "local", "mpi"), default="auto",
+                   help="auto (default): mpi4py groups when started by mpirun, else a "
+                        "local pool of mpirun jobs")
+    _set_option(p)
+    _limit_options(p)
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog="python -m workflow",
@@ -90,11 +127,8 @@ def _parser():
             p.add_argument("--out", required=True, help="run directory")
             p.add_argument("--force", action="store_true",
                            help="remove every output of an earlier run in --out first")
-            p.add_argument("--max-elements", type=_positive_int,
-                           default=DEFAULT_LIMITS.max_elements,
-                           help=f"refuse larger scenes (default {DEFAULT_LIMITS.max_elements:,})")
-            p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_LIMITS.max_steps,
-                           help=f"refuse longer runs (default {DEFAULT_LIMITS.max_steps:,})")
+            _limit_options(p)
+            _set_option(p)
         if name in ("run", "resume"):
             p.add_argument("--np", type=_ranks, default=1, help="MPI ranks (default 1)")
             p.add_argument("--progress", type=_seconds, default=10.0,
@@ -103,6 +137,39 @@ def _parser():
                            help="do not call analysis.run_analysis afterwards")
             p.add_argument("--pictures", action="store_true",
                            help="also render snapshots and the movie of the impact")
+    text = "run a sweep file: a base scene at parameter points, members per point"
+    p = sub.add_parser("sweep", help=text, description=text)
+    p.add_argument("sweep", help="sweep file (TOML), see inputs/README.md")
+    p.add_argument("--scene", help="base scene file (instead of the sweep file's [scene])")
+    _study_options(p)
+    text = "run an ensemble: members of one scene that differ by a seeded perturbation"
+    p = sub.add_parser("ensemble", help=text, description=text)
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("--members", type=_int_in(1, 10_000), required=True, metavar="N",
+                   help="members of the ensemble")
+    p.add_argument("--perturbation", type=_seconds, default=None, metavar="X",
+                   help="numerics.perturbation (l0) of the members when the scene has "
+                        "none (default 1e-6)")
+    p.add_argument("--compare", metavar="RUN_DIR", default=None,
+                   help="a finished single run of the same scene: its values beside the "
+                        "ensemble's (DIR/comparison.csv, DIR/sheet_ensemble.png)")
+    _study_options(p)
+    text = "find Q*, the specific energy at which the largest fragment holds half the target"
+    p = sub.add_parser("qstar", help=text, description=text)
+    p.add_argument("scene", help="scene file (TOML) of the impact; its speed starts the search")
+    p.add_argument("--axis", default="impact.speed", metavar="KEY",
+                   help="scene key varied (default impact.speed; a positive number)")
+    p.add_argument("--members", type=_int_in(1, 10_000), default=4, metavar="N",
+                   help="members of the ensemble at each energy (default 4)")
+    p.add_argument("--factor", type=_seconds, default=1.5, metavar="F",
+                   help="bracketing step: the axis value times or over F (default 1.5)")
+    p.add_argument("--refine", type=_int_in(0, 50), default=3, metavar="K",
+                   help="refinement points after bracketing (default 3)")
+    p.add_argument("--max-points", type=_int_in(2, 200), default=16, metavar="N",
+                   help="at most this many energies (default 16)")
+    p.add_argument("--bootstrap", type=_int_in(100, 100_000), default=2000, metavar="B",
+                   help="bootstrap resamples of the interval (default 2000)")
+    _study_options(p)
     return parser
 
 
@@ -117,6 +184,69 @@ def _finish(args, run_dir, status, state):
     return _analyse(run_dir, pictures=args.pictures)
 
 
+def _scene_arg(args, limits):
+    """The scene file's path, or its validated Scene with the --set overrides."""
+    if not getattr(args, "overrides", None):
+        return args.scene
+    from .overrides import parse_overrides, scene_data, scene_with_overrides
+    overrides = parse_overrides(args.overrides)
+    data, text, _ = scene_data(args.scene, limits)
+    return scene_with_overrides(data, overrides, source=text, limits=limits)
+
+
+def _base_scene(path, args, limits):
+    """``(dict, source text)`` of a base scene file with the --set overrides."""
+    from .overrides import apply_overrides, parse_overrides, scene_data, scene_with_overrides
+    data, text, _ = scene_data(path, limits)
+    overrides = parse_overrides(args.overrides)
+    if overrides:
+        scene = scene_with_overrides(data, overrides, source=text, limits=limits)
+        return apply_overrides(data, overrides), scene.source
+    return data, text
+
+
+def _study(args):
+    """sweep, ensemble, qstar."""
+    from . import sweep as sw
+    from .sweep.schedule import make_scheduler
+    limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
+    if args.command == "sweep":
+        from .overrides import apply_overrides, parse_overrides
+        data, _ = sw.read_toml(args.sweep, "sweep file", limits)
+        base = source = None
+        if args.scene:
+            base, source = _base_scene(args.scene, args, limits)
+        elif args.overrides:
+            scene = data.get("scene")
+            if isinstance(scene, dict):
+                data = dict(data, scene=apply_overrides(scene, parse_overrides(args.overrides)))
+        spec = sw.parse_sweep(data, base=base, base_source=source, limits=limits)
+        kind = "sweep"
+    else:
+        base, source = _base_scene(args.scene, args, limits)
+        if args.command == "ensemble":
+            if args.perturbation is not None and not 0 < args.perturbation <= 0.01:
+                raise SceneError(f"--perturbation {args.perturbation}: must be in (0, 0.01]")
+            spec = sw.ensemble_spec(base, source, args.members,
+                                    args.perturbation or sw.spec.DEFAULT_PERTURBATION,
+                                    limits=limits)
+        kind = args.command
+    if args.command != "qstar":
+        from .runner import find_driver, find_mpirun
+        find_driver()
+        find_mpirun()
+    sched = make_scheduler(args.mode, args.ranks_per_member, args.jobs, args.engine)
+    if args.command == "qstar":
+        from .qstar import run_qstar
+        return run_qstar(args, base, source, limits, sched)
+    study = sw.Study(args.out, spec, kind, limits)
+    status = sw.execute(study, sched, force=args.force)
+    if status is not None and args.command == "ensemble" and args.compare:
+        from .sweep.paper import compare_with_single
+        compare_with_single(study, args.compare)
+    return ExitStatus.OK
+
+
 def _generate_and_run(args):
     from .rundir import generate
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
@@ -124,7 +254,7 @@ def _generate_and_run(args):
         from .runner import find_driver, find_mpirun
         driver = find_driver()
         find_mpirun()
-    gen = generate(args.scene, args.out, force=args.force, limits=limits,
+    gen = generate(_scene_arg(args, limits), args.out, force=args.force, limits=limits,
                    keep_lock=args.command == "run")
     num = gen.numerics
     for w in num.warnings:
@@ -170,26 +300,40 @@ def _terminated(signum, frame):
     raise KeyboardInterrupt    # SIGTERM outside a run: as Ctrl-C, one line, no traceback
 
 
+def _quiet_rank():
+    """True on a rank other than 0 of an MPI job (its errors are rank 0's)."""
+    import os
+    for var in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"):
+        if var in os.environ:
+            return os.environ[var] != "0"
+    return False
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     debug = getattr(args, "debug", False)
+    quiet = _quiet_rank()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)
     try:
         if args.command == "resume":
             return int(_resume(args))
+        if args.command in ("sweep", "ensemble", "qstar"):
+            return int(_study(args))
         return int(_generate_and_run(args))
     except KeyboardInterrupt:
         if debug:
             raise
-        print("interrupted", file=sys.stderr)
+        if not quiet:
+            print("interrupted", file=sys.stderr)
         return int(ExitStatus.INTERRUPTED)
     except Exception as exc:
         if debug:
             raise
         status, text = _classify(exc)
         text = " ".join(text.split("\n"))     # one line, whatever the message holds
-        print(f"error: {text}", file=sys.stderr)
+        if not quiet:
+            print(f"error: {text}", file=sys.stderr)
         return int(status)
 
 

@@ -1,0 +1,258 @@
+"""Sweeps and ensembles: the sweep file and its members, the member table
+and its aggregate against hand-computed numbers, and real sweeps of tiny
+scenes: under mpirun -np 2 through mpi4py, killed (SIGKILL to the process
+group) and resumed, with a failing and a stopped member."""
+import json
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from workflow.errors import SceneError
+from workflow.sweep import ensemble_spec, parse_sweep
+from workflow.sweep.spec import DEFAULT_PERTURBATION
+from workflow.sweep.table import aggregate, member_row, member_table, speed_mass_fit
+
+from scenes import load
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = REPO / "inputs" / "small_test.toml"
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+           OMP_NUM_THREADS="1")
+
+
+def _sweep(**top):
+    return dict(top, scene=load(SMALL))
+
+
+# ---------------------------------------------------------------- the sweep file
+def test_grid_zip_points_and_member_names():
+    grid = parse_sweep(_sweep(members=2, axes={"impact": {"speed": [2000.0, 3000.0]},
+                                               "numerics.seed": [5, 9]}))
+    assert grid.keys == ("impact.speed", "numerics.seed")
+    assert [p.name for p in grid.points] == ["p000", "p001", "p002", "p003"]
+    assert [dict(p.params) for p in grid.points][1] == {"impact.speed": 2000.0, "numerics.seed": 9}
+    names = [m.name for m in grid.members()]
+    assert names[:3] == ["p000_m000", "p000_m001", "p001_m000"] and len(names) == 8
+    # member j: seed of the point + j, the sweep's perturbation (the scene has none)
+    m = grid.members()
+    assert [x.seed for x in m[2:4]] == [9, 10] and m[0].perturbation == DEFAULT_PERTURBATION
+    assert dict(m[3].overrides)[("numerics", "seed")] == 10
+
+    z = parse_sweep(_sweep(mode="zip", axes={"impact.speed": [1e3, 2e3, 3e3],
+                                              "impact.azimuth_deg": [0.0, 10.0, 20.0]}))
+    assert [dict(p.params)["impact.azimuth_deg"] for p in z.points] == [0.0, 10.0, 20.0]
+    # a point of one member is the scene itself: no seed change, no perturbation
+    assert z.members()[1].seed == 7 and z.members()[1].perturbation == 0.0
+    assert dict(z.members()[1].overrides) == {("impact", "speed"): 2e3,
+                                              ("impact", "azimuth_deg"): 10.0}
+
+    pts = parse_sweep(_sweep(points=[{"name": "slow", "impact.speed": 1e3, "members": 3},
+                                     {"impact": {"speed": 2e3}}]))
+    assert [m.name for m in pts.members()] == ["slow_m000", "slow_m001", "slow_m002", "p001_m000"]
+    assert pts.keys == ("impact.speed", "members")
+    counts = parse_sweep(_sweep(axes={"members": [1, 2], "impact.speed": [1e3]}))
+    assert [p.members for p in counts.points] == [1, 2] and len(counts.members()) == 3
+    ens = ensemble_spec(load(SMALL), SMALL.read_text(), 3)
+    assert [m.name for m in ens.members()] == ["ensemble_m000", "ensemble_m001", "ensemble_m002"]
+
+
+@pytest.mark.parametrize("data, words", [
+    (_sweep(axes={"impact.speed": [1e3, -1.0]}), "sweep point p001 (impact.speed = -1.0): impact.speed = -1.0: must be in (0, 1e+06]"),
+    (_sweep(axes={"impact.sped": [1e3]}), "impact: unknown key(s) sped"),
+    (_sweep(mode="zip", axes={"impact.speed": [1e3, 2e3], "numerics.seed": [1]}), "equal length"),
+    (_sweep(mode="spiral", axes={"impact.speed": [1e3]}), "mode = 'spiral'"),
+    (_sweep(axes={"impact.speed": []}), "non-empty list"),
+    (_sweep(axes={"impact.speed": [1e3]}, points=[{}]), "not both"),
+    (_sweep(members=0), "members = 0: must be an integer in [1, 10000]"),
+    (_sweep(points=[{"name": "../x", "impact.speed": 1.0}]), "points[0].name = '../x'"),
+    (_sweep(points=[{"name": "a"}, {"name": "a"}]), "given twice"),
+    (_sweep(axes={"../etc": [1]}), "not a dotted scene key"),
+    (_sweep(colour="red"), "unknown key(s) 'colour'"),
+    (_sweep(perturbation=0.5), "perturbation = 0.5: must be in (0, 0.01]"),
+    ({"axes": {"impact.speed": [1.0]}}, "no base scene"),
+    (_sweep(members=2, axes={"numerics.seed": [2147483647]}), "sweep member p000_m001"),
+])
+def test_sweep_file_errors(data, words):
+    with pytest.raises(SceneError) as err:
+        parse_sweep(data)
+    assert words in str(err.value), str(err.value)
+    assert "\n" not in str(err.value)
+
+
+# ---------------------------------------------------------------- tables
+def test_aggregate_against_hand_computed():
+    spec = parse_sweep(_sweep(members=3, axes={"impact.speed": [2000.0, 3000.0]}))
+    m = spec.members()
+    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0},
+               "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}}
+    rows = {}
+    for member, lf, nf, status in [(m[0], 0.2, 10, "done"), (m[1], 0.4, 20, "done"),
+                                   (m[2], 0.9, 60, "done"), (m[3], 0.5, 7, "done"),
+                                   (m[4], 0.1, 1, "failed")]:
+        summary = {"largest_fraction": lf, "n_fragments": nf, "validation": {"ok": True}}
+        rows[member.name] = member_row(member, spec.keys, status, derived=derived,
+                                       summary=summary, wall_s=1.0)
+    table = member_table(spec, rows)
+    assert list(table["status"]) == ["done"] * 4 + ["failed", "pending"]
+    # Q = 0.5 m_p v^2 / M_t = 0.5 * 1 * 4e6 / 4; Q_R = 0.5 mu v^2 / M_tot, mu = 4/5
+    assert table["Q_J_kg"][0] == 5e5 and table["Q_R_J_kg"][0] == pytest.approx(0.5 * 0.8 * 4e6 / 5)
+    assert table["largest_over_target"][0] == pytest.approx(0.2 * 5 / 4)
+    pts = aggregate(spec, table)
+    a, b = pts.iloc[0], pts.iloc[1]
+    assert a["largest_fraction.mean"] == pytest.approx(0.5)
+    # std = sqrt((0.09 + 0.01 + 0.16) / 2) = sqrt(0.13); se = std / sqrt(3)
+    assert a["largest_fraction.std"] == pytest.approx(math.sqrt(0.13))
+    assert a["largest_fraction.se"] == pytest.approx(math.sqrt(0.13 / 3))
+    assert (a["n_fragments.mean"], a["n_fragments.min"], a["n_fragments.max"]) == (30, 10, 60)
+    assert a["n_fragments.se"] == pytest.approx(math.sqrt(700 / 3))    # var = (400+100+900)/2
+    assert a["complete"] and (a["n_done"], a["n_failed"], a["n_pending"]) == (3, 0, 0)
+    # the failed and the pending member are not in the statistics
+    assert b["largest_fraction.mean"] == 0.5 and math.isnan(b["largest_fraction.se"])
+    assert (b["n_done"], b["n_failed"], b["n_pending"], b["complete"]) == (1, 1, 1, False)
+    assert b["validation.ok.mean"] == 1.0
+
+
+def test_speed_mass_fit_exact():
+    m = np.array([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 1000.0])
+    v = 100.0 * m ** -0.5
+    k, err, n = speed_mass_fit(m, v)       # the 1000 kg remnant is out of the range
+    assert n == 6 and k == pytest.approx(0.5, abs=1e-12) and err == pytest.approx(0, abs=1e-9)
+    assert math.isnan(speed_mass_fit(m[:2], v[:2])[0])
+
+
+# ---------------------------------------------------------------- real sweeps
+def _driver_or_skip():
+    from workflow.errors import EnvironmentProblem
+    from workflow.runner import find_driver
+    try:
+        find_driver()
+    except EnvironmentProblem as exc:
+        pytest.skip(str(exc))
+
+
+def _write_sweep(path, body):
+    text = SMALL.read_text()
+    scene = []
+    for line in text.splitlines():
+        if line.startswith("["):
+            line = "[scene." + line[1:]
+        scene.append(line)
+    path.write_text(body + "\n[scene]\n" + "\n".join(scene) + "\n")
+    return path
+
+
+def _cli(*args, mpirun=None, **kw):
+    cmd = [sys.executable, "-m", "workflow", *map(str, args)]
+    if mpirun:
+        cmd = ["mpirun", "-np", str(mpirun), "--oversubscribe"] + cmd
+    return subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, env=ENV,
+                          timeout=kw.get("timeout", 240))
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+@pytest.mark.parametrize("engine", ["library", "mpirun"])
+def test_sweep_under_mpirun(tmp_path, engine):
+    """mpirun -np 2 python -m workflow sweep: two groups of one rank."""
+    _driver_or_skip()
+    sweep = _write_sweep(tmp_path / "s.toml", 'title = "mpi"\n[axes]\n"impact.speed" = [2500.0, 3162.0]')
+    out = tmp_path / "out"
+    res = _cli("sweep", sweep, "--out", out, "--engine", engine, mpirun=2)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    status = json.loads((out / "status.json").read_text())
+    assert status["mode"] == "mpi" and status["slots"] == 2 and status["final"]
+    table = pd.read_csv(out / "members.csv")
+    assert list(table["status"]) == ["done", "done"] and list(table["engine"]) == [engine] * 2
+    parquet = pd.read_parquet(out / "members.parquet")
+    assert list(parquet.columns) == list(table.columns)
+    assert list(parquet["n_fragments"]) == list(table["n_fragments"])
+    for name in table["name"]:
+        info = json.loads((out / "members" / name / "run.json").read_text())
+        assert info["state"] == "complete" and info["np"] == 1
+        assert info["command"][0] == ("lammps.lammps(comm)" if engine == "library"
+                                      else "/usr/bin/mpirun")
+    # a member is the scene itself: the same catalog as `workflow run` of it
+    # (the speed of the second point is the scene's own)
+    single = tmp_path / "single"
+    res = _cli("run", SMALL, "--out", single, "--no-analysis")
+    assert res.returncode == 0, res.stderr
+    a = (single / "dump.atoms").read_text()
+    assert (out / "members" / "p001_m000" / "dump.atoms").read_text() == a
+    pts = pd.read_csv(out / "points.csv")
+    assert list(pts["impact.speed"]) == [2500.0, 3162.0] and pts["complete"].all()
+    assert (out / "fig_sweep_impact_speed.png").stat().st_size > 0
+
+
+def _snapshot(d):
+    return {p.relative_to(d): (p.stat().st_mtime_ns, p.stat().st_ino, p.read_bytes())
+            for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"}
+
+
+@pytest.mark.lammps
+def test_killed_and_resumed(tmp_path):
+    """SIGKILL to the whole process group midway; the same command again
+    reruns no finished member and finishes the table."""
+    _driver_or_skip()
+    sweep = _write_sweep(tmp_path / "s.toml", 'members = 2\n[axes]\n"impact.speed" = [2500.0, 3162.0]')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "workflow", "sweep", str(sweep), "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    try:
+        while not list(out.glob("members/*/member.json")):
+            assert proc.poll() is None and time.monotonic() < deadline, "no member finished"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finished = {p.parent.name for p in out.glob("members/*/member.json")}
+    assert 1 <= len(finished) < 4
+    before = {n: _snapshot(out / "members" / n) for n in finished}
+    res = _cli("sweep", sweep, "--out", out)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert f"4 members, {len(finished)} finished before" in res.stdout
+    for n in finished:     # not rerun: every file as it was
+        assert _snapshot(out / "members" / n) == before[n]
+    table = pd.read_csv(out / "members.csv")
+    assert list(table["name"]) == ["p000_m000", "p000_m001", "p001_m000", "p001_m001"]
+    assert (table["status"] == "done").all() and table["n_fragments"].notna().all()
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "complete" and status["final"] and status["members_run"] == 4 - len(finished)
+    # a third start has nothing left to do
+    res = _cli("sweep", sweep, "--out", out)
+    assert res.returncode == 0 and "4 finished before" in res.stdout
+    # another sweep into the same directory is refused
+    other = _write_sweep(tmp_path / "o.toml", '[axes]\n"impact.speed" = [1000.0]')
+    res = _cli("sweep", other, "--out", out)
+    assert res.returncode == 2 and "holds another sweep" in res.stderr
+
+
+@pytest.mark.lammps
+def test_failing_and_stopped_members_recorded(tmp_path):
+    _driver_or_skip()
+    sweep = _write_sweep(tmp_path / "s.toml", "\n".join([
+        '[[points]]', 'name = "bad_step"', '"numerics.dt" = 1e-6',
+        '[[points]]', 'name = "halted"', '"numerics.halt_move_fraction" = 1e-4',
+        '[[points]]', 'name = "fine"']))
+    out = tmp_path / "out"
+    res = _cli("sweep", sweep, "--out", out)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    table = pd.read_csv(out / "members.csv").set_index("name")
+    assert table.loc["bad_step_m000", "status"] == "failed"
+    assert "numerics.dt" in table.loc["bad_step_m000", "error"]
+    assert table.loc["halted_m000", "status"] == "stopped"
+    assert table.loc["halted_m000", "limit"] == "move"
+    assert table.loc["fine_m000", "status"] == "done" and table.loc["fine_m000", "n_fragments"] > 1
+    pts = pd.read_csv(out / "points.csv").set_index("point")
+    assert pts.loc["bad_step", "n_failed"] == 1 and pts.loc["halted", "n_stopped"] == 1
+    assert pts.loc["fine", "n_done"] == 1 and pts["complete"].all()
+    assert "1 done, 1 failed, 1 stopped" in res.stdout

@@ -1,0 +1,89 @@
+"""Sweeps, ensembles and their tables (``python -m workflow sweep|ensemble``).
+
+* :mod:`.spec`: the sweep file and its members;
+* :mod:`.member`: one member's run directory, engines;
+* :mod:`.schedule`: local pool of mpirun jobs, or mpi4py groups of ranks;
+* :mod:`.study`: the output directory, resuming, status;
+* :mod:`.table`: member table and per-point aggregate (the columns);
+* :mod:`.figures`: figures against the swept axes and Q.
+"""
+import sys
+import time
+
+from .spec import Member, Point, SweepSpec, ensemble_spec, parse_sweep, read_toml  # noqa: F401
+from .study import Study  # noqa: F401
+
+__all__ = ["execute", "Study", "SweepSpec", "Member", "Point", "parse_sweep", "ensemble_spec",
+           "read_toml"]
+
+#: Seconds between rewrites of the tables while members finish.
+WRITE_EVERY_S = 5.0
+
+
+def _row_line(row, done, total):
+    text = f"{done}/{total} {row['name']}: {row['status']}"
+    if row.get("member_wall_s") is not None:
+        text += f" in {row['member_wall_s']:.1f} s"
+    if row["status"] == "done":
+        text += (f", largest {row.get('largest_fraction', float('nan')):.3f}, "
+                 f"{row.get('n_fragments')} fragments")
+    elif row.get("error"):
+        text += f": {' '.join(str(row['error']).split())[:200]}"
+    if row.get("limit"):
+        text += f" (limit {row['limit']})"
+    return text
+
+
+def run_members(study, scheduler, members):
+    """Run the unfinished of ``members`` on ``scheduler``; tables rewritten
+    as they finish (at most every WRITE_EVERY_S)."""
+    last = [0.0]
+    total = len(study.spec.members())
+
+    def on_row(row):
+        study.add_row(row)
+        c = study.counts()
+        scheduler.say(_row_line(row, c["members"] - c["pending"], total))
+        if time.monotonic() - last[0] > WRITE_EVERY_S:
+            study.write("running")
+            last[0] = time.monotonic()
+    scheduler.map(study, members, on_row)
+
+
+def execute(study, scheduler, force=False, job=None, stream=sys.stdout):
+    """Run a study: on the coordinator open the directory, run ``job(study,
+    scheduler)`` (default: every member of the spec), write the tables,
+    status and figures; on every other rank serve members until told to
+    stop. Returns the status dict (None on other ranks)."""
+    if not scheduler.is_coordinator:
+        scheduler.serve(study)
+        return None
+    try:
+        study.open(force)
+        study.mode, study.slots = scheduler.mode, scheduler.slots
+        c = study.counts()
+        scheduler.say(f"{study.kind} {study.out}: {c['members']} members, "
+                      f"{c['members'] - c['pending']} finished before; {scheduler.slots} "
+                      f"slots ({scheduler.mode}, {scheduler.ranks} rank(s) per member, "
+                      f"engine {scheduler.engine_name})")
+        study.write("running")
+        try:
+            if job is None:
+                run_members(study, scheduler, study.spec.members())
+            else:
+                job(study, scheduler)
+        except BaseException:
+            try:
+                study.write("incomplete", figures=True)
+            except Exception:
+                pass
+            raise
+        _, _, status = study.write("complete", figures=True)
+        scheduler.say(f"{study.kind} done: {status['done']} done, {status['failed']} failed, "
+                      f"{status['stopped']} stopped; tables in {study.out}")
+        return status
+    finally:
+        try:
+            scheduler.close()
+        finally:
+            study.close()

@@ -1,0 +1,287 @@
+"""One member of a sweep: its run directory, from the scene to the marker.
+
+:func:`run_member` takes the member's directory lock (waiting for any rank
+of a killed run that is still ending), removes whatever an unfinished
+earlier attempt left, generates the run directory, runs LAMMPS with an
+*engine*, analyses the run and writes the marker ``member.json`` (the
+member's row of the table) last, atomically: a member is finished exactly
+when its marker exists. A member that cannot be planned, fails or is
+stopped by a stability check gets a marker too (status ``failed`` or
+``stopped``), so it is recorded once and not run again; one interrupted by
+a stop request gets none and is run again when the sweep is started again.
+
+Engines:
+
+:class:`ProcessEngine` (``mpirun``)
+    :func:`workflow.runner.run_lammps`, exactly as ``python -m workflow
+    run``: ``mpirun -np R build/lmp``, run.json, checkpoints, signals.
+:class:`LibraryEngine` (``library``)
+    The deck through the LAMMPS Python module, on the communicator of the
+    member's group of MPI ranks (:func:`open_lammps`), the styles
+    registered by :func:`workflow.lammps_styles.load_styles`. Debian's
+    LAMMPS (29 Sep 2021) is built without C++ exceptions and its ``quit``
+    command ends the process (so does every release's): a member that the
+    deck stops (``quit 3``), that is interrupted (``quit 9``) or that meets
+    a LAMMPS error ends the whole MPI job. The sweep then resumes like any
+    killed one, but see README ("Sweeps over MPI").
+"""
+import ctypes
+from dataclasses import dataclass
+import io
+import json
+import os
+from pathlib import Path
+import shutil
+import socket
+import time
+
+from ..atomic import atomic_write_json
+from ..errors import EnvironmentProblem, SceneError
+from ..runstate import (FINAL_STATES, LOCK, OUTCOME_FILE, RunLock, read_state,
+                        write_state)
+from .table import MARKER, member_row
+
+__all__ = ["ProcessEngine", "LibraryEngine", "MemberInterrupted", "run_member",
+           "read_marker", "open_lammps", "run_library", "MemberContext"]
+
+
+@dataclass(frozen=True)
+class MemberContext:
+    """What running a member needs of its sweep (picklable, for worker
+    processes): the members' directory, the base scene, the table's keys."""
+    members_dir: Path
+    base: dict
+    base_source: str
+    keys: tuple
+    limits: object
+
+    def member_scene(self, member):
+        from ..overrides import scene_with_overrides
+        return scene_with_overrides(self.base, member.overrides, source=self.base_source,
+                                    limits=self.limits, where=f"sweep member {member.name}")
+
+
+class MemberInterrupted(Exception):
+    """The member was stopped by a stop request (no marker written)."""
+
+
+def read_marker(run_dir):
+    """The row in ``run_dir/member.json``, or None if the member is not
+    finished (no marker, or one that does not read)."""
+    try:
+        with open(Path(run_dir) / MARKER, encoding="utf-8") as fh:
+            row = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return row if isinstance(row, dict) and row.get("status") else None
+
+
+# ---------------------------------------------------------------- engines
+class ProcessEngine:
+    """Runs a member as ``mpirun -np ranks build/lmp`` (the ``run``
+    command's path). ``cores``: the CPUs its processes may use (the calling
+    thread's affinity while it starts them; mpirun is told not to bind)."""
+    name = "mpirun"
+
+    def __init__(self, ranks, cores=None):
+        self.ranks, self.cores = ranks, (sorted(cores) if cores else None)
+
+    def run(self, run_dir, plan, lock):
+        from ..runner import find_driver, run_lammps
+        previous = None
+        if self.cores:
+            previous = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, self.cores)    # this thread: inherited by mpirun
+        try:
+            run_lammps(run_dir, self.ranks, plan.numerics.nsteps, plan.numerics.dt,
+                       seed=plan.scene.numerics.seed, progress_every=1e9,
+                       stream=io.StringIO(), driver=find_driver(), lock=lock)
+        finally:
+            if previous is not None:
+                os.sched_setaffinity(0, previous)
+
+
+_LIB = None
+
+
+def _liblammps():
+    global _LIB
+    if _LIB is None:
+        for name in ("liblammps.so", "liblammps.so.0"):
+            try:
+                _LIB = ctypes.CDLL(name, mode=ctypes.RTLD_GLOBAL)
+                break
+            except OSError:
+                continue
+        else:
+            raise EnvironmentProblem("liblammps.so not found: install liblammps-dev "
+                                     "(make deps)")
+    return _LIB
+
+
+def open_lammps(comm, args):
+    """A ``lammps.lammps`` instance on the mpi4py communicator ``comm``.
+
+    Debian's module (LAMMPS 29 Sep 2021) accepts a communicator only from
+    mpi4py 2 or 3 (``lammps(comm=...)`` raises "Python mpi4py version is
+    not 2 or 3" with mpi4py 4); its C library takes any. So the instance is
+    opened with ``lammps_open(argc, argv, comm, NULL)`` here and handed to
+    the module as a pointer, which then owns it (``close()`` ends it). The
+    mpi4py wheel uses the same Open MPI as Debian's LAMMPS (checked: the
+    size of ``MPI_Comm`` must match)."""
+    from mpi4py import MPI
+    import lammps
+    lib = _liblammps()
+    if MPI._sizeof(MPI.Comm) != lib.lammps_config_has_mpi_support():
+        raise EnvironmentProblem("mpi4py and LAMMPS use different MPI libraries "
+                                 f"(MPI_Comm of {MPI._sizeof(MPI.Comm)} and "
+                                 f"{lib.lammps_config_has_mpi_support()} bytes)")
+    argv = [b"lammps"] + [str(a).encode() for a in args]
+    carr = (ctypes.c_char_p * len(argv))(*argv)
+    lib.lammps_open.restype = ctypes.c_void_p
+    lib.lammps_open.argtypes = [ctypes.c_int, ctypes.c_char_p * len(argv), ctypes.c_void_p,
+                                ctypes.c_void_p]
+    handle = lib.lammps_open(len(argv), carr, ctypes.c_void_p(MPI._handleof(comm)), None)
+    if not handle:
+        raise EnvironmentProblem("lammps_open failed")
+    capsule_new = ctypes.pythonapi.PyCapsule_New
+    capsule_new.restype = ctypes.py_object
+    capsule_new.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_void_p]
+    lmp = lammps.lammps(ptr=capsule_new(handle, None, None))
+    lmp.opened = 1      # the module closes it
+    return lmp
+
+
+def run_library(run_dir, comm, plan=None):
+    """Run ``run_dir/impact.in`` through the LAMMPS Python module on
+    ``comm`` (every rank of the group calls it; rank 0 keeps run.json, as
+    :func:`workflow.runner.run_lammps` does)."""
+    from ..lammps_styles import load_styles
+    from ..runner import (checkpoints, git_commit, lammps_version, promote_checkpoints,
+                          read_thermo, run_end)
+    run_dir = Path(run_dir)
+    leader = comm.Get_rank() == 0
+    args = ["-log", run_dir / "log.lammps", "-screen", "none", "-nocite",
+            "-var", "run_dir", run_dir]
+    if leader:
+        started = time.strftime("%Y-%m-%dT%H:%M:%S")
+        command = ["lammps.lammps(comm)", "file", str(run_dir / "impact.in")] + [str(a) for a in args]
+        seg = dict(kind="run", command=command, np=comm.Get_size(), started=started)
+        info = dict(command=command, np=comm.Get_size(), seed=plan.scene.numerics.seed,
+                    nsteps_planned=plan.numerics.nsteps, dt=plan.numerics.dt,
+                    git_commit=git_commit(), host=socket.gethostname(), pid=os.getpid(),
+                    segments=[seg], started=started, engine="library")
+        write_state(run_dir, info, "running", detail=f"LAMMPS started {started} (library)")
+        (run_dir / OUTCOME_FILE).unlink(missing_ok=True)
+    comm.Barrier()
+    t0 = time.monotonic()
+    cwd = os.getcwd()
+    lmp = open_lammps(comm, args)
+    try:
+        load_styles(lmp)
+        lmp.file(str(run_dir / "impact.in"))    # the deck does 'shell cd DIR'
+    finally:
+        os.chdir(cwd)
+        lmp.close()
+    wall = time.monotonic() - t0
+    comm.Barrier()
+    if not leader:
+        return None
+    promote_checkpoints(run_dir, ended=True)
+    try:
+        steps = int(read_thermo(run_dir / "thermo.txt")["step"].iloc[-1])
+    except (ValueError, IndexError, OSError):
+        steps = 0
+    end, message, limit = run_end(run_dir)
+    seg.update(wall_time_s=wall, exit_status=0, end=end)
+    info.update(wall_time_s=wall, steps=steps, end=end, end_message=message, exit_status=0,
+                lammps_version=lammps_version(run_dir / "log.lammps"),
+                checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
+    final = run_dir / "final.restart"
+    if end in ("duration", "settled") and final.is_file() and final.stat().st_size > 0:
+        write_state(run_dir, info, "complete" if end == "duration" else "settled",
+                    detail=message)
+    else:
+        error = message or f"the run ended ({end}) without a final restart"
+        write_state(run_dir, info, "failed", detail=error, error=error)
+    return info
+
+
+class LibraryEngine:
+    """Runs a member through the LAMMPS Python module on the group's
+    communicator. The leader calls :meth:`run`; ``tell_peers(run_dir)``
+    makes the other ranks of the group join the same run."""
+    name = "library"
+
+    def __init__(self, comm, tell_peers):
+        self.comm, self.tell_peers = comm, tell_peers
+        self.ranks = comm.Get_size()
+
+    def run(self, run_dir, plan, lock):
+        self.tell_peers(str(run_dir))
+        run_library(run_dir, self.comm, plan)
+
+
+# ---------------------------------------------------------------- a member
+def _clear(run_dir):
+    """Remove everything in a member's directory but its lock."""
+    for p in Path(run_dir).iterdir():
+        if p.name == LOCK:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+def _catalog(run_dir):
+    import pandas as pd
+    return pd.read_csv(Path(run_dir) / "fragments.csv")
+
+
+def run_member(ctx, member, engine):
+    """Run ``member`` of the sweep of :class:`MemberContext` ``ctx`` with
+    ``engine``; its row (also written as the marker). Raises
+    MemberInterrupted for a stop request."""
+    from ..rundir import generate, plan as make_plan
+    t0 = time.monotonic()
+    out = ctx.members_dir / member.name
+    out.mkdir(parents=True, exist_ok=True)
+    fields = dict(engine=engine.name, ranks=engine.ranks)
+    with RunLock(out) as lock:
+        _clear(out)
+
+        def finish(status, **kw):
+            row = member_row(member, ctx.keys, status,
+                             wall_s=time.monotonic() - t0, **fields, **kw)
+            atomic_write_json(out / MARKER, row)      # last: the member is finished
+            return row
+        try:
+            p = make_plan(ctx.member_scene(member), ctx.limits)
+        except (SceneError, MemoryError) as exc:
+            return finish("failed", error=f"{type(exc).__name__}: {exc}"
+                          if not isinstance(exc, SceneError) else str(exc))
+        derived = p.derived
+        generate(p, out, lock=lock)
+        try:
+            engine.run(out, p, lock)
+        except EnvironmentProblem:
+            raise              # the machine, not the member: stop the sweep
+        info = read_state(out)
+        state = info.get("state")
+        if state in FINAL_STATES:
+            try:
+                from analysis import run_analysis
+                summary = run_analysis(out)
+                catalog = _catalog(out)
+            except Exception as exc:    # recorded: the run's files stay
+                return finish("failed", derived=derived,
+                              error=f"analysis failed: {type(exc).__name__}: {exc}")
+            return finish("done", derived=derived, summary=summary, catalog=catalog)
+        if state == "stopped":
+            return finish("stopped", derived=derived, limit=info.get("limit"),
+                          error=info.get("detail"))
+        if state == "killed":
+            raise MemberInterrupted(f"{member.name}: {info.get('detail')}")
+        return finish("failed", derived=derived,
+                      error=info.get("error") or info.get("detail") or f"run {state}")

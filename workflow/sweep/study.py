@@ -1,0 +1,200 @@
+"""The output directory of a sweep, an ensemble or a Q* search, and running
+its members.
+
+Layout of ``DIR``:
+
+``sweep.json``
+    What the directory holds: kind, title, parameter keys, the base scene
+    and every member's identity (name, point, overrides). Written when the
+    sweep starts; a later start with the same command finds it and goes on,
+    one with a different sweep is refused.
+``members/<name>/``
+    One complete run directory per member (:mod:`workflow.sweep.member`),
+    finished once its ``member.json`` exists.
+``members.csv``, ``members.parquet``, ``points.csv``
+    The tables (:mod:`workflow.sweep.table`), rewritten after every member.
+``status.json``
+    ``state`` (``running``, ``complete``: every member finished, or
+    ``incomplete``: the sweep ended early), the counts by status, the wall
+    time, the summed member times and the share of the slots kept busy.
+    A table or figure of an unfinished sweep is marked not final.
+``fig_*.png``
+    Figures (:mod:`workflow.sweep.figures`).
+"""
+import json
+from pathlib import Path
+import shutil
+import time
+
+from ..atomic import atomic_write_json
+from ..errors import SceneError
+from ..limits import DEFAULT_LIMITS
+from ..rundir import check_out
+from ..runstate import RunLock
+from .member import MemberContext, read_marker
+from .table import aggregate, member_table, write_tables
+
+__all__ = ["Study", "OUTPUTS"]
+
+#: Files of DIR that a sweep writes (``--force`` removes them and members/).
+OUTPUTS = ("sweep.json", "members.csv", "members.parquet", "points.csv", "status.json",
+           "qstar.json")
+FIGURE_GLOB = "fig_*.png"
+
+
+def _canonical(obj):
+    return json.dumps(obj, sort_keys=True, default=str)
+
+
+class Study:
+    """A sweep's directory ``out`` and its :class:`~workflow.sweep.spec.SweepSpec`.
+    Only the coordinating process (rank 0 under MPI) calls :meth:`open`,
+    :meth:`record` and :meth:`write`; every process can run members."""
+
+    def __init__(self, out, spec, kind="sweep", limits=DEFAULT_LIMITS):
+        self.out = check_out(out)
+        self.members_dir = self.out / "members"
+        self.spec, self.kind, self.limits = spec, kind, limits
+        self.rows = {}
+        self.ran = set()      # members run by this invocation (not read back)
+        self.lock = None
+        self.started = time.monotonic()
+        self.slots = 1
+        self.mode = None
+        self.extra_status = {}
+        self._old = {}        # sweep.json's members when the directory was opened
+
+    # ---- members
+    def context(self):
+        """What a worker needs to run this study's members."""
+        return MemberContext(self.members_dir, self.spec.base, self.spec.base_source,
+                             tuple(self.spec.keys), self.limits)
+
+    def finished(self, member):
+        row = read_marker(self.members_dir / member.name)
+        return row if row is not None and row.get("name") == member.name else None
+
+    # ---- the directory
+    def open(self, force=False):
+        """Create ``out``, take its lock, check or write sweep.json;
+        finished members are read back."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.lock = RunLock(self.out).acquire()
+        try:
+            if force:
+                if self.members_dir.exists():
+                    shutil.rmtree(self.members_dir)
+                for name in OUTPUTS:
+                    (self.out / name).unlink(missing_ok=True)
+                for p in self.out.glob(FIGURE_GLOB):
+                    p.unlink()
+            self.members_dir.mkdir(exist_ok=True)
+            self._check_record()
+            self.record(self.spec.members())
+        except BaseException:
+            self.close()
+            raise
+        self._read_finished(self.spec.members())
+        return self
+
+    def _read_finished(self, members):
+        for m in members:
+            row = self.finished(m)
+            if row is not None:
+                self.rows[m.name] = row
+
+    def extend(self, spec):
+        """Go on with ``spec``, which holds more members (a Q* search adds a
+        point at a time): each must match what sweep.json recorded for it."""
+        for m in spec.members():
+            old = self._old.get(m.name)
+            if old is not None and _canonical(old) != _canonical(m.record()):
+                raise SceneError(f"--out {self.out}: holds another Q* search (member "
+                                 f"{m.name} differs); give the same command to continue "
+                                 "it, another --out, or --force to start again")
+        new = [m for m in spec.members() if m.name not in {x.name for x in self.spec.members()}]
+        self.spec = spec
+        self.record(spec.members())
+        self._read_finished(new)
+
+    def close(self):
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
+
+    def _check_record(self):
+        path = self.out / "sweep.json"
+        if not path.exists():
+            if any(self.members_dir.iterdir()):
+                raise SceneError(f"--out {self.out}: holds members/ but no sweep.json; "
+                                 "use another directory or --force")
+            return
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise SceneError(f"{path}: unreadable ({exc}); use --force to start again") from None
+        why = None
+        if old.get("kind") != self.kind:
+            why = f"it holds a {old.get('kind')}, this is a {self.kind}"
+        elif _canonical(old.get("base_scene")) != _canonical(self.spec.base):
+            why = "the base scene differs"
+        else:
+            self._old = {rec.get("name"): rec for rec in old.get("members", [])}
+            mine = {m.name: m.record() for m in self.spec.members()}
+            for rec in old.get("members", []):
+                new = mine.get(rec.get("name"))
+                if new is not None and _canonical(new) != _canonical(rec):
+                    why = f"member {rec['name']} differs"
+                    break
+        if why:
+            raise SceneError(f"--out {self.out}: holds another sweep ({why}); give the same "
+                             "command to continue it, another --out, or --force to start again")
+
+    def record(self, members):
+        """sweep.json with ``members`` (a Q* search adds members as it goes;
+        those recorded before and not yet added again are kept)."""
+        names = {m.name for m in members}
+        kept = [rec for n, rec in self._old.items() if n not in names]
+        atomic_write_json(self.out / "sweep.json", json.loads(json.dumps(dict(
+            kind=self.kind, title=self.spec.title, keys=list(self.spec.keys),
+            points=[dict(name=p.name, params=[[k, v] for k, v in p.params], members=p.members)
+                    for p in self.spec.points],
+            base_scene=self.spec.base, members=[m.record() for m in members] + kept),
+            default=str)))
+
+    # ---- outputs
+    def add_row(self, row, ran=True):
+        self.rows[row["name"]] = row
+        if ran:
+            self.ran.add(row["name"])
+
+    def counts(self):
+        names = [m.name for m in self.spec.members()]
+        out = {s: 0 for s in ("done", "failed", "stopped")}
+        for n in names:
+            if n in self.rows:
+                out[self.rows[n]["status"]] = out.get(self.rows[n]["status"], 0) + 1
+        out["pending"] = len(names) - sum(out.values())
+        out["members"] = len(names)
+        return out
+
+    def write(self, state="running", figures=False):
+        """Tables and status.json (figures too when asked)."""
+        table = member_table(self.spec, self.rows)
+        points = aggregate(self.spec, table)
+        write_tables(self.out, self.spec, table, points)
+        c = self.counts()
+        wall = time.monotonic() - self.started
+        times = [self.rows[n].get("member_wall_s") or 0.0 for n in self.ran]
+        status = dict(state=state, final=c["pending"] == 0, kind=self.kind,
+                      title=self.spec.title, **c, mode=self.mode, slots=self.slots,
+                      wall_s=wall, members_wall_s=sum(times), members_run=len(times),
+                      busy_fraction=(sum(times) / (wall * self.slots)) if wall > 0 and times else None,
+                      **self.extra_status)
+        atomic_write_json(self.out / "status.json", status)
+        if figures:
+            from .figures import write_figures
+            write_figures(self.out, self.spec, table, points,
+                          note=None if c["pending"] == 0 else
+                          f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
+        return table, points, status
