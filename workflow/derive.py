@@ -118,6 +118,8 @@ def _from_table(spec, lattice="sc"):
             steps.append(f"    eq. (7) would give 1 + {lam:g} * {tf:g} = "
                          f"{breakup_ratio(lam, tf):.6g}")
     else:
+        if tf == 0 and lam is None:    # eq. (7) gives 1 whatever lambda (ice: Tf = 0 C)
+            lam = 0.0
         if lam is None or tf is None:
             raise SceneError(f"{path}: table entry {v['table']!r} lacks "
                              f"{'lambda' if lam is None else 'Tf'}; give it, "
