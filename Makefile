@@ -28,8 +28,12 @@ test-modern: build
 	@cmake --build $(BUILD)/modern -j 2 -- --no-print-directory
 	FRAGMENT_REQUIRE_MODERN=1 $(PY) -m pytest -q tests/test_styles_modern.py
 
+# the reference run, then an 8-member ensemble of it (seeded perturbation)
+# beside it: results/paper/ensemble/ (comparison.csv, sheet_ensemble.png)
 paper: build
 	$(PY) -m workflow run inputs/paper_test_case.toml --np $(NP) --out results/paper --force --pictures
+	$(PY) -m workflow ensemble inputs/paper_test_case.toml --members 8 --out results/paper/ensemble \
+		--force --compare results/paper
 
 bench: bench-styles bench-scaling bench-accuracy bench-sorting
 
