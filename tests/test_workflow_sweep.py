@@ -91,7 +91,9 @@ def test_sweep_file_errors(data, words):
 def test_aggregate_against_hand_computed():
     spec = parse_sweep(_sweep(members=3, axes={"impact.speed": [2000.0, 3000.0]}))
     m = spec.members()
-    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0},
+    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
+                          "projectile_ke_per_target_mass": 0.5 * 1.0 * 2000.0 ** 2 / 4.0,
+                          "reduced_ke": 0.5 * 0.8 * 2000.0 ** 2},
                "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}}
     rows = {}
     for member, lf, nf, status in [(m[0], 0.2, 10, "done"), (m[1], 0.4, 20, "done"),

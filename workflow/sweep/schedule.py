@@ -89,7 +89,7 @@ def _outcome(study, member, engine):
     """``('row', row)``, ``('interrupted', name)`` or ``('error', name, text, kind)``."""
     try:
         return ("row", run_member(study, member, engine))
-    except MemberInterrupted:
+    except (MemberInterrupted, KeyboardInterrupt):    # no marker: run again next time
         return ("interrupted", member.name)
     except BaseException as exc:    # the machine, the disk or a bug: stop the sweep
         kind = ("environment" if isinstance(exc, EnvironmentProblem) else
@@ -247,11 +247,16 @@ class MPIScheduler:
 
     # ---- helpers
     def _wait(self, req):
+        """The message of ``req``, polled without spinning; a signal while
+        waiting is left to the coordinator, which stops every rank."""
         while True:
-            done, msg = req.test()
-            if done:
-                return msg
-            time.sleep(_POLL_S)
+            try:
+                done, msg = req.test()
+                if done:
+                    return msg
+                time.sleep(_POLL_S)
+            except KeyboardInterrupt:
+                continue
 
     def _engine(self):
         if self.engine_name == "library":

@@ -3,8 +3,8 @@
 A sweep is a base scene plus the parameter points to run it at; every point
 is run as an ensemble of ``members`` runs that differ only by the seeded
 perturbation of the lattice (``numerics.perturbation``, and through
-``numerics.seed`` the flaws). The format (every key: inputs/README.md,
-"Sweeps, ensembles and Q*"):
+``numerics.seed`` the flaws and random strengths). The format (every key:
+README.md, "Sweeps, ensembles and Q*"):
 
 .. code-block:: toml
 

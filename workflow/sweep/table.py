@@ -43,7 +43,7 @@ __all__ = ["MARKER", "ID_COLUMNS", "DERIVED_COLUMNS", "DISTRIBUTION_COLUMNS",
 #: Written last into a member's run directory: the member is finished.
 MARKER = "member.json"
 ID_COLUMNS = ("name", "point", "member")
-DERIVED_COLUMNS = ("seed", "perturbation", "m_projectile_kg", "m_target_kg", "Q_J_kg",
+DERIVED_COLUMNS = ("seed", "perturbation", "projectile_mass_kg", "target_mass_kg", "Q_J_kg",
                    "Q_R_J_kg", "largest_over_target")
 DISTRIBUTION_COLUMNS = ("speed_mass_k", "speed_mass_k_err", "speed_mass_fragments")
 STATUS_COLUMNS = ("status", "error", "limit", "member_wall_s", "engine", "ranks")
@@ -72,18 +72,22 @@ def summary_scalars(summary):
     return out
 
 
+_NO_IMPACT = dict(projectile_mass_kg=None, target_mass_kg=None, Q_J_kg=None, Q_R_J_kg=None)
+
+
 def impact_energies(derived):
     """Masses and specific impact energies of a run from its derived.json
-    dict: ``Q = 0.5 m_p v^2 / M_t``, ``Q_R = 0.5 mu v^2 / (m_p + M_t)``."""
-    imp = derived.get("impact")
+    dict (:func:`workflow.rundir.plan` derives them): ``Q`` its
+    ``projectile_ke_per_target_mass`` (``0.5 m_p v^2 / M_t``), ``Q_R`` its
+    ``reduced_ke`` (``0.5 mu v^2``) over ``M_tot = m_p + M_t``."""
+    imp = (derived or {}).get("impact")
     if not imp:
-        return dict(m_projectile_kg=None, m_target_kg=None, Q_J_kg=None, Q_R_J_kg=None)
+        return dict(_NO_IMPACT)
     mp = float(derived["bodies"][imp["projectile"]]["mass"])
     mt = float(derived["bodies"][imp["target"]]["mass"])
-    v = float(imp["speed"])
-    mu = mp * mt / (mp + mt)
-    return dict(m_projectile_kg=mp, m_target_kg=mt, Q_J_kg=0.5 * mp * v * v / mt,
-                Q_R_J_kg=0.5 * mu * v * v / (mp + mt))
+    return dict(projectile_mass_kg=mp, target_mass_kg=mt,
+                Q_J_kg=float(imp["projectile_ke_per_target_mass"]),
+                Q_R_J_kg=float(imp["reduced_ke"]) / (mp + mt))
 
 
 def speed_mass_fit(mass, speed, small_fraction=0.1, min_count=5):
@@ -122,12 +126,11 @@ def member_row(member, keys, status, derived=None, summary=None, catalog=None,
         row[k] = param_text(params.get(k))
     row["seed"] = member.seed
     row["perturbation"] = member.perturbation
-    row.update(impact_energies(derived) if derived else
-               dict(m_projectile_kg=None, m_target_kg=None, Q_J_kg=None, Q_R_J_kg=None))
+    row.update(impact_energies(derived))
     lot = None
-    if summary and derived and row["m_target_kg"]:
+    if summary and derived and row["target_mass_kg"]:
         total = float(derived["system"]["mass"])
-        lot = float(summary["largest_fraction"]) * total / row["m_target_kg"]
+        lot = float(summary["largest_fraction"]) * total / row["target_mass_kg"]
     row["largest_over_target"] = lot
     for k, v in summary_scalars(summary).items():
         row[k] = v
