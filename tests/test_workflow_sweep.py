@@ -258,3 +258,33 @@ def test_failing_and_stopped_members_recorded(tmp_path):
     assert pts.loc["bad_step", "n_failed"] == 1 and pts.loc["halted", "n_stopped"] == 1
     assert pts.loc["fine", "n_done"] == 1 and pts["complete"].all()
     assert "1 done, 1 failed, 1 stopped" in res.stdout
+
+
+def test_cli_sweep_errors_one_line(tmp_path):
+    bad = _write_sweep(tmp_path / "bad.toml", '[axes]\n"impact.speed" = [1000.0, 0.0]')
+    res = _cli("sweep", bad, "--out", tmp_path / "out")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    assert "impact.speed = 0.0: must be in (0, 1e+06]" in res.stderr
+    res = _cli("ensemble", SMALL, "--members", "2", "--out", tmp_path / "out",
+               "--set", "numerics.seed=2147483647")
+    assert res.returncode == 2 and "sweep member ensemble_m001" in res.stderr
+    assert "numerics.seed" in res.stderr and not (tmp_path / "out").exists()
+
+
+def test_refuses_a_run_directory_and_cleans_killed_writes(tmp_path):
+    from workflow.sweep import Study
+    spec = ensemble_spec(load(SMALL), SMALL.read_text(), 2)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    with pytest.raises(SceneError, match="holds a run"):
+        Study(run, spec, "ensemble").open()
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / ".members.csv.abc123.tmp").write_text("half")
+    study = Study(out, spec, "ensemble").open()
+    try:
+        assert not (out / ".members.csv.abc123.tmp").exists()
+        assert json.loads((out / "sweep.json").read_text())["kind"] == "ensemble"
+    finally:
+        study.close()

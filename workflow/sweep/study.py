@@ -30,7 +30,7 @@ from ..atomic import atomic_write_json
 from ..errors import SceneError
 from ..limits import DEFAULT_LIMITS
 from ..rundir import check_out
-from ..runstate import RunLock
+from ..runstate import GENERATED, PRODUCED, RunLock
 from .member import MemberContext, read_marker
 from .table import aggregate, member_table, write_tables
 
@@ -81,12 +81,19 @@ class Study:
         self.out.mkdir(parents=True, exist_ok=True)
         self.lock = RunLock(self.out).acquire()
         try:
+            held = [n for n in GENERATED + PRODUCED if (self.out / n).exists()]
+            if held:
+                raise SceneError(f"--out {self.out}: holds a run ({', '.join(held[:4])}); "
+                                 "a sweep needs a directory of its own")
             if force:
                 if self.members_dir.exists():
                     shutil.rmtree(self.members_dir)
                 for name in OUTPUTS:
                     (self.out / name).unlink(missing_ok=True)
                 for p in self.out.glob(FIGURE_GLOB):
+                    p.unlink()
+            for name in OUTPUTS + (FIGURE_GLOB,):     # left by a write that was killed
+                for p in self.out.glob(f".{name}.*.tmp"):
                     p.unlink()
             self.members_dir.mkdir(exist_ok=True)
             self._check_record()
