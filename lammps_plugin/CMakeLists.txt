@@ -26,6 +26,8 @@ set(STYLE_SOURCES
   src/bond_harmonic_break.cpp
   src/pair_hardcore_inelastic.cpp
   src/fix_harmonic_break.cpp
+  src/pair_hardcore_impulse.cpp
+  src/fix_hardcore_impulse.cpp
   src/register_styles.cpp)
 
 # LAMMPS_VERSION_NUMBER for src/lammps_compat.h, yyyymmdd, from a version as

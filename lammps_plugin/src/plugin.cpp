@@ -127,4 +127,17 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   record.info = "internal state and break record of bond_style harmonic/break";
   record.creator.v2 = reinterpret_cast<fragment_create2 *>(&fragment::create_fix);
   add(&record, lmp);
+
+  record.style = "pair";
+  record.name = fragment::IMPULSE_PAIR_STYLE;
+  record.info = "perfectly hard inelastic cores, collisions resolved as impulses (restitution eta)";
+  record.creator.v1 = reinterpret_cast<fragment_create1 *>(&fragment::create_impulse_pair);
+  add(&record, lmp);
+
+  // internal: created by pair_style hardcore/impulse
+  record.style = "fix";
+  record.name = fragment::IMPULSE_FIX_STYLE;
+  record.info = "collisions of pair_style hardcore/impulse, between the drift and the forces";
+  record.creator.v2 = reinterpret_cast<fragment_create2 *>(&fragment::create_impulse_fix);
+  add(&record, lmp);
 }

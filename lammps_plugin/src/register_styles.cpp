@@ -10,9 +10,11 @@
 
 #include "bond_harmonic_break.h"
 #include "fix_harmonic_break.h"
+#include "fix_hardcore_impulse.h"
 #include "force.h"
 #include "lammps.h"
 #include "modify.h"
+#include "pair_hardcore_impulse.h"
 #include "pair_hardcore_inelastic.h"
 
 using namespace LAMMPS_NS;
@@ -20,6 +22,8 @@ using namespace LAMMPS_NS;
 const char *const fragment::BOND_STYLE = "harmonic/break";
 const char *const fragment::PAIR_STYLE = "hardcore/inelastic";
 const char *const fragment::FIX_STYLE = "HARMONIC/BREAK";
+const char *const fragment::IMPULSE_PAIR_STYLE = "hardcore/impulse";
+const char *const fragment::IMPULSE_FIX_STYLE = "HARDCORE/IMPULSE";
 
 Bond *fragment::create_bond(LAMMPS *lmp)
 {
@@ -36,6 +40,16 @@ Fix *fragment::create_fix(LAMMPS *lmp, int narg, char **arg)
   return new FixHarmonicBreak(lmp, narg, arg);
 }
 
+Pair *fragment::create_impulse_pair(LAMMPS *lmp)
+{
+  return new PairHardcoreImpulse(lmp);
+}
+
+Fix *fragment::create_impulse_fix(LAMMPS *lmp, int narg, char **arg)
+{
+  return new FixHardcoreImpulse(lmp, narg, arg);
+}
+
 extern "C" int fragment_register_styles(void *handle)
 {
   if (!handle) return 1;
@@ -43,6 +57,8 @@ extern "C" int fragment_register_styles(void *handle)
   (*lmp->force->bond_map)[fragment::BOND_STYLE] = &fragment::create_bond;
   (*lmp->force->pair_map)[fragment::PAIR_STYLE] = &fragment::create_pair;
   (*lmp->modify->fix_map)[fragment::FIX_STYLE] = &fragment::create_fix;
+  (*lmp->force->pair_map)[fragment::IMPULSE_PAIR_STYLE] = &fragment::create_impulse_pair;
+  (*lmp->modify->fix_map)[fragment::IMPULSE_FIX_STYLE] = &fragment::create_impulse_fix;
   return 0;
 }
 

@@ -7,10 +7,11 @@
 #define FRAGMENT_REGISTER_STYLES_H
 
 extern "C" {
-// Insert bond_style harmonic/break, pair_style hardcore/inelastic and their
-// internal fix into the style maps of the LAMMPS instance `handle` (a
-// LAMMPS_NS::LAMMPS *, as returned by lammps_open() or held by the Python
-// module's lammps().lmp). Returns 0 on success, 1 for a null handle.
+// Insert bond_style harmonic/break, pair_style hardcore/inelastic, pair_style
+// hardcore/impulse and their internal fixes into the style maps of the
+// LAMMPS instance `handle` (a LAMMPS_NS::LAMMPS *, as returned by
+// lammps_open() or held by the Python module's lammps().lmp). Returns 0 on
+// success, 1 for a null handle.
 int fragment_register_styles(void *handle);
 
 // Version string of these styles.
@@ -29,9 +30,13 @@ namespace fragment {
 extern const char *const BOND_STYLE;    // harmonic/break
 extern const char *const PAIR_STYLE;    // hardcore/inelastic
 extern const char *const FIX_STYLE;     // HARMONIC/BREAK, created by the bond style
+extern const char *const IMPULSE_PAIR_STYLE;    // hardcore/impulse
+extern const char *const IMPULSE_FIX_STYLE;     // HARDCORE/IMPULSE, created by that pair style
 Bond *create_bond(LAMMPS *lmp);
 Pair *create_pair(LAMMPS *lmp);
 Fix *create_fix(LAMMPS *lmp, int narg, char **arg);
+Pair *create_impulse_pair(LAMMPS *lmp);
+Fix *create_impulse_fix(LAMMPS *lmp, int narg, char **arg);
 }    // namespace fragment
 }    // namespace LAMMPS_NS
 
