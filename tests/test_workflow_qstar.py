@@ -57,14 +57,33 @@ def test_bracketing_steps():
     assert 0.1 * calls[3] ** 2 == pytest.approx(QSTAR, rel=1e-9)
 
 
-def test_noisy_universal_law_interval_covers_the_threshold():
-    evaluate, _ = speed_axis(sl_law, noise=0.03, members=8, seed=4)
-    points, bracketed = search(evaluate, 50.0, factor=1.5, refine=3)
-    qstar, a, b, window = estimate(points)
-    low, high, used = bootstrap(points, window, n=2000, seed=1)
-    assert bracketed and used > 1900
-    assert low < QSTAR < high and low < qstar < high
-    assert abs(qstar / QSTAR - 1) < 0.05 and high / low < 1.2
+def test_noisy_interval_is_calibrated():
+    """Members scattered by 0.03 (as the reference case's near Q*): over 60
+    searches the 95 % interval holds the threshold in about 95 % of them
+    and the estimate is unbiased (fixed seeds: the test is deterministic)."""
+    estimates, covered, ratios = [], 0, []
+    for seed in range(100, 160):
+        evaluate, _ = speed_axis(log_law, noise=0.03, members=8, seed=seed)
+        points, bracketed = search(evaluate, 50.0, factor=1.5, refine=3)
+        qstar, a, b, window = estimate(points)
+        low, high, used = bootstrap(points, window, n=1000, seed=1)
+        assert bracketed and used == 1000 and low < qstar < high
+        estimates.append(qstar)
+        covered += low < QSTAR < high
+        ratios.append(high / low)
+    assert covered >= 54                       # 90 %: 95 % less the binomial scatter
+    assert abs(np.mean(estimates) / QSTAR - 1) < 0.01
+    assert np.std(estimates) / QSTAR < 0.02 and np.median(ratios) < 1.1
+
+
+def test_universal_law_shape():
+    """The universal law is a line in Q, the fit one in ln Q: over the
+    transition (0.15 to 0.85, Q/Q* from 0.3 to 1.7) the threshold comes out
+    a few per cent low."""
+    evaluate, _ = speed_axis(sl_law)
+    points, _ = search(evaluate, 50.0, factor=1.5, refine=3)
+    qstar = estimate(points)[0]
+    assert 0.93 < qstar / QSTAR < 1.0
 
 
 def test_no_crossing_is_reported():

@@ -16,8 +16,11 @@ number on which Q grows) and runs an ensemble of members at each value:
    the straight line through the bracket's two means (in ``ln x``) crosses
    0.5, kept to the middle half of the bracket;
 3. **estimate**: a least-squares line ``f = a + b ln Q`` through every
-   member's value at the two points around the first crossing (means in Q
-   order) and their outer neighbours; ``Q* = exp((0.5 - a) / b)``;
+   member's value at the points of the transition (ensemble means between
+   0.15 and 0.85; at least one on each side of 0.5): ``Q* = exp((0.5 - a)
+   / b)``. Near the threshold the ensembles' noise (a few hundredths)
+   exceeds the change of the mean between refinement points, so the line
+   uses the whole transition, not the two points around the crossing;
 4. **interval**: a bootstrap over members (each point's members resampled
    with replacement, the line fitted again; 2.5 and 97.5 percentiles).
 
@@ -53,22 +56,30 @@ class QPoint:
     x: float
     q: float
     values: np.ndarray
+    name: str = ""
 
     @property
     def mean(self):
         return float(np.mean(self.values)) if len(self.values) else math.nan
 
 
+#: The transition: points whose ensemble mean lies in this range are fitted.
+TRANSITION = (0.15, 0.85)
+
+
 def _window(points, target):
-    """Indices (in Q order) of the points the line is fitted through: the
-    first pair whose means cross ``target`` and one neighbour on each side;
-    None if no pair crosses."""
+    """Indices (in Q order) of the points the line is fitted through: those
+    whose means lie in TRANSITION, provided the means cross ``target``
+    (one above it, one at or below it); None otherwise."""
     order = sorted(range(len(points)), key=lambda i: points[i].q)
     means = [points[i].mean for i in order]
-    for k in range(len(order) - 1):
-        if means[k] > target >= means[k + 1]:
-            return [order[j] for j in range(max(0, k - 1), min(len(order), k + 3))]
-    return None
+    if not any(means[k] > target >= means[k + 1] for k in range(len(order) - 1)):
+        return None
+    lo, hi = TRANSITION
+    win = [i for i, m in zip(order, means) if lo <= m <= hi]
+    above = [i for i in win if points[i].mean > target]
+    below = [i for i in win if points[i].mean <= target]
+    return win if above and below else None
 
 
 def _fit(qs, ys, target):
@@ -224,7 +235,7 @@ def run_qstar(args, base, source, limits, scheduler):
             rows = [study.rows[m.name] for m in members if m.name in study.rows]
             done = [r for r in rows if r["status"] == "done"]
             q = next((r["Q_J_kg"] for r in rows if r.get("Q_J_kg") is not None), math.nan)
-            p = QPoint(x, q, np.array([r["largest_over_target"] for r in done], float))
+            p = QPoint(x, q, np.array([r["largest_over_target"] for r in done], float), name)
             sched.say(f"Q* search: {args.axis} = {x:.6g}, Q = {q:.4g} J/kg: largest/target "
                       f"{p.mean:.3f} ({len(done)} of {len(rows)} members)")
             return p
@@ -237,7 +248,8 @@ def run_qstar(args, base, source, limits, scheduler):
             rows = [r for r in study.rows.values() if r["point"] == name]
             done = [r for r in rows if r["status"] == "done"]
             qr = next((r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None), math.nan)
-            rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done], float)))
+            rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done], float),
+                             name))
         qr_star, ar, br, win_r = estimate(rp)
         low_r, high_r, used_r = bootstrap(rp, win_r, n=args.bootstrap)
         final = bool(bracketed and math.isfinite(qstar))
