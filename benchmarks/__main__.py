@@ -52,7 +52,8 @@ def _parser():
 
 
 def _command(argv):
-    return "python -m benchmarks " + " ".join(argv)
+    """The measurement's command line, for its record (without --no-render)."""
+    return "python -m benchmarks " + " ".join(a for a in argv if a != "--no-render")
 
 
 def main(argv=None):
