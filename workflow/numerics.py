@@ -5,10 +5,16 @@ of the scene's ``[numerics]`` table):
 
 * spring: ``dt <= T_spring / steps_per_spring_period`` with
   ``T_spring = 2 pi sqrt(m_red / k)``, ``m_red = m/2`` (like elements);
-* contact: ``dt <= contact_w0_dt / w0`` with ``w0 = vmax / (overlap d)``,
-  ``d = r0_i + r0_j``, ``vmax = vmax_safety * v_ref`` where ``v_ref`` is the
-  impact's relative speed (without ``[impact]``: twice the fastest element's
-  speed, at least a tenth of the slowest sound speed);
+* contact: with ``contact_method = "spring"`` (``pair_style
+  hardcore/inelastic``) ``dt <= contact_w0_dt / w0`` with ``w0 = vmax /
+  (overlap d)``, ``d = r0_i + r0_j``, ``vmax = vmax_safety * v_ref`` where
+  ``v_ref`` is the impact's relative speed (without ``[impact]``: twice the
+  fastest element's speed, at least a tenth of the slowest sound speed);
+  with ``contact_method = "impulse"`` (``pair_style hardcore/impulse``,
+  perfectly hard cores whose collisions are resolved exactly within a
+  step) ``dt <= impulse_move_fraction * d_min / vmax``: a pair approaching
+  at ``vmax`` closes by at most that fraction of its contact distance per
+  step (docs/model.md 5.2.27);
 * motion: the fastest element moves less than ``max_move_fraction * l0``
   per step;
 * damping: ``dt <= damping_dt_fraction * tau_min`` (the explicit dashpot
@@ -102,6 +108,7 @@ class Numerics:
     settle_samples: int = 1
     settle_epair: float = 0.0
     energy_floor: float = 0.0
+    contact_method: str = "spring"
     warnings: list = field(default_factory=list)
     steps: list = field(default_factory=list)
 
@@ -220,20 +227,28 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     pair = contact_pairs(placed)
     for (i, j), p in pair.items():
         p["w0"] = vmax / (nm.contact_overlap * p["d"])
+        stiffness = ("hard cores (contact_method = impulse)" if nm.contact_method == "impulse"
+                     else f"w0 = vmax/(overlap d) = {vmax:g}/({nm.contact_overlap:g} * "
+                          f"{p['d']:.6g}) = {p['w0']:.6g} 1/s")
         steps.append(f"pair {i} {j}: d = r0_i + r0_j = {p['d']:.6g} m, eta = "
-                     f"{p['eta']:g}, w0 = vmax/(overlap d) = {vmax:g}/"
-                     f"({nm.contact_overlap:g} * {p['d']:.6g}) = {p['w0']:.6g} 1/s")
+                     f"{p['eta']:g}, {stiffness}")
     w0 = max(p["w0"] for p in pair.values())
     l0_min = min(m.l0 for m in mats.values())
+    d_min = min(p["d"] for p in pair.values())
+    impulse = nm.contact_method == "impulse"
     limits = {
         "spring": t_min / nm.steps_per_spring_period,
-        "contact": nm.contact_w0_dt / w0,
+        "contact": (nm.impulse_move_fraction * d_min / vmax) if impulse
+        else nm.contact_w0_dt / w0,
         "motion": (nm.max_move_fraction * l0_min / v_fast) if v_fast > 0 else math.inf,
     }
     taus = [m.tau for m in mats.values() if m.tau > 0]
     limits["damping"] = nm.damping_dt_fraction * min(taus) if taus else math.inf
+    contact_text = (f"contact (impulse) {nm.impulse_move_fraction:g} d_min/vmax = "
+                    f"{nm.impulse_move_fraction:g} * {d_min:.6g}/{vmax:g}" if impulse
+                    else f"contact {nm.contact_w0_dt:g}/w0")
     steps.append(f"dt limits: spring T/{nm.steps_per_spring_period:g} = "
-                 f"{limits['spring']:.6g} s; contact {nm.contact_w0_dt:g}/w0 = "
+                 f"{limits['spring']:.6g} s; {contact_text} = "
                  f"{limits['contact']:.6g} s; motion {nm.max_move_fraction:g} l0/"
                  f"v_fast ({v_fast:.6g} m/s) = {limits['motion']:.6g} s; damping "
                  f"{nm.damping_dt_fraction:g} tau_min = {limits['damping']:.6g} s")
@@ -242,11 +257,16 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     warnings = []
     if nm.dt is not None:
         dt0 = nm.dt
-        if w0 * dt0 > W0_DT_MAX:
+        if impulse:
+            if vmax * dt0 > 0.5 * d_min:
+                warnings.append(f"numerics.dt = {dt0:g}: pairs approaching at vmax close by "
+                                f"{vmax * dt0 / d_min:.3g} d per step (> 0.5), collisions of "
+                                "several elements within one step are resolved coarsely")
+        elif w0 * dt0 > W0_DT_MAX:
             raise bad("numerics.dt", dt0, f"too large: w0 dt = {w0 * dt0:.3g} > "
                       f"{W0_DT_MAX} (contact unstable); the rule gives {dt_rule:.4g} s,"
                       f" allowed dt <= {W0_DT_MAX / w0:.4g} s")
-        if w0 * dt0 > nm.warn_w0_dt:
+        if not impulse and w0 * dt0 > nm.warn_w0_dt:
             warnings.append(f"numerics.dt = {dt0:g}: w0 dt = {w0 * dt0:.3g} > "
                             f"{nm.warn_w0_dt:g}, contacts poorly resolved")
         if dt0 > t_min / nm.warn_steps_per_period:
@@ -315,10 +335,10 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     steps.append(f"skin = max({nm.skin_over_l0:g} l0, 4 vmax dt) = {skin:.6g} m; "
                  f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max, "
                  f"1.5 l0_max) + skin = {comm:.6g} m")
-    d_min = min(p["d"] for p in pair.values())
     # the step suggested by a stop message must itself pass the move check
-    stable_len = min(nm.max_move_fraction * l0_min, nm.halt_move_fraction * l0_min,
-                     nm.contact_w0_dt * nm.contact_overlap * d_min / nm.vmax_safety)
+    contact_len = (nm.impulse_move_fraction if impulse
+                   else nm.contact_w0_dt * nm.contact_overlap) * d_min / nm.vmax_safety
+    stable_len = min(nm.max_move_fraction * l0_min, nm.halt_move_fraction * l0_min, contact_len)
     steps.append(f"checks every {thermo_every} steps: halt if an element moves more than "
                  f"{nm.halt_move_fraction:g} l0 per step, if the total energy rises "
                  f"above its initial value by {nm.energy_tolerance:g} of it, or on NaN;"
@@ -367,4 +387,4 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
                     energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
                     settle_time=settle, settle_samples=settle_samples,
                     settle_epair=settle_epair, energy_floor=energy_floor,
-                    warnings=warnings, steps=steps)
+                    contact_method=nm.contact_method, warnings=warnings, steps=steps)

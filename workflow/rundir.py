@@ -202,6 +202,8 @@ def settings_text(scene, num, data_title=""):
         ("comm_cutoff", repr(float(num.comm_cutoff)), "ghost cut-off (m)"),
         ("vmax", repr(float(num.vmax)), "contact design speed (m/s)"),
         ("overlap", repr(float(num.overlap)), "contact overlap at vmax / d"),
+        ("contact_method", num.contact_method,
+         "spring (pair hardcore/inelastic) or impulse (pair hardcore/impulse)"),
         ("seed", str(scene.numerics.seed), "flaw seed (used by the generator)"),
         ("check_every", str(num.check_every), "steps between stability / settle checks"),
         ("checkpoint_every", str(num.checkpoint_every), "steps between checkpoints (0: none)"),

@@ -108,6 +108,9 @@ class NumericsSpec:
     contact_w0_dt: float = 0.2    # docs/benchmarks.md (accuracy)
     vmax_safety: float = 1.5
     contact_overlap: float = 0.025    # docs/benchmarks.md (accuracy)
+    # "spring": pair_style hardcore/inelastic; "impulse": hardcore/impulse
+    contact_method: str = "spring"
+    impulse_move_fraction: float = 0.05
     max_move_fraction: float = 0.05
     skin_over_l0: float = 1.0    # docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
@@ -430,6 +433,8 @@ _NUMERICS = {
     "contact_w0_dt": (interval(0, 0.5, lo_open=True), None),
     "vmax_safety": (interval(1, 100), None),
     "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), None),
+    "contact_method": (one_of("spring", "impulse"), None),
+    "impulse_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "max_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "skin_over_l0": (interval(0, 10, lo_open=True), None),
     "comm_margin": (interval(0, 10), None),

@@ -1,0 +1,163 @@
+"""[numerics] contact_method: the time-step rule of each method, the deck's
+switch between pair_style hardcore/inelastic ("spring") and
+hardcore/impulse ("impulse"), and runs through the workflow with the
+impulse method: complete, validated, the same catalog on one and two
+ranks, auto-stop from the new style's diagnostics, resume from a
+checkpoint."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import scenes
+from workflow.errors import SceneError
+from workflow.rundir import plan
+
+REPO = scenes.REPO
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+           OMPI_MCA_rmaps_base_oversubscribe="1")
+PAPER = REPO / "inputs" / "paper_test_case.toml"
+
+
+def paper(**numerics):
+    import tomllib
+    data = tomllib.loads(PAPER.read_text())
+    data["numerics"].update(numerics)
+    return data
+
+
+def settings_value(p, name):
+    for line in p.files["settings.in"].splitlines():
+        parts = line.split()
+        if len(parts) >= 4 and parts[0] == "variable" and parts[1] == name:
+            return parts[3]
+    raise KeyError(name)
+
+
+def test_spring_rule_unchanged():
+    # docs/model.md section 3: dt = 1.813e-8 s, 110,292 steps
+    p = plan(paper(contact_method="spring"))
+    num = p.numerics
+    assert num.contact_method == "spring"
+    assert num.dt_limits["contact"] == pytest.approx(0.2 / num.w0_max, rel=1e-12)
+    assert num.nsteps == 110292
+    assert settings_value(p, "contact_method") == "spring"
+
+
+def test_impulse_rule_is_the_closing_of_a_pair_at_vmax():
+    p = plan(paper(contact_method="impulse", impulse_move_fraction=0.05))
+    num = p.numerics
+    vmax = 1.5 * 3162.0
+    d = 0.018
+    assert num.vmax == pytest.approx(vmax)
+    assert num.dt_limits["contact"] == pytest.approx(0.05 * d / vmax, rel=1e-12)
+    # the contact limit is still the smallest; whole snapshot intervals
+    assert num.dt <= num.dt_limits["contact"] and num.dt > 0.95 * num.dt_limits["contact"]
+    assert num.nsteps == math.ceil(2e-3 / num.dt - 1e-9)
+    assert settings_value(p, "contact_method") == "impulse"
+    text = p.files["derivation.txt"]
+    assert "contact (impulse) 0.05 d_min/vmax" in text and "hard cores (contact_method = impulse)" in text
+    # the stop message's stable step: the same closing per step at v_ref
+    assert num.stable_step_length == pytest.approx(0.05 * d / 1.5, rel=1e-12)
+
+
+def test_impulse_has_no_contact_stability_limit_but_warns_on_coarse_steps():
+    # w0 dt = 5 would be refused with springs
+    p = plan(paper(contact_method="impulse", dt=1.0e-7))
+    assert not any("w0 dt" in w for w in p.numerics.warnings)
+    with pytest.raises(SceneError, match="w0 dt"):
+        plan(paper(contact_method="spring", dt=1.0e-7))
+    p = plan(paper(contact_method="impulse", dt=2.5e-6))
+    assert any("close by" in w and "d per step" in w for w in p.numerics.warnings)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("contact_method", "springs", "must be one of 'spring', 'impulse'"),
+    ("contact_method", 1, "must be one of 'spring', 'impulse'"),
+    ("impulse_move_fraction", 0.0, "must be in (0, 0.5]"),
+    ("impulse_move_fraction", 0.7, "must be in (0, 0.5]"),
+])
+def test_bad_values_are_one_line_errors(key, value, message):
+    with pytest.raises(SceneError) as err:
+        plan(paper(**{key: value}))
+    text = str(err.value)
+    assert f"numerics.{key}" in text and message in text and "\n" not in text
+
+
+def workflow(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout, env=ENV)
+
+
+def small(tmp_path, name, **changes):
+    data = scenes.edited(scenes.load(), **{"numerics.contact_method": "impulse", **changes})
+    return scenes.write(tmp_path / f"{name}.toml", data)
+
+
+def catalog(run):
+    return np.genfromtxt(run / "fragments.csv", delimiter=",", names=True)
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+def test_impulse_run_on_one_and_two_ranks(tmp_path):
+    scene = small(tmp_path, "s", **{"numerics.auto_stop": False})
+    runs = {}
+    for np_ in (1, 2):
+        out = tmp_path / f"np{np_}"
+        res = workflow("run", scene, "--out", out, "--np", np_)
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+        info = json.loads((out / "run.json").read_text())
+        assert info["state"] == "complete"
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["validation"]["ok"], summary["validation"]
+        log = (out / "log.lammps").read_text()
+        assert "pair_style hardcore/impulse" in log
+        runs[np_] = (summary, catalog(out), (out / "breaks.txt").read_text())
+    (s1, c1, b1), (s2, c2, b2) = runs[1], runs[2]
+    assert s1["bonds_broken"] > 10
+    # the same bonds break on one and two ranks, the catalogs agree
+    pairs = [sorted(ln.split()[2:4] for ln in b.splitlines() if not ln.startswith("#")) for b in (b1, b2)]
+    assert pairs[0] == pairs[1]
+    assert s1["n_fragments"] == s2["n_fragments"]
+    for name in ("n_elements", "mass_kg"):
+        assert np.array_equal(np.sort(c1[name]), np.sort(c2[name]))
+    assert np.allclose(np.sort(c1["speed_m_s"]), np.sort(c2["speed_m_s"]), rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.lammps
+def test_impulse_run_settles_and_resumes(tmp_path):
+    # long enough to settle (the settle time is 4 transits of the target)
+    scene = small(tmp_path, "long", **{"numerics.duration": 2.0e-3,
+                                       "output.checkpoint_interval": 1.0e-4})
+    out = tmp_path / "run"
+    res = workflow("run", scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    info = json.loads((out / "run.json").read_text())
+    assert info["state"] == "settled", info
+    derived = json.loads((out / "derived.json").read_text())["numerics"]
+    assert info["steps"] < derived["nsteps"]
+    # a copy cut back to its first checkpoint resumes to the same end
+    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
+    assert kept
+    whole = (out / "breaks.txt").read_text()
+    cut = tmp_path / "cut"
+    subprocess.run(["cp", "-r", str(out), str(cut)], check=True)
+    (cut / "final.restart").unlink()
+    for step in kept[1:]:
+        (cut / f"checkpoint.{step}.restart").unlink()
+    from workflow.atomic import atomic_write_json
+    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    res = workflow("resume", cut, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    again = json.loads((cut / "run.json").read_text())
+    # the settle window starts again at a resume, so it may end later
+    assert again["state"] == "settled" and again["steps"] >= info["steps"]
+
+    def broken(text):
+        return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
+    assert broken((cut / "breaks.txt").read_text()) == broken(whole)
