@@ -1,4 +1,13 @@
-"""Pictures of the impact: snapshots and an animated GIF (matplotlib 3D).
+"""Pictures of the impact: cuts through the impact plane, snapshots and an
+animated GIF (matplotlib).
+
+The cuts (``slices.png``, :func:`write_slices`) scale to 1e6 elements: each
+panel draws only the elements within one lattice spacing of the impact
+plane (about ``N^(2/3)`` of them), in that plane's own axes, coloured by
+final fragment (top row) and by material (bottom row), the projectile's
+elements outlined in black. The 3-D snapshots and the movie draw at most
+:data:`MAX_3D` elements (an even subsample, said in the title): beyond a
+few 1e4 points a 3-D scatter is a blur and costs minutes.
 
 Elements are drawn at their positions in the centre-of-mass frame of the
 whole system, coloured by the fragment they belong to at the end of the run
@@ -20,22 +29,135 @@ from matplotlib import colormaps
 from .figures import new_figure, save_figure
 from .io import atomic_write_bytes
 
-__all__ = ["write_snapshots", "write_movie", "frame_positions"]
+__all__ = ["write_snapshots", "write_movie", "frame_positions", "write_slices", "slice_panel",
+           "impact_plane", "subsample", "MAX_3D"]
+
+#: Largest number of elements a 3-D panel draws (an even subsample beyond).
+MAX_3D = 20_000
 
 
-def frame_positions(traj, masses):
-    """Positions of every snapshot in the centre-of-mass frame.
+def impact_plane(derived):
+    """The impact plane ``(u, v)``: unit vectors along the flight and, in the
+    plane, perpendicular to it towards the projectile's offset from the
+    target's centre of mass (for a head-on impact the horizontal
+    perpendicular, so that a flight in the xy plane is cut by the xy
+    plane). From ``derived.json``; None without an impact."""
+    try:
+        imp = derived["impact"]
+        proj = derived["bodies"][imp["projectile"]]
+        targ = derived["bodies"][imp["target"]]
+        d = np.asarray(proj["direction"], dtype=float)
+        sep = np.asarray(proj["center"], dtype=float) - np.asarray(targ["center"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        return None
+    d = d / np.linalg.norm(d)
+    off = sep - np.dot(sep, d) * d
+    if np.linalg.norm(off) < 1e-9 * max(np.linalg.norm(sep), 1e-300):
+        off = np.cross([0.0, 0.0, 1.0], d)
+        if np.linalg.norm(off) < 1e-12:
+            off = np.array([1.0, 0.0, 0.0])
+    return d, off / np.linalg.norm(off)
+
+
+def slice_panel(ax, x, colours, projectile, u, v, thickness, title, marker_size=None):
+    """Draw the elements of ``x`` (N, 3) within ``thickness`` of the plane
+    through the origin spanned by ``u`` and ``v``, in the plane's axes;
+    ``colours`` (N, 4) or labels (N,) cycled through tab20; elements where
+    ``projectile`` is true get a black outline. Returns how many were drawn."""
+    n = np.cross(u, v)
+    depth = x @ n
+    sel = np.abs(depth) <= thickness
+    pu, pv = x[sel] @ u, x[sel] @ v
+    c = np.asarray(colours)
+    if c.ndim == 1:
+        c = colormaps["tab20"]((c[sel] - 1) % 20)
+    else:
+        c = c[sel]
+    if len(pu):
+        half = float(np.percentile(np.abs(np.concatenate([pu, pv])), 98)) * 1.08 + 1e-12
+    else:
+        half = 1.0
+    size = marker_size if marker_size is not None else max(0.5, min(30.0, 4e4 / max(len(pu), 1) ** 1.0))
+    proj = np.asarray(projectile)[sel]
+    ax.scatter(pu[~proj], pv[~proj], c=c[~proj], s=size, lw=0, rasterized=True)
+    if proj.any():
+        ax.scatter(pu[proj], pv[proj], c=c[proj], s=size * 1.6, edgecolors="k", linewidths=0.6, rasterized=True)
+    ax.set_xlim(-half, half)
+    ax.set_ylim(-half, half)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=6)
+    ax.set_xlabel("along the flight (m)", fontsize=7)
+    ax.set_ylabel("towards the offset (m)", fontsize=7)
+    ax.set_title(title, fontsize=8)
+    return int(sel.sum())
+
+
+def _material_colours(codes):
+    cmap = colormaps["Set2"]
+    return np.array([cmap(int(k) % 8) for k in range(int(codes.max()) + 1)])[codes]
+
+
+def write_slices(path, traj, masses, labels, sizes_of_label, times, plane, thickness, materials=None,
+                 projectile=None, n_panels=4, note=None):
+    """Cuts through the impact plane at ``n_panels`` times (see the module
+    notes). ``plane`` = (u, v) from :func:`impact_plane` (None: the xy
+    plane); ``thickness`` (m) the half-width of the slab; ``materials``
+    ``(codes, names)`` per element (ascending id) or None; ``projectile``
+    a boolean per element or None. Positions are taken to the
+    centre-of-mass frame one snapshot at a time."""
+    u, v = plane if plane is not None else (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    order = np.argsort(traj.ids)
+    lab = np.asarray(labels)
+    single = np.asarray(sizes_of_label) == 1
+    frag_colours = colormaps["tab20"]((lab - 1) % 20)
+    frag_colours[single] = (0.55, 0.55, 0.55, 1.0)
+    proj = np.zeros(len(lab), dtype=bool) if projectile is None else np.asarray(projectile)
+    idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(n_panels, traj.n_frames))).astype(int))
+    rows = 2 if materials is not None else 1
+    fig = new_figure((3.6 * len(idx), 3.6 * rows + 0.6))
+    total = masses.sum()
+    for p, i in enumerate(idx):
+        x, _ = traj.frame(i)
+        x = (x - masses @ x / total)[order]
+        label = _time_label(traj.steps[i], times)
+        slice_panel(fig.add_subplot(rows, len(idx), p + 1), x, frag_colours, proj, u, v, thickness, label)
+        if materials is not None:
+            slice_panel(fig.add_subplot(rows, len(idx), len(idx) + p + 1), x,
+                        _material_colours(materials[0]), proj, u, v, thickness, label)
+    title = (f"cut through the impact plane (|depth| <= {thickness:.3g} m), centre-of-mass frame, "
+             "along the flight (horizontal) and towards the offset; top: final fragment (grey: single "
+             "elements)" + ("; bottom: material " + ", ".join(
+                 f"{n} = {c}" for n, c in zip(materials[1], ("green", "orange", "blue", "pink", "lime",
+                                                              "yellow", "tan", "grey")))
+                 if materials is not None else "") + "; black outline: projectile")
+    if note:
+        fig.suptitle(f"{note}\n{title}", fontsize=8, color="red", wrap=True)
+    else:
+        fig.suptitle(title, fontsize=8, wrap=True)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    save_figure(fig, path, dpi=100)
+
+
+def subsample(n):
+    """Indices of at most MAX_3D of ``n`` elements, evenly spread."""
+    return np.arange(n) if n <= MAX_3D else np.unique(np.linspace(0, n - 1, MAX_3D).astype(np.int64))
+
+
+def frame_positions(traj, masses, keep=None):
+    """Positions of every snapshot in the centre-of-mass frame, of the
+    elements ``keep`` (indices; all when None).
 
     Returns
     -------
-    ndarray, shape (F, N, 3)
+    ndarray, shape (F, len(keep), 3)
         m.
     """
-    out = np.empty((traj.n_frames, traj.n_atoms, 3))
+    keep = np.arange(traj.n_atoms) if keep is None else np.asarray(keep)
+    out = np.empty((traj.n_frames, len(keep), 3))
     total = masses.sum()
     for i in range(traj.n_frames):
         x, _ = traj.frame(i)
-        out[i] = x - masses @ x / total
+        out[i] = x[keep] - masses @ x / total
     return out
 
 
@@ -76,7 +198,7 @@ def _time_label(step, times):
     return f"t = {t * 1e3:.3f} ms (step {step})" if t is not None else f"step {step}"
 
 
-def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6, note=None):
+def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_panels=6, note=None, total=None):
     """A grid of 3D snapshots at ``n_panels`` times spread over the run,
     each panel scaled to hold most elements at that time.
 
@@ -92,6 +214,9 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
         ``{step: time_s}``.
     note : str, optional
         Written in red before the title (the mark of a run that is not final).
+    total : int, optional
+        The run's number of elements when ``positions`` hold a subsample
+        (:func:`subsample`), said in the title.
     """
     rgba, size = _colours(labels, sizes_of_label)
     idx = np.unique(np.round(np.linspace(0, traj.n_frames - 1, min(n_panels, traj.n_frames))).astype(int))
@@ -102,7 +227,8 @@ def write_snapshots(path, traj, positions, labels, sizes_of_label, times, n_pane
         ax = fig.add_subplot(nrow, ncol, p + 1, projection="3d")
         _draw(ax, positions[i], rgba, size, _limits(positions[i]), _time_label(traj.steps[i], times))
     title = ("impact snapshots, centre-of-mass frame, each panel at its own scale; "
-             "colour = fragment at the end of the run (black: single elements)")
+             "colour = fragment at the end of the run (black: single elements)"
+             + (f"; {len(labels):,} of {total:,} elements drawn" if total and total > len(labels) else ""))
     if note:
         fig.suptitle(f"{note}\n{title}", fontsize=10, color="red")
     else:

@@ -29,8 +29,12 @@ titles). A final analysis writes into the run directory itself, with
     implied by the break record, breaks recorded vs bonds lost.
 ``fig_energy.png, fig_speed.png, fig_mass.png, fig_angles.png, fig_speed_mass.png, sheet.png``
     The figures and the one-page sheet.
-``snapshots.png, impact.gif``
-    Only with ``pictures=True``.
+``snapshots.png, impact.gif, slices.png``
+    Only with ``pictures=True`` (:mod:`analysis.pictures`).
+``size_distribution.csv, mass_speed.csv, fragments.dump, fragment_labels.csv``
+    ``N(>= D)`` and ``M(>= v)`` (:func:`analysis.fragments.size_distribution`,
+    :func:`~analysis.fragments.mass_above_speed`), and the last snapshot
+    with each element's fragment (:func:`write_labels`).
 
 Every file is written atomically (:mod:`workflow.atomic`: temporary file,
 ``fsync``, :func:`os.replace`), so a killed or failed analysis leaves each
@@ -85,7 +89,7 @@ FIGURES = ["fig_energy.png", "fig_energy_log.png", "fig_speed.png", "fig_mass.pn
            "fig_speed_mass.png", "fig_size.png", "fig_mass_speed.png", "sheet.png"]
 #: The tables of the catalog besides fragments.csv.
 TABLES = ["size_distribution.csv", "mass_speed.csv", "fragments.dump", "fragment_labels.csv"]
-PICTURES = ["snapshots.png", "impact.gif"]
+PICTURES = ["snapshots.png", "impact.gif", "slices.png"]
 
 
 def power_law_summary(catalog, total_mass, small_fraction=0.1, min_count=5):
@@ -556,17 +560,29 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
             write_sheet(out / "sheet.png", title, summary, thermo, e0, cat, fit, element_mass, note=note)
 
     if pictures:
-        from .pictures import frame_positions, write_movie, write_snapshots
+        from .pictures import frame_positions, impact_plane, subsample, write_movie, write_slices, write_snapshots
 
         times = dict(zip(thermo["step"].astype(int).tolist(), thermo["time_s"].astype(float).tolist()))
         if run_info.get("dt") is not None:
             for s in traj.steps.tolist():
                 times.setdefault(int(s), int(s) * float(run_info["dt"]))
-        pos = frame_positions(traj, traj.masses)
         labels = res.labels
         sizes_of_label = cat["n_elements"].to_numpy()[labels - 1]
-        write_snapshots(out / "snapshots.png", traj, pos, labels, sizes_of_label, times, note=note)
-        write_movie(out / "impact.gif", traj, pos, labels, sizes_of_label, times, note=note)
+        order = np.argsort(traj.ids)
+        materials = projectile = None
+        thickness = 0.05 * float(np.ptp(x, axis=0).max())
+        if info is not None:
+            materials = (info.materials[0][order], info.materials[1])
+            if info.projectile in info.bodies[1]:
+                projectile = info.bodies[0][order] == info.bodies[1].index(info.projectile)
+            thickness = 0.6 * float(np.cbrt(info.volume.max()))    # one lattice layer
+        write_slices(out / "slices.png", traj, traj.masses, labels, sizes_of_label, times, impact_plane(derived),
+                     thickness, materials=materials, projectile=projectile, note=note)
+        keep = subsample(traj.n_atoms)    # the 3-D views draw at most MAX_3D elements
+        pos = frame_positions(traj, traj.masses, keep)
+        write_snapshots(out / "snapshots.png", traj, pos, labels[keep], sizes_of_label[keep], times, note=note,
+                        total=traj.n_atoms)
+        write_movie(out / "impact.gif", traj, pos, labels[keep], sizes_of_label[keep], times, note=note)
     if final:
         _remove_stale_partial(run_dir)
     return summary

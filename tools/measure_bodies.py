@@ -1,0 +1,366 @@
+"""Measurements behind the shapes, lattices and strengths of issue 13
+(docs/bodies.md): the record ``docs/bodies.json`` and its figures.
+
+    .venv/bin/python tools/measure_bodies.py [--only NAME ...] [--work DIR]
+
+Parts (``--only``): ``volumes`` (elements x site volume against the
+analytic volume, as the lattice is refined), ``generate`` (time to fill a
+1e6-element sphere), ``wave`` (longitudinal front speed on both lattices
+against ``l0 sqrt(k/m)``), ``energy`` (an unbreaking block with inelastic
+contacts, 1e5 steps: the simple-cubic lattice shears, the fcc one keeps
+its energy), ``weibull`` (loop time with 1 and with 32 bond types),
+``outcome`` (largest fragment against specific energy for a block, an sc
+sphere and an fcc sphere), ``render`` (snapshot cost, matplotlib).
+Every run goes through the workflow (``python -m workflow run``) on one
+rank, two at a time. Each part rewrites its entry of the record.
+"""
+import argparse
+from concurrent.futures import ThreadPoolExecutor
+import copy
+import json
+import math
+import os
+from pathlib import Path
+import platform
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from workflow.atomic import atomic_write_text  # noqa: E402
+from workflow.scene import scene_toml  # noqa: E402
+
+RECORD = REPO / "docs" / "bodies.json"
+PAPER = tomllib.loads((REPO / "inputs" / "paper_test_case.toml").read_text())
+AL = PAPER["materials"]["aluminium"]
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_NUM_THREADS="1")
+
+
+def stamp():
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor())
+    return dict(date=time.strftime("%Y-%m-%d"), cpu=cpu, nproc=os.cpu_count(), commit=commit)
+
+
+def run(data, out):
+    """Generate and run the scene dict ``data`` in ``out`` (one rank);
+    returns (summary or None, LAMMPS loop time)."""
+    out = Path(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scene = out.parent / f"{out.name}.toml"
+    scene.write_text(scene_toml(data))
+    proc = subprocess.run([sys.executable, "-m", "workflow", "run", str(scene), "--np", "1", "--out", str(out)],
+                          capture_output=True, text=True, env=ENV, cwd=REPO)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{out}: {proc.stderr[-1500:]}")
+    from analysis.io import read_log
+    loop = sum(b.loop_time for b in read_log(out / "log.lammps").finished_runs)
+    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
+    return summary, loop
+
+
+def parallel(jobs):
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(lambda j: run(*j), jobs))
+
+
+# ---------------------------------------------------------------- volumes
+def volumes():
+    from workflow.lattice import fill, site_volume
+    from workflow.shapes import Shape
+    shapes = {"sphere": lambda s: Shape("sphere", radius=s),
+              "ellipsoid": lambda s: Shape("ellipsoid", semi_axes=(s, 0.7 * s, 0.45 * s)),
+              "cylinder": lambda s: Shape("cylinder", radius=0.6 * s, height=1.5 * s)}
+    rows = []
+    for name, make in shapes.items():
+        for lattice in ("sc", "fcc"):
+            for n in (4, 8, 16, 32):       # lattice spacings per unit size
+                errs, counts = [], []
+                for s in (1.0, 1.07, 1.13, 1.21, 1.29):
+                    shape = make(s)
+                    c = len(fill(lattice, 1.0 / n, shape.half_extent(), shape.contains)[0])
+                    counts.append(c)
+                    errs.append(c * site_volume(lattice, 1.0 / n) / shape.volume() - 1)
+                rows.append(dict(shape=name, lattice=lattice, spacings_per_size=n, elements=int(np.mean(counts)),
+                                 mean_abs_error=float(np.mean(np.abs(errs))), max_abs_error=float(np.max(np.abs(errs)))))
+    return rows
+
+
+def generate_time():
+    """The bodies (build_system: lattice, types, placement, COM frame) and
+    the whole plan (with the data file's text, workflow.datafile)."""
+    from workflow.assemble import build_system
+    from workflow.derive import derive_materials
+    from workflow.rundir import plan
+    from workflow.scene import parse_scene
+    out = []
+    for lattice, radius in (("sc", 62), ("fcc", 55)):
+        data = dict(materials=dict(al=dict(AL)), numerics=dict(duration=1e-5),
+                    bodies=dict(target=dict(material="al", shape="sphere", radius=radius * AL["l0"],
+                                            lattice=lattice)))
+        scene = parse_scene(data)
+        t0 = time.perf_counter()
+        _, snap = build_system(scene, derive_materials(scene))
+        t1 = time.perf_counter()
+        plan(data)
+        t2 = time.perf_counter()
+        out.append(dict(lattice=lattice, elements=snap.N, bonds=int(len(snap.bonds)),
+                        build_system_s=t1 - t0, plan_s=t2 - t1))
+    return out
+
+
+# ---------------------------------------------------------------- wave speed
+def wave_scene(lattice, cells, length):
+    mat = dict(AL)
+    mat["lbar_over_l0"] = 1.5      # nothing breaks
+    mat.pop("tau_over_l0_vs")
+    mat["tau"] = 0.0
+    speed = 20.0
+    vs, l0 = mat["vs"], mat["l0"]
+    a = l0 if lattice == "sc" else math.sqrt(2) * l0
+    dur = 1.1 * length * a / vs + 0.2 * l0 / speed     # the cores meet after 0.1 l0
+    return dict(title=f"plane wave, {lattice}", materials=dict(al=mat),
+                bodies=dict(bar=dict(material="al", lattice=lattice, elements=[length, cells, cells]),
+                            plate=dict(material="al", lattice=lattice,
+                                       elements=[12 if lattice == "sc" else 6, cells, cells])),
+                impact=dict(projectile="plate", target="bar", speed=speed, azimuth_deg=0.0, gap=1.0),
+                numerics=dict(duration=dur, seed=7, auto_stop=False),
+                output=dict(thermo_interval=dur / 500, snapshot_interval=dur / 60))
+
+
+def wave(work):
+    """Front speed along the axis of a wide block struck face on by a plate
+    of the same lattice at 20 m/s: the times at which each element of the
+    central column first reaches a fraction (0.1, 0.25, 0.5) of the plateau
+    v/2 = 10 m/s, fitted against its depth (5 l0 to 3/4 of the length).
+    The low threshold follows the leading edge, which lateral release from
+    the block's sides cannot reach; the fcc lattice (Poisson's ratio 1/4)
+    is wider so that the axis stays in uniaxial strain longer."""
+    from analysis.io import read_atom_dump
+    cases = [("sc", 12, 48), ("fcc", 22, 34)]
+    results = parallel([(wave_scene(lat, c, n), Path(work) / f"wave-{lat}") for lat, c, n in cases])
+    rows = []
+    for (lat, cells, length), (summary, loop) in zip(cases, results):
+        out = Path(work) / f"wave-{lat}"
+        derived = json.loads((out / "derived.json").read_text())
+        mat = derived["materials"]["al"]
+        c_model = mat["l0"] * math.sqrt(mat["k"] / mat["m"])
+        traj = read_atom_dump(out / "dump.atoms")
+        nbar = derived["bodies"]["bar"]["count"]
+        x0, v0 = (a[:nbar] for a in traj.frame(0))
+        axis = np.hypot(x0[:, 1] - np.median(x0[:, 1]), x0[:, 2] - np.median(x0[:, 2]))
+        column = np.nonzero(axis <= axis.min() + 1e-9)[0]
+        t = np.asarray(traj.steps, float) * derived["numerics"]["dt"]
+        dv = np.array([traj.frame(i)[1][:nbar, 0] - v0[:, 0] for i in range(traj.n_frames)])
+        depth = (x0[:, 0] - x0[:, 0].min()) / mat["l0"]
+        column = column[(depth[column] >= 5) & (depth[column] <= 0.75 * depth.max())]
+        row = dict(lattice=lat, elements=int(nbar), cross_section_cells=cells, c_model=c_model,
+                   c_bar=c_model * (1.0 if lat == "sc" else math.sqrt(2 / 3)), loop_time=loop)
+        for fraction in (0.1, 0.25, 0.5):
+            level = fraction * 10.0
+            times, where = [], []
+            for i in column:
+                hit = np.nonzero(np.abs(dv[:, i]) >= level)[0]
+                if not len(hit) or hit[0] == 0:
+                    continue
+                j = hit[0]
+                f = (level - abs(dv[j - 1, i])) / (abs(dv[j, i]) - abs(dv[j - 1, i]))
+                times.append(t[j - 1] + f * (t[j] - t[j - 1]))
+                where.append(x0[i, 0])
+            speed = float(np.polyfit(times, where, 1)[0])
+            row[f"c_at_{fraction:g}"] = speed
+            row[f"rel_error_at_{fraction:g}"] = speed / c_model - 1
+        rows.append(row)
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+# ---------------------------------------------------------------- energy of an unbreaking block
+def energy_scene(lattice, elements, nsteps):
+    from workflow.rundir import plan
+    mat = dict(AL)
+    mat.pop("tau_over_l0_vs")
+    mat.update(tau=0.0, eta=0.2)
+    data = dict(title=f"unbreaking block, {lattice}", materials=dict(al=mat),
+                bodies=dict(block=dict(material="al", lattice=lattice, elements=elements)),
+                numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, contact_overlap=0.2, auto_stop=False))
+    dt = plan(data).numerics.t_spring_min / 50
+    data["numerics"].update(duration=nsteps * dt, dt=dt)
+    data["output"] = dict(thermo_interval=200 * dt, snapshot_interval=nsteps * dt)
+    return data
+
+
+def energy(work, nsteps=100_000):
+    from analysis.io import read_thermo
+    cases = [("sc", [10, 10, 10]), ("fcc", [6, 6, 6])]
+    results = parallel([(energy_scene(lat, el, nsteps), Path(work) / f"energy-{lat}") for lat, el in cases])
+    rows = []
+    for (lat, el), (summary, loop) in zip(cases, results):
+        out = Path(work) / f"energy-{lat}"
+        th = read_thermo(out / "thermo.txt")
+        e = (th["ke_J"] + th["pe_J"]).to_numpy()
+        rows.append(dict(lattice=lat, elements=summary["n_elements"], steps=int(th["step"].iloc[-1]),
+                         energy_end_over_start=float(e[-1] / e[0]), min_over_start=float(e.min() / e[0]),
+                         bonds_broken=int(th["bonds_broken"].iloc[-1]), loop_time=loop,
+                         history=[[float(a), float(b)] for a, b in zip(th["time_s"][::10], (e / e[0])[::10])]))
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+# ---------------------------------------------------------------- Weibull cost
+def weibull(work, nsteps=600, repeats=3):
+    mat = dict(AL)
+    rows = []
+    for types in (None, 32):
+        m = dict(mat)
+        if types:
+            m.update(weibull_modulus=9.0, weibull_types=types)
+        data = dict(title="Weibull cost", materials=dict(al=m),
+                    bodies=dict(block=dict(material="al", elements=[46, 46, 46])),
+                    numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, auto_stop=False))
+        from workflow.rundir import plan
+        dt = plan(data).numerics.dt_rule
+        data["numerics"].update(duration=nsteps * dt, dt=dt)
+        data["output"] = dict(thermo_interval=100 * dt, snapshot_interval=nsteps * dt)
+        loops = []
+        for r in range(repeats):
+            _, loop = run(data, Path(work) / f"weibull-{types}-{r}")
+            loops.append(loop)
+            shutil.rmtree(Path(work) / f"weibull-{types}-{r}", ignore_errors=True)
+        rows.append(dict(bond_types=types or 1, elements=46 ** 3, steps=nsteps, loop_times=loops))
+    return rows
+
+
+# ---------------------------------------------------------------- outcome against specific energy
+def outcome_scene(target, speed):
+    mat = dict(AL)
+    proj = dict(AL)
+    bodies = dict(projectile=dict(material="proj", elements=[3, 3, 3]))
+    l0 = AL["l0"]
+    if target == "block sc":
+        bodies["target"] = dict(material="al", elements=[10, 10, 10])
+    else:
+        lattice = target.split()[1]
+        # the sphere of the block's volume, 1000 l0^3
+        bodies["target"] = dict(material="al", shape="sphere", radius=(3000 / (4 * math.pi)) ** (1 / 3) * l0,
+                                lattice=lattice)
+    return dict(title=f"{target} at {speed:g} m/s", materials=dict(al=mat, proj=proj), bodies=bodies,
+                impact=dict(projectile="projectile", target="target", speed=speed, azimuth_deg=0.0),
+                numerics=dict(duration=1.5e-3, seed=1),
+                output=dict(thermo_interval=1e-6))
+
+
+def outcome(work):
+    targets = ["block sc", "sphere sc", "sphere fcc"]
+    speeds = [600.0, 1000.0, 1600.0, 2500.0, 4000.0, 6300.0]
+    jobs = [(outcome_scene(t, v), Path(work) / f"outcome-{t.replace(' ', '-')}-{int(v)}")
+            for t in targets for v in speeds]
+    results = parallel(jobs)
+    rows = []
+    for (data, out), (s, loop) in zip(jobs, results):
+        rows.append(dict(target=data["title"].split(" at ")[0], speed=data["impact"]["speed"],
+                         elements=s["n_elements"], target_mass_kg=s["target_mass_kg"], Q_J_kg=s["Q_J_kg"],
+                         largest_fraction=s["largest_fraction"], second_fraction=s["second_fraction"],
+                         n_fragments=s["n_fragments"], median_b_over_a=s["median_b_over_a"],
+                         median_c_over_a=s["median_c_over_a"], steps=s["steps"],
+                         kinetic_energy_ratio_final=s["kinetic_energy_ratio_final"],
+                         valid=s["validation"]["ok"], loop_time=loop))
+        shutil.rmtree(out, ignore_errors=True)
+    return rows
+
+
+def outcome_figure(rows, path):
+    from analysis.figures import new_figure, save_figure
+    fig = new_figure((6.4, 4.4))
+    ax = fig.add_subplot()
+    for target, marker in (("block sc", "s"), ("sphere sc", "o"), ("sphere fcc", "^")):
+        sel = sorted((r for r in rows if r["target"] == target), key=lambda r: r["Q_J_kg"])
+        ax.plot([r["Q_J_kg"] for r in sel], [r["largest_fraction"] for r in sel], marker=marker, label=target)
+    ax.axhline(0.5, color="k", lw=0.6, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("specific energy Q = m_p v² / (2 M_t) (J/kg)")
+    ax.set_ylabel("largest fragment / total mass")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=8)
+    ax.set_title("outcome against specific energy (aluminium, 3x3x3 projectile)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def energy_figure(rows, path):
+    from analysis.figures import new_figure, save_figure
+    fig = new_figure((6.4, 4.0))
+    ax = fig.add_subplot()
+    for r in rows:
+        h = np.array(r["history"])
+        ax.plot(h[:, 0] * 1e3, h[:, 1], label=f"{r['lattice']} ({r['elements']} elements)")
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("total energy / initial")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=8)
+    ax.set_title("unbreaking block, inelastic contacts (eta = 0.2), 1e5 steps")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+# ---------------------------------------------------------------- rendering
+def render(work):
+    from analysis.pictures import slice_panel
+    from analysis.figures import new_figure, save_figure
+    rows = []
+    rng = np.random.default_rng(1)
+    for n in (10_000, 100_000, 1_000_000):
+        x = rng.normal(size=(n, 3))
+        labels = rng.integers(1, 500, n)
+        proj = rng.random(n) < 0.02
+        t0 = time.perf_counter()
+        fig = new_figure((6.0, 5.0))
+        slice_panel(fig.add_subplot(), x, labels, proj, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                    thickness=0.05, title="t")
+        save_figure(fig, Path(work) / "render.png")
+        t1 = time.perf_counter()
+        fig = new_figure((6.0, 5.0))
+        ax = fig.add_subplot(projection="3d")
+        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=1, c=labels % 20, cmap="tab20", lw=0)
+        save_figure(fig, Path(work) / "render3d.png")
+        t2 = time.perf_counter()
+        rows.append(dict(elements=n, slice_s=t1 - t0, scatter3d_s=t2 - t1))
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--work", default=str(REPO / "results" / "measure-bodies"))
+    args = ap.parse_args(argv)
+    record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    parts = dict(volumes=lambda: volumes(), generate=lambda: generate_time(), wave=lambda: wave(work),
+                 energy=lambda: energy(work), weibull=lambda: weibull(work), outcome=lambda: outcome(work),
+                 render=lambda: render(work))
+    for name, fn in parts.items():
+        if args.only is not None and name not in args.only:
+            continue
+        t0 = time.perf_counter()
+        record[name] = dict(stamp=stamp(), rows=fn(), wall_s=time.perf_counter() - t0)
+        atomic_write_text(RECORD, json.dumps(record, indent=1) + "\n")
+        print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)
+    if "outcome" in record:
+        outcome_figure(record["outcome"]["rows"], REPO / "docs" / "bodies_outcome.png")
+    if "energy" in record:
+        energy_figure(record["energy"]["rows"], REPO / "docs" / "bodies_energy.png")
+
+
+if __name__ == "__main__":
+    main()
