@@ -76,11 +76,12 @@ bool key_less(double t1, double a1, double b1, double t2, double a2, double b2)
 /* ---------------------------------------------------------------------- */
 
 FixHardcoreImpulse::FixHardcoreImpulse(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), pair(nullptr), built_ncalls(-1), built_nlocal(-1), nmax(0),
+    Fix(lmp, narg, arg), pair(nullptr), built_ncalls(-1), built_nall(-1), build_step(0),
+    horizon(0.0), built_dt(0.0), nmax(0),
     tau(nullptr), minkey(nullptr), shift(nullptr), tau_stamp(nullptr), key_stamp(nullptr),
     changed_stamp(nullptr), step_id(0), stamp_counter(0), key_id(-1), change_id(-1), comm_mode(COMM_KEYS), step_count(0.0),
     step_max(0.0), total_count(0.0), total_dissipated(0.0), last_sweeps(0), capped_steps(0),
-    vector_step(-1), nbuilds(0), total_sweeps(0), nrebuilds_within(0), overflow(0)
+    vector_step(-1), nbuilds(0), total_sweeps(0), nrescans(0)
 {
   if (narg != 3)
     error->all(FLERR, std::string("Illegal fix HARDCORE/IMPULSE command: takes no arguments"));
@@ -155,110 +156,214 @@ void FixHardcoreImpulse::grow(int n)
 }
 
 /* ----------------------------------------------------------------------
-   the contact list is complete for this step while every atom's path
-   within the step stays within contact_skin / 2 of where it was at the
-   build: its ends do (the path is straight). Collective.
-------------------------------------------------------------------------- */
-
-bool FixHardcoreImpulse::contact_list_stale(double dt) const
-{
-  const int nlocal = atom->nlocal;
-  int stale = (neighbor->ncalls != built_ncalls) || (nlocal != built_nlocal) ||
-      !(pair->contact_skin > 0.0);
-  if (!stale && nlocal > 0) {
-    const double *__restrict xf = atom->x[0];
-    const double *__restrict vf = atom->v[0];
-    const double *__restrict x0 = x_at_build.data();
-    const double trigger = 0.25 * pair->contact_skin * pair->contact_skin;
-    int nfar = 0;
-    for (int i = 0; i < nlocal; i++) {
-      const double ex = xf[3 * i] - x0[3 * i];
-      const double ey = xf[3 * i + 1] - x0[3 * i + 1];
-      const double ez = xf[3 * i + 2] - x0[3 * i + 2];
-      const double sx = ex - dt * vf[3 * i];
-      const double sy = ey - dt * vf[3 * i + 1];
-      const double sz = ez - dt * vf[3 * i + 2];
-      nfar += (ex * ex + ey * ey + ez * ez > trigger) | (sx * sx + sy * sy + sz * sz > trigger);
-    }
-    stale = nfar > 0;
-  }
-  int stale_any = stale;
-  if (comm->nprocs > 1) MPI_Allreduce(&stale, &stale_any, 1, MPI_INT, MPI_MAX, world);
-  return stale_any != 0;
-}
-
-/* ----------------------------------------------------------------------
-   rebuild from the pair style's neighbour list: the pairs whose closest
-   approach on their current paths (from max(tau_i, tau_j) to the end of
-   the step) is below d + contact_skin
+   The contact list holds the pairs of the pair style's neighbour list
+   that may come within d of each other before the list's horizon. Every
+   atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
+   last looked at; a pair is left out if the two reference lines stay at
+   least d + S apart (S the contact skin) from the start of its current
+   path to the horizon. While each atom stays within S/3 of its line the
+   pair cannot touch; an atom that leaves it (bond forces, a collision) is
+   rescanned: its line restarts where it is, with its velocity, and its
+   pairs are looked at again. The test is on both ends of an atom's
+   straight path within the step (the distance to a line is then largest
+   at one of them) and, after a collision, on its new end. Lines follow
+   flying fragments, so free flight costs nothing. At the horizon, and when
+   LAMMPS rebuilds its list, the contact list is built anew (pairs that
+   drifted apart leave it then). All of this is local to a rank.
 ------------------------------------------------------------------------- */
 
 void FixHardcoreImpulse::build_contact_list(double dt)
 {
   double **x = atom->x;
   double **v = atom->v;
-  const int *type = atom->type;
-  const int nlocal = atom->nlocal;
-  const int nall = nlocal + atom->nghost;
   NeighList *list = pair->list;
-  const double skin = std::max(pair->contact_skin, 0.0);
-  // a pair farther apart than reach + dt (|v_i| + |v_j|) at the end of
-  // the drift cannot have come closer than reach during it
-  double vsq = 0.0;
-  for (int i = 0; i < nall; i++)
-    vsq = std::max(vsq, v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2]);
-  const double travel = 2.0 * dt * sqrt(vsq);
-  contact_i.clear();
-  contact_j.clear();
+  const int nall = atom->nlocal + atom->nghost;
+  // times are counted from the end of this step
+  build_step = update->ntimestep;
+  horizon = HORIZON_STEPS * dt;
+  // pair ids: row ii of LAMMPS's list starts at row_base[ii]
+  row_base.resize(list->inum + 1);
+  row_base[0] = 0;
+  for (int ii = 0; ii < list->inum; ii++)
+    row_base[ii + 1] = row_base[ii] + list->numneigh[list->ilist[ii]];
+  const int npairs = row_base[list->inum];
+  // the pairs of each atom: as the first of its row, as the second of others
+  atom_rows.assign(nall, -1);
+  rev_first.assign(nall + 1, 0);
+  for (int ii = 0; ii < list->inum; ii++) {
+    const int i = list->ilist[ii];
+    atom_rows[i] = ii;
+    const int *jlist = list->firstneigh[i];
+    for (int jj = 0; jj < list->numneigh[i]; jj++) rev_first[(jlist[jj] & NEIGHMASK) + 1]++;
+  }
+  for (int k = 0; k < nall; k++) rev_first[k + 1] += rev_first[k];
+  rev_pairs.resize(npairs);
+  fill.assign(rev_first.begin(), rev_first.end() - 1);
   for (int ii = 0; ii < list->inum; ii++) {
     const int i = list->ilist[ii];
     const int *jlist = list->firstneigh[i];
-    const int jnum = list->numneigh[i];
-    const double *di = pair->d[type[i]];
-    const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      const double rx = xi - x[j][0];
-      const double ry = yi - x[j][1];
-      const double rz = zi - x[j][2];
-      const double rsq = rx * rx + ry * ry + rz * rz;
-      const double reach = di[type[j]] + skin;
-      const double far = reach + travel;
-      if (rsq >= far * far) continue;
-      const double wx = v[i][0] - v[j][0];
-      const double wy = v[i][1] - v[j][1];
-      const double wz = v[i][2] - v[j][2];
-      // closest approach of r - s w, 0 <= s <= rest (s: time before the end)
-      const double rest = dt - std::max(atom_tau(i), atom_tau(j));
-      const double ww = wx * wx + wy * wy + wz * wz;
-      double s = ww > 0.0 ? (rx * wx + ry * wy + rz * wz) / ww : 0.0;
-      s = std::min(std::max(s, 0.0), rest);
-      const double cx = rx - s * wx, cy = ry - s * wy, cz = rz - s * wz;
-      if (cx * cx + cy * cy + cz * cz < reach * reach) {
-        contact_i.push_back(i);
-        contact_j.push_back(j);
-      }
-    }
+    for (int jj = 0; jj < list->numneigh[i]; jj++)
+      rev_pairs[fill[jlist[jj] & NEIGHMASK]++] = row_base[ii] + jj;
   }
-  // contacts of each atom (local and ghost), for the sweeps after the first
-  const int ncontacts = static_cast<int>(contact_i.size());
-  atom_first.assign(nall + 1, 0);
-  for (int c = 0; c < ncontacts; c++) {
-    atom_first[contact_i[c] + 1]++;
-    atom_first[contact_j[c] + 1]++;
+  ref.resize(REF_SIZE * nall);
+  for (int a = 0; a < nall; a++) set_reference(a, 0.0);
+  member.assign(npairs, 0);
+  contacts.clear();
+  event_time.clear();
+  contact_stamp.clear();
+  for (int ii = 0; ii < list->inum; ii++) {
+    const int i = list->ilist[ii];
+    const int *jlist = list->firstneigh[i];
+    for (int jj = 0; jj < list->numneigh[i]; jj++)
+      consider(row_base[ii] + jj, i, jlist[jj] & NEIGHMASK, dt);
   }
-  for (int a = 0; a < nall; a++) atom_first[a + 1] += atom_first[a];
-  atom_contacts.resize(2 * ncontacts);
-  std::vector<int> fill(atom_first.begin(), atom_first.end() - 1);
-  for (int c = 0; c < ncontacts; c++) {
-    atom_contacts[fill[contact_i[c]]++] = c;
-    atom_contacts[fill[contact_j[c]]++] = c;
-  }
-  contact_stamp.assign(ncontacts, -1);
-  x_at_build.assign(x[0], x[0] + 3 * nlocal);
   nbuilds++;
   built_ncalls = neighbor->ncalls;
-  built_nlocal = nlocal;
+  built_nall = nall;
+  (void) x;
+  (void) v;
+}
+
+/* ----------------------------------------------------------------------
+   atom a's reference line from where it is now (the end of the step, at
+   time `now` from the build), with its velocity
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::set_reference(int a, double now)
+{
+  double *r = ref.data() + REF_SIZE * a;
+  const double *x = atom->x[a];
+  const double *v = atom->v[a];
+  // the line at the build's time zero: x - now v
+  r[0] = x[0] - now * v[0];
+  r[1] = x[1] - now * v[1];
+  r[2] = x[2] - now * v[2];
+  r[3] = v[0];
+  r[4] = v[1];
+  r[5] = v[2];
+}
+
+/* ----------------------------------------------------------------------
+   add pair id (i, j) to the contact list if the reference lines of i and
+   j come closer than d + S between the start of the pair's current path
+   (max(tau_i, tau_j) in this step) and the horizon; true if added
+------------------------------------------------------------------------- */
+
+bool FixHardcoreImpulse::consider(int id, int i, int j, double dt)
+{
+  if (member[id]) return false;
+  const int *type = atom->type;
+  const double reach = pair->d[type[i]][type[j]] + std::max(pair->contact_skin, 0.0);
+  const double now = (update->ntimestep - build_step) * dt;
+  const double *ri = ref.data() + REF_SIZE * i;
+  const double *rj = ref.data() + REF_SIZE * j;
+  // relative line r(s) = R + s W, s = t - now
+  const double wx = ri[3] - rj[3], wy = ri[4] - rj[4], wz = ri[5] - rj[5];
+  const double rx = (ri[0] - rj[0]) + now * wx;
+  const double ry = (ri[1] - rj[1]) + now * wy;
+  const double rz = (ri[2] - rj[2]) + now * wz;
+  const double lo = -(dt - std::max(atom_tau(i), atom_tau(j)));
+  const double hi = std::max(horizon - now, 0.0);
+  const double ww = wx * wx + wy * wy + wz * wz;
+  double s = ww > 0.0 ? -(rx * wx + ry * wy + rz * wz) / ww : 0.0;
+  s = std::min(std::max(s, lo), hi);
+  const double cx = rx + s * wx, cy = ry + s * wy, cz = rz + s * wz;
+  if (!(cx * cx + cy * cy + cz * cz < reach * reach)) return false;
+  contacts.push_back({i, j});
+  member[id] = static_cast<int>(contacts.size());    // contact index + 1
+  event_time.push_back(-1.0);
+  contact_stamp.push_back(-1);
+  return true;
+}
+
+/* ----------------------------------------------------------------------
+   restart atom a's reference line where it is now and look again at every
+   pair of a; the contacts added go to `added` (if given)
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::rescan(int a, double dt, std::vector<int> *added)
+{
+  set_reference(a, (update->ntimestep - build_step) * dt);
+  NeighList *list = pair->list;
+  const int ii = atom_rows[a];
+  if (ii >= 0) {
+    const int *jlist = list->firstneigh[a];
+    for (int jj = 0; jj < list->numneigh[a]; jj++)
+      if (consider(row_base[ii] + jj, a, jlist[jj] & NEIGHMASK, dt) && added)
+        added->push_back(static_cast<int>(contacts.size()) - 1);
+  }
+  for (int k = rev_first[a]; k < rev_first[a + 1]; k++) {
+    const int id = rev_pairs[k];
+    if (member[id]) continue;
+    // the row of pair id: the last row_base at or below it
+    const int row = static_cast<int>(std::upper_bound(row_base.begin(), row_base.end(), id) -
+                                     row_base.begin()) - 1;
+    const int i = list->ilist[row];
+    if (consider(id, i, a, dt) && added) added->push_back(static_cast<int>(contacts.size()) - 1);
+  }
+  nrescans++;
+}
+
+/* ----------------------------------------------------------------------
+   whether atom a is farther than S/3 from its reference line at the end
+   of its path (and, with back = dt, at its start)
+------------------------------------------------------------------------- */
+
+bool FixHardcoreImpulse::left_reference(int a, double back, double now) const
+{
+  const double *x = atom->x[a];
+  const double *v = atom->v[a];
+  const double *r = ref.data() + REF_SIZE * a;
+  const double l2 = pair->contact_skin * pair->contact_skin / 9.0;
+  const double ex = x[0] - r[0] - now * r[3];
+  const double ey = x[1] - r[1] - now * r[4];
+  const double ez = x[2] - r[2] - now * r[5];
+  const double sx = ex - back * (v[0] - r[3]);
+  const double sy = ey - back * (v[1] - r[4]);
+  const double sz = ez - back * (v[2] - r[5]);
+  return !(ex * ex + ey * ey + ez * ez <= l2) || !(sx * sx + sy * sy + sz * sz <= l2);
+}
+
+/* ----------------------------------------------------------------------
+   at the start of a step's collisions: a new list after LAMMPS rebuilt
+   its own or at the horizon, else the atoms that left their line
+   rescanned
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::update_contact_list(double dt)
+{
+  const int nall = atom->nlocal + atom->nghost;
+  const double now = (update->ntimestep - build_step) * dt;
+  if (neighbor->ncalls != built_ncalls || nall != built_nall || !(pair->contact_skin > 0.0) ||
+      now > horizon * (1.0 - 1e-12) || dt != built_dt) {
+    built_dt = dt;
+    build_contact_list(dt);
+    return;
+  }
+  const double *__restrict xf = atom->x[0];
+  const double *__restrict vf = atom->v[0];
+  const double *__restrict r = ref.data();
+  const double l2 = pair->contact_skin * pair->contact_skin / 9.0;
+  // blocks of atoms: a branch-free count first (vectorised), the rare
+  // rescans after
+  constexpr int BLOCK = 64;
+  for (int first = 0; first < nall; first += BLOCK) {
+    const int last = std::min(first + BLOCK, nall);
+    int nfar = 0;
+    for (int a = first; a < last; a++) {
+      const double *ra = r + REF_SIZE * a;
+      const double ex = xf[3 * a] - ra[0] - now * ra[3];
+      const double ey = xf[3 * a + 1] - ra[1] - now * ra[4];
+      const double ez = xf[3 * a + 2] - ra[2] - now * ra[5];
+      const double sx = ex - dt * (vf[3 * a] - ra[3]);
+      const double sy = ey - dt * (vf[3 * a + 1] - ra[4]);
+      const double sz = ez - dt * (vf[3 * a + 2] - ra[5]);
+      nfar += (ex * ex + ey * ey + ez * ez > l2) | (sx * sx + sy * sy + sz * sz > l2);
+    }
+    if (nfar == 0) continue;
+    for (int a = first; a < last; a++)
+      if (left_reference(a, dt, now)) rescan(a, dt, nullptr);
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -350,8 +455,6 @@ void FixHardcoreImpulse::collide(int i, int j, double t, double dt)
   tau_stamp[a] = tau_stamp[b] = step_id;
   mark_changed(a);
   mark_changed(b);
-  check_reach(a);
-  check_reach(b);
   const double approach = 0.5 * mred * u * u;
   step_count += share;
   step_max = std::max(step_max, approach);
@@ -417,8 +520,7 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
   last_sweeps = 0;
   grow(atom->nmax);
   step_id++;
-  overflow = 0;
-  if (contact_list_stale(dt)) build_contact_list(dt);
+  update_contact_list(dt);
 
   // ghosts need updates from their owners: on several ranks or with
   // periodic images (the same on all ranks)
@@ -429,41 +531,28 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
 
   // sweep 0 looks at every contact; later sweeps at the candidates of the
   // previous one and at the contacts of atoms changed since
-  active.resize(contact_i.size());
+  active.resize(contacts.size());
   for (std::size_t c = 0; c < active.size(); c++) active[c] = c;
   const int maxsweeps = pair->maxsweeps;
   double remaining = 0.0;
   for (int sweep = 0; sweep <= maxsweeps; sweep++) {
-    double ncand_all = 0.0;
-    for (int pass = 0; pass < 2; pass++) {
-      key_id = ++stamp_counter;
-      candidates.clear();
-      event_time.resize(contact_i.size());
-      for (const int c : active) {
-        const int i = contact_i[c], j = contact_j[c];
-        const double t = collision_time(i, j, dt);
-        event_time[c] = t;
-        if (t < 0.0) continue;
-        // overlapping at the start of the step: how deep
-        if (sweep == 0 && t == 0.0) check_start_overlap(i, j, dt);
-        candidates.push_back(c);
-        const double ta = std::min(tag[i], tag[j]), tb = std::max(tag[i], tag[j]);
-        merge_key(i, t, ta, tb);
-        merge_key(j, t, ta, tb);
-      }
-      double mine[2] = {static_cast<double>(candidates.size()), static_cast<double>(overflow)};
-      double all[2] = {mine[0], mine[1]};
-      if (comm->nprocs > 1) MPI_Allreduce(mine, all, 2, MPI_DOUBLE, MPI_SUM, world);
-      ncand_all = all[0];
-      if (all[1] == 0.0 || pass == 1) break;
-      // a collision moved some atom beyond the contact skin's reach: its new
-      // path may meet atoms the list left out
-      overflow = 0;
-      build_contact_list(dt);
-      active.resize(contact_i.size());
-      for (std::size_t c = 0; c < active.size(); c++) active[c] = c;
-      nrebuilds_within++;
+    key_id = ++stamp_counter;
+    candidates.clear();
+    for (const int c : active) {
+      const int i = contacts[c].i, j = contacts[c].j;
+      const double t = collision_time(i, j, dt);
+      event_time[c] = t;
+      if (t < 0.0) continue;
+      // overlapping at the start of the step: how deep
+      if (sweep == 0 && t == 0.0) check_start_overlap(i, j, dt);
+      candidates.push_back(c);
+      const double ta = std::min(tag[i], tag[j]), tb = std::max(tag[i], tag[j]);
+      merge_key(i, t, ta, tb);
+      merge_key(j, t, ta, tb);
     }
+    const double ncand = candidates.size();
+    double ncand_all = ncand;
+    if (comm->nprocs > 1) MPI_Allreduce(&ncand, &ncand_all, 1, MPI_DOUBLE, MPI_SUM, world);
     if (ncand_all == 0.0) break;
     if (sweep == maxsweeps) {    // left for the next step
       remaining = ncand_all;
@@ -481,7 +570,7 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
     changed_atoms.clear();
     for (const int c : candidates) {
       const double t = event_time[c];
-      const int i = contact_i[c], j = contact_j[c];
+      const int i = contacts[c].i, j = contacts[c].j;
       const double ta = std::min(tag[i], tag[j]), tb = std::max(tag[i], tag[j]);
       if (key_is(i, t, ta, tb) && key_is(j, t, ta, tb)) collide(i, j, t, dt);
     }
@@ -490,24 +579,51 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
       if (newton) fragment::reverse_comm(comm, this, STATE_SIZE);
       fragment::forward_comm(comm, this, STATE_SIZE);
     }
-    // the next sweep: the candidates left and the contacts of changed atoms
+    // the next sweep: the candidates left, the contacts of changed atoms,
+    // and the pairs a changed atom's new path may reach
     const bigint mark = ++stamp_counter;
     active.clear();
     for (const int c : candidates) {
       contact_stamp[c] = mark;
       active.push_back(c);
     }
+    added.clear();
+    const double now = (update->ntimestep - build_step) * dt;
     for (const int a : changed_atoms)
-      for (int k = atom_first[a]; k < atom_first[a + 1]; k++) {
-        const int c = atom_contacts[k];
-        if (contact_stamp[c] == mark) continue;
-        contact_stamp[c] = mark;
-        active.push_back(c);
-      }
+      if (left_reference(a, 0.0, now)) rescan(a, dt, &added);
+    for (const int c : added) {
+      contact_stamp[c] = mark;
+      active.push_back(c);
+    }
+    for (const int a : changed_atoms) add_contacts_of(a, mark);
   }
   if (remaining > 0.0) capped_steps++;
   total_sweeps += last_sweeps;
   total_count += step_count;
+}
+
+/* ----------------------------------------------------------------------
+   the contacts of atom a into the next sweep's active set (once)
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::add_contacts_of(int a, bigint mark)
+{
+  // contacts of a, found through its pairs: the contact index of a pair is
+  // member - 1
+  NeighList *list = pair->list;
+  const int ii = atom_rows[a];
+  if (ii >= 0)
+    for (int jj = 0; jj < list->numneigh[a]; jj++) push_active(member[row_base[ii] + jj], mark);
+  for (int k = rev_first[a]; k < rev_first[a + 1]; k++) push_active(member[rev_pairs[k]], mark);
+}
+
+void FixHardcoreImpulse::push_active(int m, bigint mark)
+{
+  if (m <= 0) return;
+  const int c = m - 1;
+  if (contact_stamp[c] == mark) return;
+  contact_stamp[c] = mark;
+  active.push_back(c);
 }
 
 /* ----------------------------------------------------------------------
@@ -658,24 +774,7 @@ void FixHardcoreImpulse::unpack_reverse_comm(int n, int *list, double *buf)
     tau[i] = buf[m++];
     tau_stamp[i] = step_id;
     mark_changed(i);
-    check_reach(i);
   }
-}
-
-/* ----------------------------------------------------------------------
-   a local atom moved by a collision to more than contact_skin / 2 from
-   where it was at the build of the contact list: the list may miss pairs
-   its new path meets (ghosts are checked by their owners)
-------------------------------------------------------------------------- */
-
-void FixHardcoreImpulse::check_reach(int i)
-{
-  if (i >= atom->nlocal || overflow) return;
-  const double *x = atom->x[i];
-  const double *x0 = x_at_build.data() + 3 * i;
-  const double half = 0.5 * pair->contact_skin;
-  const double dx = x[0] - x0[0], dy = x[1] - x0[1], dz = x[2] - x0[2];
-  if (!(dx * dx + dy * dy + dz * dz <= half * half)) overflow = 1;
 }
 
 /* ----------------------------------------------------------------------
@@ -683,8 +782,8 @@ void FixHardcoreImpulse::check_reach(int i)
    far, [4] steps that left collisions for the next one (maxsweeps
    reached), [5] kinetic energy removed by collisions so far, [6] pairs in
    the contact list, [7] builds of the contact list so far, [8] sweeps so
-   far, [9] builds of them within a step, after collisions (all global;
-   collective)
+   far, [9] atoms rescanned for the contact list so far (this rank's: it is
+   a cost, not a result)
 ------------------------------------------------------------------------- */
 
 double FixHardcoreImpulse::compute_vector(int n)
@@ -693,7 +792,7 @@ double FixHardcoreImpulse::compute_vector(int n)
   if (n == 3) return (double) capped_steps;
   if (n == 6) return (double) nbuilds;
   if (n == 7) return (double) total_sweeps;
-  if (n == 8) return (double) nrebuilds_within;
+  if (n == 8) return (double) nrescans;
   if (vector_step != update->ntimestep) {
     const double mine[3] = {step_count, total_count, total_dissipated};
     MPI_Allreduce(mine, vector_values, 3, MPI_DOUBLE, MPI_SUM, world);
@@ -702,7 +801,7 @@ double FixHardcoreImpulse::compute_vector(int n)
   if (n == 0) return vector_values[0];
   if (n == 2) return vector_values[1];
   if (n == 4) return vector_values[2];
-  double mine = contact_i.size(), all = mine;
+  double mine = contacts.size(), all = mine;
   MPI_Allreduce(&mine, &all, 1, MPI_DOUBLE, MPI_SUM, world);
   return all;
 }
@@ -712,7 +811,10 @@ double FixHardcoreImpulse::compute_vector(int n)
 double FixHardcoreImpulse::memory_usage()
 {
   double bytes = (double) nmax * (sizeof(double) * (1 + KEY_SIZE + 3) + 3 * sizeof(bigint));
-  bytes += (double) (contact_i.capacity() + contact_j.capacity()) * sizeof(int);
-  bytes += (double) (event_time.capacity() + x_at_build.capacity()) * sizeof(double);
+  bytes += (double) contacts.capacity() * sizeof(Contact);
+  bytes += (double) (event_time.capacity() + ref.capacity()) * sizeof(double);
+  bytes += (double) contact_stamp.capacity() * sizeof(bigint);
+  bytes += (double) (row_base.capacity() + atom_rows.capacity() + rev_first.capacity() +
+                     rev_pairs.capacity() + member.capacity()) * sizeof(int);
   return bytes;
 }

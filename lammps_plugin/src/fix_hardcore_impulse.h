@@ -51,16 +51,30 @@ class FixHardcoreImpulse : public Fix {
   PairHardcoreImpulse *pair;
 
   // contact list: pairs of the pair style's neighbour list whose closest
-  // approach during the step of the build was below d + contact_skin
-  std::vector<int> contact_i, contact_j;
-  std::vector<double> event_time;     // per contact, this sweep; < 0: none
-  std::vector<double> x_at_build;     // local positions at the build
-  std::vector<int> atom_first, atom_contacts;    // contacts of each atom (CSR)
-  std::vector<bigint> contact_stamp;
-  // contacts to look at in this sweep, those with a collision, atoms changed
-  std::vector<int> active, candidates, changed_atoms;
+  // approach was below d + contact_skin when last looked at (build and
+  // rescans in the .cpp)
+  struct Contact {
+    int i, j;
+  };
+  std::vector<Contact> contacts;
+  std::vector<double> event_time;        // per contact, this sweep; < 0: none
+  std::vector<bigint> contact_stamp;     // per contact: in the active set
+  std::vector<int> row_base;             // pair id of the first pair of each row
+  std::vector<int> atom_rows;            // row of each atom (-1: none)
+  std::vector<int> rev_first, rev_pairs;    // pairs in which an atom is the second
+  std::vector<int> member;               // per pair id: contact index + 1, 0: none
+  std::vector<int> fill;
+  // reference line of each atom: position at the build's time, velocity
+  enum { REF_SIZE = 6, HORIZON_STEPS = 32 };
+  std::vector<double> ref;
   bigint built_ncalls;
-  int built_nlocal;
+  int built_nall;
+  bigint build_step;    // times are counted from the end of this step
+  double horizon;       // the list is built anew after this time
+  double built_dt;
+  // contacts to look at in this sweep, those with a collision, atoms
+  // changed, contacts added within the step
+  std::vector<int> active, candidates, changed_atoms, added;
 
   // per-atom values of the current step, valid where their stamp is the
   // current one (so that nothing needs resetting between steps)
@@ -83,14 +97,18 @@ class FixHardcoreImpulse : public Fix {
   bigint vector_step;
   bigint nbuilds;         // of the contact list (same on all ranks)
   bigint total_sweeps;    // over all steps (same on all ranks)
-  bigint nrebuilds_within;    // contact list builds after collisions in a step
-  int overflow;               // a collision moved a local atom beyond the list's reach
+  bigint nrescans;        // atoms rescanned for the contact list (this rank)
   double vector_values[3];
 
   void grow(int n);
   void build_contact_list(double dt);
-  void check_reach(int i);
-  bool contact_list_stale(double dt) const;
+  void update_contact_list(double dt);
+  bool consider(int id, int i, int j, double dt);
+  void rescan(int a, double dt, std::vector<int> *added);
+  bool left_reference(int a, double back, double now) const;
+  void set_reference(int a, double now);
+  void add_contacts_of(int a, bigint mark);
+  void push_active(int m, bigint mark);
   double collision_time(int i, int j, double dt) const;
   void collide(int i, int j, double t, double dt);
   bool key_is(int i, double t, double ta, double tb) const;
