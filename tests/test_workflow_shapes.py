@@ -434,3 +434,19 @@ def test_a_million_element_sphere_generates_in_seconds():
     elapsed = time.perf_counter() - t0
     assert len(pos) > 1_000_000 and len(bonds) > 5.5 * len(pos)
     assert elapsed < 20
+
+
+@pytest.mark.parametrize("name", ["sphere_offcentre", "core_mantle", "mask_body", "fcc_target"])
+def test_example_scenes_generate(name):
+    p = plan(REPO / "inputs" / f"{name}.toml")
+    assert p.snapshot.N > 100 and not [w for w in p.numerics.warnings if "r0/l0" in w]
+    body = {b.name: b for b in p.placed}
+    if name == "sphere_offcentre":
+        assert body["projectile"].info["impact_angle_deg"] == pytest.approx(45.0, abs=1e-9)
+    if name == "core_mantle":
+        assert [t.material.name for t in body["target"].parts] == ["basalt", "iron"]
+        assert body["target"].bond_table[-1].coeffs[2] == pytest.approx(1.003 * 0.02)
+    if name == "mask_body":
+        assert p.derived["bodies"]["rock"]["shape"]["mask"]["true_voxels"] == 2194
+    if name == "fcc_target":
+        assert body["target"].lattice == "fcc" and len(body["target"].bond_table) == 32
