@@ -157,7 +157,7 @@ void FixHardcoreImpulse::grow(int n)
 
 /* ----------------------------------------------------------------------
    The contact list holds the pairs of the pair style's neighbour list
-   that may come within d of each other before the list's horizon. Every
+   that may come within d of each other before the list's horizon (128 steps). Every
    atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
    last looked at; a pair is left out if the two reference lines stay at
    least d + S apart (S the contact skin) from the start of its current

@@ -65,7 +65,7 @@ class FixHardcoreImpulse : public Fix {
   std::vector<int> member;               // per pair id: contact index + 1, 0: none
   std::vector<int> fill;
   // reference line of each atom: position at the build's time, velocity
-  enum { REF_SIZE = 6, HORIZON_STEPS = 32 };
+  enum { REF_SIZE = 6, HORIZON_STEPS = 128 };
   std::vector<double> ref;
   bigint built_ncalls;
   int built_nall;
