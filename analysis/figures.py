@@ -283,6 +283,15 @@ def _summary_text(summary):
         f"wall time           {summary['wall_time_s']:.1f} s" if summary["wall_time_s"] is not None
         else "wall time           n/a",
     ]
+    if summary.get("Q_J_kg") is not None:
+        lines.append(f"Q = m_p v^2/(2 M_t)  {summary['Q_J_kg']:.4g} J/kg")
+    if summary.get("mass_weighted_median_speed_m_s") is not None:
+        lines.append(f"mass-wtd median v   {summary['mass_weighted_median_speed_m_s']:.3g} m/s")
+    if summary.get("median_b_over_a") is not None:
+        lines.append(f"median b/a, c/a     {summary['median_b_over_a']:.2f}, {summary['median_c_over_a']:.2f}"
+                     " (>= 10 elements)")
+    if summary.get("largest_projectile_fraction") is not None:
+        lines.append(f"projectile in largest {summary['largest_projectile_fraction']:.3f}")
     if summary.get("run_state") is not None or summary.get("final") is False:
         lines.append(f"run state           {summary.get('run_state') or 'no run.json'}"
                      + ("" if summary.get("final", True) else " (NOT FINAL)"))
