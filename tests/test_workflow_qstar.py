@@ -104,3 +104,15 @@ def test_estimate_by_hand():
 
 def test_universal_law():
     assert list(universal_law([0.0, 1.0, 2.0, 3.0])) == [1.0, 0.5, 0.0, 0.0]
+
+
+def test_bracketing_stops_at_the_end_of_the_range():
+    from workflow.qstar import AxisOutOfRange
+    evaluate, calls = speed_axis(log_law)
+
+    def limited(x):
+        if x > 100.0:           # e.g. the scene's largest speed
+            raise AxisOutOfRange(f"impact.speed = {x}")
+        return evaluate(x)
+    points, bracketed = search(limited, 10.0, factor=2.0, refine=3)
+    assert not bracketed and calls == [10.0, 20.0, 40.0, 80.0]

@@ -49,6 +49,10 @@ def universal_law(q_over_qstar):
     return np.clip(-0.5 * (np.asarray(q_over_qstar, float) - 1.0) + 0.5, 0.0, 1.0)
 
 
+class AxisOutOfRange(Exception):
+    """The next value of the axis is outside what a scene allows."""
+
+
 @dataclass
 class QPoint:
     """One energy of the search: axis value ``x``, specific energy ``q`` and
@@ -138,7 +142,8 @@ def bootstrap(points, window, target=TARGET, n=2000, seed=0, confidence=CONFIDEN
 def search(evaluate, x0, factor=1.5, refine=3, max_points=16, target=TARGET, lo=0.0,
            hi=math.inf):
     """Bracket and refine (module notes). ``evaluate(x)`` runs the ensemble
-    at axis value ``x`` and returns its :class:`QPoint`. Returns ``(points,
+    at axis value ``x`` and returns its :class:`QPoint` (or raises
+    AxisOutOfRange: the bracketing ends there). Returns ``(points,
     bracketed)``."""
     if not factor > 1:
         raise SceneError(f"--factor {factor}: must be > 1")
@@ -159,7 +164,10 @@ def search(evaluate, x0, factor=1.5, refine=3, max_points=16, target=TARGET, lo=
         x = x * factor if up else x / factor
         if not lo < x < hi:
             break
-        q = run(x)
+        try:
+            q = run(x)
+        except AxisOutOfRange:
+            break
         if (q.mean <= target) if up else (q.mean > target):
             bracket = (points[-2], q) if up else (q, points[-2])
             break
@@ -224,12 +232,19 @@ def run_qstar(args, base, source, limits, scheduler):
     study = Study(args.out, spec0, "qstar", limits)
     raw = []     # (name, {axis: x}, members)
     result = {}
+    limit_hit = []
 
     def job(study, sched):
         def evaluate(x):
             name = f"q{len(raw):02d}"
+            try:
+                spec = _expand(study.spec.title, base, source,
+                               raw + [(name, {args.axis: x}, args.members)], 1e-6, limits, False)
+            except SceneError as exc:
+                limit_hit.append(str(exc))
+                raise AxisOutOfRange(str(exc)) from None
             raw.append((name, {args.axis: x}, args.members))
-            study.extend(_expand(study.spec.title, base, source, raw, 1e-6, limits, False))
+            study.extend(spec)
             members = [m for m in study.spec.members() if m.point == name]
             run_members(study, sched, members)
             rows = [study.rows[m.name] for m in members if m.name in study.rows]
@@ -242,14 +257,30 @@ def run_qstar(args, base, source, limits, scheduler):
         points, bracketed = search(evaluate, x0, args.factor, args.refine, args.max_points)
         qstar, a, b, win = estimate(points)
         low, high, used = bootstrap(points, win, n=args.bootstrap)
-        # Stewart & Leinhardt: M_lr / M_tot against Q_R
-        rp = []
-        for (name, _, _), p in zip(raw, points):
-            rows = [r for r in study.rows.values() if r["point"] == name]
-            done = [r for r in rows if r["status"] == "done"]
-            qr = next((r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None), math.nan)
-            rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done], float),
-                             name))
+
+        def reduced():
+            """Stewart & Leinhardt's variables: M_lr / M_tot against Q_R."""
+            rp = []
+            for (name, _, _), p in zip(raw, points):
+                rows = [r for r in study.rows.values() if r["point"] == name]
+                done = [r for r in rows if r["status"] == "done"]
+                qr = next((r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None),
+                          math.nan)
+                rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done],
+                                                   float), name))
+            return rp
+        rp = reduced()
+        # M_lr = 0.5 M_tot is a larger remnant than 0.5 M_t: bracket it too
+        while bracketed and estimate(rp)[3] is None and len(points) < args.max_points:
+            if all(p.mean <= TARGET for p in rp if math.isfinite(p.mean)):
+                x = min(p.x for p in points) / args.factor
+            else:
+                x = max(p.x for p in points) * args.factor
+            try:
+                points.append(evaluate(x))
+            except AxisOutOfRange:
+                break
+            rp = reduced()
         qr_star, ar, br, win_r = estimate(rp)
         low_r, high_r, used_r = bootstrap(rp, win_r, n=args.bootstrap)
         final = bool(bracketed and math.isfinite(qstar))
@@ -270,13 +301,17 @@ def run_qstar(args, base, source, limits, scheduler):
                                   [r for r in study.rows.values() if r["point"] == raw[i][0]])
                     for i, p in enumerate(points)])
         if not final:
-            result["reason"] = ("no crossing of 0.5 found within --max-points energies"
+            result["reason"] = (("no crossing of 0.5 found within --max-points energies"
+                                 + (f" (the next value is out of range: {limit_hit[-1]})"
+                                    if limit_hit else ""))
                                 if not bracketed else "the fitted line does not fall")
         atomic_write_json(study.out / "qstar.json", result)
         write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
         if final:
+            rd = (f"Q*_RD = {qr_star:.4g} J/kg ({low_r:.4g} - {high_r:.4g})"
+                  if math.isfinite(qr_star) else "Q*_RD not found")
             sched.say(f"Q* = {qstar:.4g} J/kg ({100 * CONFIDENCE:.0f} % interval {low:.4g} - "
-                      f"{high:.4g}); Q*_RD = {qr_star:.4g} J/kg; {study.out / 'qstar.json'}")
+                      f"{high:.4g}); {rd}; {study.out / 'qstar.json'}")
         else:
             sched.say(f"Q* not found: {result['reason']}; see {study.out / 'qstar.json'}")
 

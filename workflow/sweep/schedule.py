@@ -33,6 +33,7 @@ import threading
 import time
 
 from ..errors import EnvironmentProblem, SceneError
+from ..runstate import RunLock
 from .member import LibraryEngine, MemberInterrupted, ProcessEngine, run_library, run_member
 
 __all__ = ["LocalPool", "MPIScheduler", "launched_by_mpi", "make_scheduler", "ENGINES"]
@@ -113,17 +114,19 @@ def _raise(error):
 _SLOT = {}
 
 
-def _pool_init(slots):
+def _pool_init(slots, stop):
     """A worker process of the pool: its own cores (inherited by mpirun)."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the coordinator asks members to stop
     cores = slots.get()
-    _SLOT["cores"] = cores
+    _SLOT.update(cores=cores, stop=stop)
     if cores:
         os.sched_setaffinity(0, cores)
 
 
 def _pool_run(ctx, member, ranks):
+    if _SLOT["stop"].is_set():      # queued before the sweep was stopped: not started
+        return ("interrupted", member.name)
     return _outcome(ctx, member, ProcessEngine(ranks))
 
 
@@ -155,8 +158,9 @@ class LocalPool:
             slots = ctx.Queue()
             for c in self.cores:
                 slots.put(c)
+            self._stop = ctx.Event()
             self._pool = ProcessPoolExecutor(self.jobs, mp_context=ctx, initializer=_pool_init,
-                                             initargs=(slots,))
+                                             initargs=(slots, self._stop))
         return self._pool
 
     def map(self, study, members, on_row):
@@ -175,12 +179,14 @@ class LocalPool:
             except KeyboardInterrupt:
                 signals += 1
                 interrupted = True
+                self._stop.set()
                 for f in pending:
                     f.cancel()
                 names = [futures[f].name for f in pending if not f.cancelled()]
                 pending = {f for f in pending if not f.cancelled()}
+                running = [n for n in names if RunLock.is_held(study.members_dir / n)]
                 if signals == 1:
-                    self.say(f"stopping: members {', '.join(names) or '-'} end at their next "
+                    self.say(f"stopping: members {', '.join(running) or '-'} end at their next "
                              "check with a checkpoint (a second signal ends them at once)")
                     _touch_stop(study, names)
                 else:
@@ -198,6 +204,7 @@ class LocalPool:
                     if item[0] == "error":
                         error = error or item[2:]
                     interrupted = interrupted or item[0] == "interrupted"
+                    self._stop.set()
                     for g in pending:
                         g.cancel()
                     pending = {g for g in pending if not g.cancelled()}
