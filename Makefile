@@ -4,7 +4,7 @@ NP      ?= 2
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting stress reliability clean
+.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore stress reliability clean
 all: build
 
 deps:
@@ -35,7 +35,7 @@ paper: build
 	$(PY) -m workflow ensemble inputs/paper_test_case.toml --members 8 --out results/paper/ensemble \
 		--force --compare results/paper
 
-bench: bench-styles bench-scaling bench-accuracy bench-sorting
+bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore
 
 bench-styles: build
 	$(PY) -m benchmarks styles
@@ -48,6 +48,10 @@ bench-accuracy: build
 
 bench-sorting: build
 	$(PY) -m benchmarks sorting
+
+# the hard-core limit and the contact methods against it (docs/benchmarks.md)
+bench-hardcore: build
+	$(PY) -m benchmarks hardcore
 
 reliability: build
 	$(PY) tools/reliability.py --out docs/reliability.md

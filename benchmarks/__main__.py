@@ -5,6 +5,7 @@
     python -m benchmarks accuracy   # make bench-accuracy
     python -m benchmarks sorting    # make bench-sorting
     python -m benchmarks stress     # make stress
+    python -m benchmarks hardcore   # make bench-hardcore
     python -m benchmarks render     # docs/benchmarks.md and the README from the records
 
 A measurement writes its record (``docs/bench/NAME.json``; with ``--quick``
@@ -18,10 +19,10 @@ from pathlib import Path
 import sys
 import tempfile
 
-from . import accuracy, render, scaling, sorting, stress, styles
+from . import accuracy, hardcore, render, scaling, sorting, stress, styles
 from .common import QUICK, RECORDS, REPO, record_path, write_record
 
-MEASUREMENTS = {m.NAME: m for m in (styles, scaling, accuracy, sorting, stress)}
+MEASUREMENTS = {m.NAME: m for m in (styles, scaling, accuracy, sorting, stress, hardcore)}
 
 
 def _parser():

@@ -27,7 +27,7 @@ from .styles import Block, Case
 
 #: Record name -> section marker, in the order of docs/benchmarks.md.
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
-            "scaling": "scaling", "sorting": "sorting"}
+            "scaling": "scaling", "sorting": "sorting", "hardcore": "hardcore"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -1276,8 +1276,13 @@ def readme_block(recs, out):
     return "\n".join(L) + "\n"
 
 
+def hardcore_section(rec, out_dir):
+    from .hardcore import section
+    return section(rec, out_dir)
+
+
 RENDERERS = {"styles": styles_section, "scaling": scaling_section, "stress": stress_section,
-             "accuracy": accuracy_section, "sorting": sorting_section}
+             "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section}
 
 
 # ==== files

@@ -59,6 +59,9 @@ def test_impulse_rule_is_the_closing_of_a_pair_at_vmax():
     assert num.dt <= num.dt_limits["contact"] and num.dt > 0.95 * num.dt_limits["contact"]
     assert num.nsteps == math.ceil(2e-3 / num.dt - 1e-9)
     assert settings_value(p, "contact_method") == "impulse"
+    # the data file names the pair style its coefficients are for
+    assert "PairIJ Coeffs # hardcore/impulse" in p.files["system.data"]
+    assert "PairIJ Coeffs # hardcore/inelastic" in plan(paper(contact_method="spring")).files["system.data"]
     text = p.files["derivation.txt"]
     assert "contact (impulse) 0.05 d_min/vmax" in text and "hard cores (contact_method = impulse)" in text
     # the stop message's stable step: the same closing per step at v_ref
@@ -116,7 +119,7 @@ def test_impulse_run_on_one_and_two_ranks(tmp_path):
         summary = json.loads((out / "summary.json").read_text())
         assert summary["validation"]["ok"], summary["validation"]
         log = (out / "log.lammps").read_text()
-        assert "pair_style hardcore/impulse" in log
+        assert "pair_style hardcore/impulse" in log and "WARNING" not in log
         runs[np_] = (summary, catalog(out), (out / "breaks.txt").read_text())
     (s1, c1, b1), (s2, c2, b2) = runs[1], runs[2]
     assert s1["bonds_broken"] > 10

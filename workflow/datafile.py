@@ -34,12 +34,13 @@ def write_data(path, snap, **options):
 
 
 def data_text(snap, title="", bond_coeffs=None, pair_coeffs=None,
-              type_names=None, margin=0.0):
+              type_names=None, margin=0.0, pair_style="hardcore/inelastic"):
     """``snap`` as the text of a LAMMPS data file.
 
     ``bond_coeffs`` ({bond type: sequence}) and ``pair_coeffs``
     ({(i, j): sequence}) are written as ``Bond Coeffs`` / ``PairIJ Coeffs``
-    sections when given; they also fix the number of bond types. The box is
+    sections when given (``pair_style`` names the style of the latter, which
+    LAMMPS compares with the deck's); they also fix the number of bond types. The box is
     the elements' bounding box grown by ``margin`` (m) on each side (the deck
     uses shrink-wrapped boundaries, so LAMMPS resets it anyway).
     """
@@ -69,7 +70,7 @@ def data_text(snap, title="", bond_coeffs=None, pair_coeffs=None,
         out += [f"{t} " + " ".join(repr(float(c)) for c in bond_coeffs[t])
                 for t in sorted(bond_coeffs)]
     if pair_coeffs is not None:
-        out += ["", "PairIJ Coeffs # hardcore/inelastic", ""]
+        out += ["", f"PairIJ Coeffs # {pair_style}", ""]
         out += [f"{i} {j} " + " ".join(repr(float(c)) for c in pair_coeffs[(i, j)])
                 for i, j in sorted(pair_coeffs)]
     text = "\n".join(out) + "\n"

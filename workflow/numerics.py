@@ -14,7 +14,7 @@ of the scene's ``[numerics]`` table):
   perfectly hard cores whose collisions are resolved exactly within a
   step) ``dt <= impulse_move_fraction * d_min / vmax``: a pair approaching
   at ``vmax`` closes by at most that fraction of its contact distance per
-  step (docs/model.md 5.2.27);
+  step (docs/model.md 5.2.34);
 * motion: the fastest element moves less than ``max_move_fraction * l0``
   per step;
 * damping: ``dt <= damping_dt_fraction * tau_min`` (the explicit dashpot

@@ -190,6 +190,10 @@ def _derivation_text(scene, materials, placed, derived, num):
     return "\n".join(lines) + "\n"
 
 
+#: The deck's pair style of each [numerics] contact_method.
+PAIR_STYLES = {"spring": "hardcore/inelastic", "impulse": "hardcore/impulse"}
+
+
 def settings_text(scene, num, data_title=""):
     """settings.in: the scene-specific index variables of inputs/impact.in."""
     rows = [
@@ -278,7 +282,8 @@ def plan(scene, limits=DEFAULT_LIMITS):
         "system.data": data_text(snap, title=scene.title, bond_coeffs=bond_coeffs,
                                  pair_coeffs=pair_coeffs,
                                  type_names={t.index: t.body for t in atom_types(placed)},
-                                 margin=max(m.l0 for m in materials.values())),
+                                 margin=max(m.l0 for m in materials.values()),
+                                 pair_style=PAIR_STYLES[num.contact_method]),
         "settings.in": settings_text(scene, num),
         "impact.in": DECK.read_text(),
         "derivation.txt": _derivation_text(scene, materials, placed, derived, num),

@@ -1,0 +1,425 @@
+"""The hard-core limit and the contact methods measured against it
+(``python -m benchmarks hardcore``, ``make bench-hardcore``; issue 14).
+
+1. **The hard-core limit.** With ``contact_method = "spring"`` the catalog
+   converges about linearly to the limit of perfectly hard cores as
+   ``contact_overlap`` shrinks. Ensembles at ``LIMIT_OVERLAPS`` (0.05,
+   0.025, 0.0125) at ``omega0 dt = 0.05`` are fitted, statistic by
+   statistic, with a straight line in the overlap weighted by the standard
+   errors of the ensemble means; its value at zero overlap, with the
+   standard error of the fit, is the estimate. Statistics: the number of
+   fragments, the largest fragment's mass fraction, the final ratio of
+   kinetic to initial energy, and the cumulative mass distribution F(n)
+   (fraction of the mass in fragments of at most n elements) at the sizes
+   ``CDF_SIZES``, each point extrapolated the same way.
+2. **The fronts.** Today's defaults (spring, overlap 0.025 at
+   omega0 dt = 0.2), two softer spring settings, and the impulse method
+   (``pair_style hardcore/impulse``) at several time steps, each an
+   ensemble, compared with the limit: the difference of means, its
+   standard error (the member spread and the fit's error together), and
+   whether it lies within the *spread* (the standard deviation of one
+   member of the stiffest spring ensemble). Cost: the mean LAMMPS loop time
+   per member on one rank.
+
+Both scenes of the accuracy benchmark (the reference case, 527 elements;
+the 2x finer lattice, 4216 elements); members differ by ``perturbation =
+1e-6`` and ``seed`` (1000 + member); every case of a scene runs
+interleaved by member (``benchmarks.accuracy.ensemble_runs``), two
+one-rank members at a time, so machine load spreads over all cases. The
+record is rewritten after every member (``--resume`` continues).
+
+    python -m benchmarks hardcore              # ~1 h on 2 shared cores
+    python -m benchmarks hardcore --quick      # 2 members, reference case only
+"""
+import math
+from pathlib import Path
+import time
+
+import numpy as np
+
+from .accuracy import (PERTURBATION, ensemble_runs, impact_scene, ks_distance, mass_samples,
+                       with_numerics)
+from .common import machine_stamp, read_record, record_path, write_record
+
+NAME = "hardcore"
+HELP = "the hard-core limit of the catalog and the contact methods' cost against it (make bench-hardcore)"
+
+LIMIT_OVERLAPS = (0.05, 0.025, 0.0125)
+LIMIT_W0_DT = 0.05
+MEMBERS = 8
+#: sizes (elements) at which the cumulative mass distribution is compared
+CDF_SIZES = (1, 2, 3, 5, 8, 13, 21, 34, 55, 89, 144, 233, 377, 610, 987, 1597, 2584)
+OBS = ("n_fragments", "largest_fraction", "ke_ratio")
+SCENES = (("paper", 1), ("fine", 2))
+#: today's defaults, named explicitly (a row keeps its meaning when the
+#: workflow's defaults change)
+SPRING_DEFAULT = dict(contact_method="spring", contact_overlap=0.025, contact_w0_dt=0.2)
+
+
+def limit_case(overlap):
+    return (f"limit-ov{overlap:g}",
+            dict(contact_method="spring", contact_overlap=overlap, contact_w0_dt=LIMIT_W0_DT))
+
+
+def front_cases():
+    """``(name, overrides, kind)``: the spring front (today's defaults and
+    two softer contacts) and the impulse front (its contact limit as a
+    fraction of d closed per step at vmax; the largest also lifts the
+    motion limit, so that the bonds' limit T_spring/50 sets the step)."""
+    return [("spring-default", dict(SPRING_DEFAULT), "spring"),
+            ("spring-ov0.05", dict(SPRING_DEFAULT, contact_overlap=0.05), "spring"),
+            ("spring-ov0.1", dict(SPRING_DEFAULT, contact_overlap=0.1), "spring"),
+            ("impulse-0.025", dict(contact_method="impulse", impulse_move_fraction=0.025), "impulse"),
+            ("impulse-0.05", dict(contact_method="impulse", impulse_move_fraction=0.05), "impulse"),
+            ("impulse-0.1", dict(contact_method="impulse", impulse_move_fraction=0.1), "impulse"),
+            # the step of T_spring/50 moves the fastest element 0.11 l0:
+            # the run-time move check is lifted with it
+            ("impulse-0.2-move0.15", dict(contact_method="impulse", impulse_move_fraction=0.2,
+                                          max_move_fraction=0.15, halt_move_fraction=0.25),
+             "impulse")]
+
+
+# ---------------------------------------------------------------- statistics
+
+def mass_cdf(sizes, grid=CDF_SIZES):
+    """F(n): the fraction of the mass (elements) in fragments of at most n
+    elements, at each n of ``grid``."""
+    s = np.sort(np.asarray(sizes, float))
+    total = s.sum()
+    cum = np.cumsum(s)
+    idx = np.searchsorted(s, grid, side="right")
+    return np.where(idx > 0, cum[np.maximum(idx - 1, 0)] / total, 0.0)
+
+
+def ensemble_stats(recs):
+    """Mean, standard deviation and standard error of each statistic and of
+    each point of F(n) over the members ``recs``."""
+    out = {}
+    n = len(recs)
+    for k in OBS:
+        a = np.array([r[k] for r in recs], float)
+        out[k] = dict(mean=float(a.mean()), std=float(a.std(ddof=1)) if n > 1 else 0.0,
+                      se=float(a.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0)
+    F = np.array([mass_cdf(r["sizes"]) for r in recs])
+    out["cdf"] = dict(mean=F.mean(axis=0).tolist(),
+                      std=(F.std(axis=0, ddof=1) if n > 1 else 0 * F[0]).tolist(),
+                      se=((F.std(axis=0, ddof=1) / math.sqrt(n)) if n > 1 else 0 * F[0]).tolist())
+    loops = np.array([r["loop_time"] for r in recs], float)
+    out["cost_s"] = float(loops.mean())
+    out["cost_se"] = float(loops.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+    out["members"] = n
+    out["nsteps"] = int(recs[0]["nsteps"])
+    out["natoms"] = int(recs[0]["natoms"])
+    out["valid"] = all(r.get("valid", True) for r in recs)
+    return out
+
+
+def linear_zero(x, y, se):
+    """Weighted least-squares line through (x, y) with standard errors
+    ``se``; its value at x = 0 and that value's standard error, the slope,
+    and the reduced chi-square of the fit (1 degree of freedom for three
+    points)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    w = 1.0 / np.maximum(np.asarray(se, float), 1e-300) ** 2
+    A = np.vstack([np.ones_like(x), x]).T
+    cov = np.linalg.inv(A.T @ (A * w[:, None]))
+    a, b = cov @ (A.T @ (w * y))
+    chi2 = float(((y - a - b * x) ** 2 * w).sum() / max(len(x) - 2, 1))
+    return float(a), float(math.sqrt(cov[0, 0])), float(b), chi2
+
+
+def extrapolate(stats_by_overlap):
+    """The hard-core limit from ``{overlap: ensemble_stats}``."""
+    xs = sorted(stats_by_overlap)
+    limit = {}
+    for k in OBS:
+        ys = [stats_by_overlap[x][k]["mean"] for x in xs]
+        ses = [stats_by_overlap[x][k]["se"] for x in xs]
+        a, sa, b, chi2 = linear_zero(xs, ys, ses)
+        limit[k] = dict(value=a, se=sa, slope=b, chi2=chi2)
+    F = []
+    for g in range(len(CDF_SIZES)):
+        ys = [stats_by_overlap[x]["cdf"]["mean"][g] for x in xs]
+        ses = [max(stats_by_overlap[x]["cdf"]["se"][g], 1e-6) for x in xs]
+        a, sa, _, _ = linear_zero(xs, ys, ses)
+        F.append((min(max(a, 0.0), 1.0), sa))
+    limit["cdf"] = dict(value=[f for f, _ in F], se=[s for _, s in F])
+    # spread: one member of the stiffest ensemble
+    stiff = stats_by_overlap[xs[0]]
+    limit["spread"] = {k: stiff[k]["std"] for k in OBS}
+    limit["spread"]["cdf"] = float(np.max(stiff["cdf"]["std"]))
+    return limit
+
+
+def against_limit(stats, limit):
+    """Differences of one ensemble from the limit: per statistic the
+    difference, its standard error (ensemble and fit), and whether it is
+    within the limit's spread; for F(n) the largest difference over the
+    sizes and the same test."""
+    out = {}
+    for k in OBS:
+        diff = stats[k]["mean"] - limit[k]["value"]
+        se = math.sqrt(stats[k]["se"] ** 2 + limit[k]["se"] ** 2)
+        out[k] = dict(diff=diff, se=se, within=abs(diff) <= limit["spread"][k])
+    d = np.abs(np.array(stats["cdf"]["mean"]) - np.array(limit["cdf"]["value"]))
+    g = int(np.argmax(d))
+    se = math.sqrt(stats["cdf"]["se"][g] ** 2 + limit["cdf"]["se"][g] ** 2)
+    out["cdf"] = dict(diff=float(d[g]), at=CDF_SIZES[g], se=se,
+                      within=float(d[g]) <= limit["spread"]["cdf"])
+    out["all_within"] = all(out[k]["within"] for k in OBS) and out["cdf"]["within"]
+    return out
+
+
+def analyse(res):
+    """Limit, per-case statistics and comparisons of one scene's runs."""
+    runs = res["runs"]
+    stats = {n: ensemble_stats(r) for n, r in runs.items() if len(r) > 1}
+    by_overlap = {ov: stats[limit_case(ov)[0]] for ov in LIMIT_OVERLAPS if limit_case(ov)[0] in stats}
+    out = dict(stats=stats)
+    if len(by_overlap) >= 2:
+        limit = extrapolate(by_overlap)
+        out["limit"] = limit
+        out["compare"] = {n: against_limit(s, limit) for n, s in stats.items()}
+        stiff = runs[limit_case(min(by_overlap))[0]]
+        out["ks_floor"] = ks_distance(mass_samples(stiff[: len(stiff) // 2]),
+                                      mass_samples(stiff[len(stiff) // 2:]))
+        out["ks"] = {n: ks_distance(mass_samples(r), mass_samples(stiff)) for n, r in runs.items()
+                     if len(r) > 1}
+    return out
+
+
+# ---------------------------------------------------------------- measurement
+
+def add_arguments(ap):
+    ap.add_argument("--members", type=int, default=MEMBERS, help=f"members per ensemble ({MEMBERS})")
+    ap.add_argument("--workers", type=int, default=2, help="one-rank members run at once")
+    ap.add_argument("--scenes", default="paper,fine", help="comma-separated: paper,fine")
+    ap.add_argument("--cases", default="", help="comma-separated case names (default: all)")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the members already in the record, run only the missing ones")
+    ap.add_argument("--quick", action="store_true",
+                    help="2 members, reference case, a few cases: a check, not a measurement")
+
+
+def scene_cases(quick=False):
+    cases = [limit_case(ov) + ("limit",) for ov in LIMIT_OVERLAPS] + front_cases()
+    if quick:
+        keep = {"limit-ov0.05", "limit-ov0.025", "spring-default", "impulse-0.05"}
+        cases = [c for c in cases if c[0] in keep]
+    return cases
+
+
+def measure(args, workdir, command):
+    t0 = time.perf_counter()
+    path = Path(args.records) if getattr(args, "records", None) else record_path(NAME, args.quick)
+    if args.resume and path.exists():
+        saved = read_record(path)
+    else:
+        saved = dict(benchmark=NAME, results={}, quick=bool(args.quick), total_s=0.0)
+    members = 2 if args.quick else args.members
+    scenes = [("paper", 1)] if args.quick else \
+        [(s, r) for s, r in SCENES if s in set(filter(None, args.scenes.split(",")))]
+    only = set(filter(None, args.cases.split(",")))
+
+    def save():
+        write_record(path, saved)
+
+    for scene, refine in scenes:
+        res = saved["results"].setdefault(scene, dict(refine=refine, overrides={}, kinds={}, runs={}))
+        cases = [c for c in scene_cases(args.quick) if not only or c[0] in only]
+        base = impact_scene(refine)
+        for n, o, kind in cases:
+            res["overrides"][n] = o
+            res["kinds"][n] = kind
+
+        def on_record(runs, res=res):
+            res["runs"].update(runs)
+            save()
+
+        runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o, _ in cases], members,
+                             Path(workdir) / scene, workers=args.workers,
+                             existing={n: res["runs"].get(n, []) for n, _, _ in cases},
+                             on_record=on_record)
+        res["runs"].update(runs)
+        save()
+    version = next((r["version"] for res in saved["results"].values() for rs in res["runs"].values()
+                    for r in rs), None)
+    if "stamp" not in saved or not args.resume:
+        saved["stamp"] = machine_stamp(version)
+        saved["command"] = f"`{command}`"
+    saved["members"] = members
+    saved["perturbation"] = PERTURBATION
+    saved["limit_overlaps"] = list(LIMIT_OVERLAPS)
+    saved["limit_w0_dt"] = LIMIT_W0_DT
+    saved["cdf_sizes"] = list(CDF_SIZES)
+    saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
+    return saved
+
+
+# ---------------------------------------------------------------- rendering
+
+SCENE_NAME = {"paper": "reference case", "fine": "2x finer lattice"}
+TARGET, AIM = 0.2, 0.1     # loop time against today's defaults (issue 14 item 3)
+
+
+def _pm(v, se, digits=3):
+    return f"{v:.{digits}g} ± {se:.2g}"
+
+
+def _plot(results, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    keys = [("n_fragments", "|Δ n_fragments|"), ("largest_fraction", "|Δ largest_fraction|"),
+            ("ke_ratio", "|Δ KE ratio|"), ("cdf", "max |Δ F(n)|, mass distribution")]
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.8))
+    styles = {"spring": ("o", "C0"), "impulse": ("s", "C3"), "limit": ("^", "C2")}
+    fills = {"paper": True, "fine": False}
+    for ax, (key, label) in zip(axes, keys):
+        for scene, res in results.items():
+            a = res.get("analysis") or {}
+            if "compare" not in a:
+                continue
+            for kind in ("spring", "impulse", "limit"):
+                names = [n for n in a["compare"] if res["kinds"].get(n) == kind]
+                pts = sorted((a["stats"][n]["cost_s"], a["compare"][n][key]["diff"],
+                              a["compare"][n][key]["se"]) for n in names)
+                if not pts:
+                    continue
+                xs, ys, es = (np.array(v) for v in zip(*pts))
+                marker, col = styles[kind]
+                ax.errorbar(xs, np.abs(ys), yerr=es, fmt=marker + "-", color=col, capsize=2,
+                            mfc=col if fills.get(scene, True) else "white", ms=6,
+                            label=f"{kind} ({SCENE_NAME.get(scene, scene)})")
+            spread = a["limit"]["spread"][key] if key != "cdf" else a["limit"]["spread"]["cdf"]
+            ax.axhline(spread, ls="--", lw=0.8, color="0.4" if fills.get(scene, True) else "0.7")
+            d = a["stats"].get("spring-default")
+            if d:
+                ax.axvline(d["cost_s"], ls=":", lw=0.8, color="C0")
+        ax.set_xscale("log")
+        ax.set_yscale("log", nonpositive="clip")
+        ax.set_xlabel("loop time per member, 1 rank (s)")
+        ax.set_ylabel(label)
+    axes[0].set_title("against the extrapolated hard-core limit; dashed: spread of one member; "
+                      "dotted: today's defaults", fontsize=8, loc="left")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=6, fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _limit_table(res, a, rec):
+    L = ["| ensemble | steps | members | cost (s) | n_fragments | largest_fraction | KE ratio |",
+         "|---|---|---|---|---|---|---|"]
+    for ov in rec["limit_overlaps"]:
+        n = limit_case(ov)[0]
+        s = a["stats"].get(n)
+        if not s:
+            continue
+        L.append(f"| spring, overlap {ov:g}, w0 dt {rec['limit_w0_dt']:g} | {s['nsteps']} | "
+                 f"{s['members']} | {s['cost_s']:.2f} | "
+                 + " | ".join(f"{_pm(s[k]['mean'], s[k]['se'])} (spread {s[k]['std']:.2g})"
+                              for k in OBS) + " |")
+    lim = a["limit"]
+    L.append("| **hard-core limit** (overlap -> 0) | - | - | - | "
+             + " | ".join(f"**{_pm(lim[k]['value'], lim[k]['se'])}** (spread {lim['spread'][k]:.2g}, "
+                          f"slope {lim[k]['slope']:.3g}, chi2 {lim[k]['chi2']:.2g})" for k in OBS) + " |")
+    L.append("")
+    sizes = rec["cdf_sizes"]
+    L += ["Cumulative mass distribution F(n) (fraction of the mass in fragments of at most n "
+          "elements) at the limit, ± the fit's standard error:", "",
+          "| n | " + " | ".join(str(n) for n in sizes) + " |",
+          "|---|" + "---|" * len(sizes),
+          "| F(n) | " + " | ".join(f"{v:.3f} ± {s:.3f}" for v, s in zip(lim["cdf"]["value"],
+                                                                        lim["cdf"]["se"])) + " |", ""]
+    return L
+
+
+def _front_table(res, a):
+    base = a["stats"].get("spring-default")
+    L = ["| case | numerics | steps | members | cost (s) | cost / defaults | n_fragments | "
+         "largest_fraction | KE ratio | max abs(ΔF(n)) | KS mass | within spread |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n, c in a["compare"].items():
+        if res["kinds"].get(n) == "limit":
+            continue
+        s = a["stats"][n]
+        o = ", ".join(f"{k}={v}" for k, v in res["overrides"][n].items())
+        ratio = f"{s['cost_s'] / base['cost_s']:.3f}" if base else "-"
+        cells = [f"{s[k]['mean']:.4g}: {c[k]['diff']:+.3g} ± {c[k]['se']:.2g}" for k in OBS]
+        cdf = f"{c['cdf']['diff']:.3f} (n = {c['cdf']['at']})"
+        label = f"**{n}**" if n == "spring-default" else n
+        L.append(f"| {label} | {o} | {s['nsteps']} | {s['members']} | "
+                 f"{s['cost_s']:.2f} ± {s['cost_se']:.2f} | {ratio} | " + " | ".join(cells)
+                 + f" | {cdf} | {a['ks'][n]:.3f} | {'yes' if c['all_within'] else 'no'} |")
+    L.append("")
+    return L
+
+
+def _verdicts(res, a):
+    base = a["stats"].get("spring-default")
+    if not base:
+        return []
+    best = None
+    for n, c in a["compare"].items():
+        if res["kinds"].get(n) != "impulse" or not c["all_within"]:
+            continue
+        ratio = a["stats"][n]["cost_s"] / base["cost_s"]
+        if best is None or ratio < best[1]:
+            best = (n, ratio)
+    d = a["compare"]["spring-default"]
+    L = [f"* today's defaults (`spring-default`): "
+         + "; ".join(f"{k} {d[k]['diff']:+.3g} ± {d[k]['se']:.2g}" for k in OBS)
+         + f"; F(n) off by {d['cdf']['diff']:.3f} at most: "
+         + ("**within** the spread on every statistic" if d["all_within"] else
+            "**outside** the spread on " + ", ".join(k for k in OBS + ("cdf",) if not d[k]["within"]))
+         + "."]
+    if best:
+        n, ratio = best
+        L.append(f"* cheapest impulse setting within the spread on every statistic: `{n}`, "
+                 f"**{ratio:.3f}x** the loop time of today's defaults (target <= {TARGET}: "
+                 f"**{'met' if ratio <= TARGET else 'missed'}**; aim {AIM}: "
+                 f"**{'met' if ratio <= AIM else 'missed'}**).")
+    else:
+        L.append("* no impulse setting is within the spread on every statistic.")
+    return L
+
+
+def section(rec, out_dir):
+    results = rec["results"]
+    for res in results.values():
+        res["analysis"] = analyse(res)
+    png = "hardcore_work_precision.png"
+    _plot(results, Path(out_dir) / png)
+    from .render import stamp_line
+    L = ["## The hard-core limit and the contact methods (`make bench-hardcore`)", "",
+         f"{rec.get('command', 'python -m benchmarks hardcore')} ({rec['total_s'] / 60:.0f} min). "
+         + stamp_line(rec["stamp"]), "",
+         f"Ensembles of {rec['members']} members (perturbation {rec['perturbation']:g} l0, seeds "
+         "1000 + member), each member on one rank, two at a time, every case of a scene "
+         "interleaved by member; cost = mean LAMMPS loop time per member ± its standard error. "
+         f"**The hard-core limit**: spring ensembles at overlap "
+         f"{', '.join(f'{o:g}' for o in rec['limit_overlaps'])} (w0 dt {rec['limit_w0_dt']:g}), "
+         "each statistic fitted by a straight line in the overlap (weights 1/se^2) and taken at "
+         "zero overlap, ± the fit's standard error (chi2: reduced chi-square of the fit, one degree "
+         "of freedom). *Spread*: the standard deviation of one member of the stiffest ensemble. "
+         "Each case's difference from the limit is ± the standard errors of its mean and of the "
+         "limit together; *within spread*: every statistic, and F(n) at every size, differs from "
+         "the limit by less than one member's spread. KS mass: Kolmogorov-Smirnov distance of the "
+         "pooled mass-weighted size distribution from the stiffest ensemble's (its floor, half "
+         "against half of that ensemble, below each table).", ""]
+    for scene, res in results.items():
+        a = res["analysis"]
+        if "limit" not in a:
+            continue
+        natoms = next(iter(a["stats"].values()))["natoms"]
+        L += [f"#### {SCENE_NAME.get(scene, scene)} ({natoms} elements)", ""]
+        L += _limit_table(res, a, rec)
+        L += _front_table(res, a)
+        L += [f"KS floor: {a['ks_floor']:.3f}.", ""]
+        L += _verdicts(res, a) + [""]
+    L += [f"![work-precision: spring and impulse fronts]({png})", ""]
+    for res in results.values():
+        res.pop("analysis", None)
+    return "\n".join(L)
