@@ -994,8 +994,17 @@ def _accuracy_report(saved, png_rel):
 
 
 # ==== sorting
-def _sorting_report(results, stamp):
-    by = {r["name"]: r for r in results}
+def _sorting_report(runs, stamp):
+    # a case that ran more than once: its fastest run
+    results, by, count = [], {}, {}
+    for r in runs:
+        count[r["name"]] = count.get(r["name"], 0) + 1
+        old = by.get(r["name"])
+        if old is None:
+            results.append(r["name"])
+        if old is None or (r["loop_s_per_step"] or math.inf) < (old["loop_s_per_step"] or math.inf):
+            by[r["name"]] = r
+    results = [by[n] for n in results]
     lines = ["## Atom sorting (`make bench-sorting`)", "",
              stamp_line(stamp), "",
              "LAMMPS sorts atoms every 1000 steps by default into bins spanning the whole "
@@ -1007,7 +1016,8 @@ def _sorting_report(results, stamp):
              "|---|---|---|---|---|---|---|"]
     for r in results:
         per = f"{r['loop_s_per_step'] * 1e6:.1f} us" if r["loop_s_per_step"] else "-"
-        note = r["error"] or ("stopped at the wall limit" if r["stopped_by_wall_limit"] else "")
+        note = r["error"] or ("stopped at the wall limit" if r["stopped_by_wall_limit"] else
+                              f"fastest of {count[r['name']]} runs" if count[r["name"]] > 1 else "")
         lines.append(f"| {r['name']} | {'every %d' % r['sort_every'] if r['sort_every'] else 'off'} "
                      f"| {r['steps']:,} of {r['nsteps']:,} | {r['state']} | {per} | "
                      f"{r['peak_bytes'] / 2**20:.0f} MiB | {note[:90]} |")

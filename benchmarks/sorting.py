@@ -26,6 +26,7 @@ Cost per step per window comes from the thermo table's ``CPU`` column in
 """
 import copy
 from pathlib import Path
+import shutil
 import threading
 import time
 import tomllib
@@ -57,14 +58,18 @@ def scene(duration_factor=1.0, far=False):
     return data
 
 
-def cases(quick=False):
-    """``(name, scene, sort_every)``; ``quick``: a tenth of each duration."""
+def cases(quick=False, repeats=3):
+    """``(name, scene, sort_every)`` in the order they run; ``quick``: a
+    tenth of each duration. The two short runs repeat ``repeats`` times,
+    interleaved (the report takes the fastest of each: a few seconds each,
+    one load spike on a shared machine would decide the comparison)."""
     k = 0.1 if quick else 1.0
-    return [("reference", scene(k), 0), ("reference, LAMMPS default", scene(k), LAMMPS_DEFAULT_SORT),
-            ("10x reference", scene(10 * k), 0),
-            ("10x reference, LAMMPS default", scene(10 * k), LAMMPS_DEFAULT_SORT),
-            ("body 100 m away", scene(far=True), 0),
-            ("body 100 m away, LAMMPS default", scene(far=True), LAMMPS_DEFAULT_SORT)]
+    short = [("reference", scene(k), 0), ("reference, LAMMPS default", scene(k), LAMMPS_DEFAULT_SORT)]
+    return [c for r in range(repeats) for c in (short if r % 2 == 0 else short[::-1])] + [
+        ("10x reference", scene(10 * k), 0),
+        ("10x reference, LAMMPS default", scene(10 * k), LAMMPS_DEFAULT_SORT),
+        ("body 100 m away", scene(far=True), 0),
+        ("body 100 m away, LAMMPS default", scene(far=True), LAMMPS_DEFAULT_SORT)]
 
 
 def _peak_memory(run_dir, stop, peak):
@@ -103,6 +108,8 @@ def measure_one(name, data, sort_every, wall_limit, work):
     from workflow.rundir import generate
 
     out = Path(work) / name.replace(",", "").replace(" ", "_")
+    if out.exists():    # a repeat
+        shutil.rmtree(out)
     gen = generate(data, out, force=True)
     num = gen.numerics
     stop, peak = threading.Event(), [0]
@@ -138,8 +145,9 @@ def measure_one(name, data, sort_every, wall_limit, work):
 def add_arguments(ap):
     ap.add_argument("--wall-limit", type=float, default=240.0,
                     help="seconds each run may take before it is stopped (240)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each short case (3)")
     ap.add_argument("--quick", action="store_true",
-                    help="a tenth of each duration, wall limit 20 s: a check, not a measurement")
+                    help="a tenth of each duration, wall limit 20 s, one run each: a check, not a measurement")
 
 
 def measure(args, workdir, command):
@@ -147,7 +155,7 @@ def measure(args, workdir, command):
     wall_limit = min(args.wall_limit, 20.0) if args.quick else args.wall_limit
     load = loadavg()
     results = []
-    for name, data, sort_every in cases(args.quick):
+    for name, data, sort_every in cases(args.quick, 1 if args.quick else args.repeats):
         print(f"sorting: {name} ...", flush=True)
         r = measure_one(name, data, sort_every, wall_limit, workdir)
         print(f"  {r['state']}, {r['steps']} of {r['nsteps']} steps, {r['wall_s']:.1f} s, "
