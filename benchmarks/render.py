@@ -1099,7 +1099,19 @@ def _date(rec):
     return rec["stamp"]["date"].split()[0]
 
 
-def _readme_styles(rec, sorting):
+def _default_costs(accuracy):
+    """``(scene, comparison)`` of the accuracy sweep's defaults row per scene."""
+    out = []
+    for scene in ("paper", "fine"):
+        res = accuracy["results"].get(scene)
+        name = next((n for n, o in (res or {}).get("overrides", {}).items()
+                     if is_default(o, accuracy.get("base_numerics")) and n in res.get("compare", {})), None)
+        if name:
+            out.append((scene, res["compare"][name]))
+    return out
+
+
+def _readme_styles(rec, accuracy):
     cases, summary, v = _styles_analysis(rec)
     one = rec["ranks"][0]
     _, new1 = _styles_find(summary, "new", ranks=one)
@@ -1129,12 +1141,14 @@ def _readme_styles(rec, sorting):
                 f"distance: **{v['hot_ratio_min']:.2f}x** stock on one rank"
                 + (f" ({', '.join(more)})" if more else "")
                 + f", {hot['min'] / (hot['natoms'] * hot['nsteps']):.3g} s per element-step.")
-        ref = next((r for r in (sorting or {}).get("runs", []) if r["name"] == "reference"), None)
-        if ref and ref["loop_s_per_step"] and not sorting.get("quick"):
-            line += (f" The reference impact itself (`make bench-sorting`, {_date(sorting)}; "
-                     f"{ref['elements']} elements, {ref['steps']:,} steps, one rank): "
-                     f"{ref['loop_s_per_step'] * 1e6:.1f} us per step, "
-                     f"{ref['loop_s_per_step'] / ref['elements']:.2g} s per element-step.")
+        impacts = _default_costs(accuracy) if accuracy and not accuracy.get("quick") else []
+        if impacts:
+            line += (f" The reference impact itself at the defaults (`make bench-accuracy`, {_date(accuracy)}; "
+                     "one rank, the mean of an ensemble run two members at a time): " + "; ".join(
+                         f"{c['cost_s'] / c['nsteps'] * 1e6:.3g} us per step, "
+                         f"{c['cost_s'] / (c['nsteps'] * c['natoms']):.3g} s per element-step on the "
+                         f"{SCENE_NAME[scene]} ({c['natoms']:,} elements, {c['members']} members)"
+                         for scene, c in impacts) + ".")
         out.append(line)
     return out
 
@@ -1269,17 +1283,25 @@ def _readme_accuracy(rec):
     return out
 
 
+#: Section titles, for the README's pointer to a section without a record.
+TITLES = {"styles": "Styles against stock LAMMPS", "scaling": "Cost and scaling, 1e3 to 1e6 elements",
+          "stress": "Stability stress test", "accuracy": "Run time against error",
+          "sorting": "Atom sorting"}
+
+
 def readme_block(recs, out):
-    """The README's generated bullets: the headline numbers of the records."""
+    """The README's generated bullets: the headline numbers of the records
+    (for a benchmark without one, where its section is)."""
     L = []
-    if "styles" in recs:
-        L += _readme_styles(recs["styles"], recs.get("sorting"))
-    if "scaling" in recs:
-        L += _readme_scaling(recs["scaling"])
-    if "stress" in recs:
-        L += _readme_stress(recs["stress"])
-    if "accuracy" in recs:
-        L += _readme_accuracy(recs["accuracy"])
+    for name, numbers in (("styles", lambda r: _readme_styles(r, recs.get("accuracy"))),
+                          ("scaling", _readme_scaling), ("stress", _readme_stress),
+                          ("accuracy", _readme_accuracy)):
+        if name in recs:
+            L += numbers(recs[name])
+        else:
+            L.append(f"* **{TITLES[name]}** (`make {'stress' if name == 'stress' else 'bench-' + name}`): "
+                     f"no record yet; `docs/benchmarks.md`, section \"{TITLES[name]}\", keeps the "
+                     "numbers as they were measured.")
     quick = sorted(n for n, r in recs.items() if r.get("quick"))
     if quick:
         L.append(f"* (records of --quick checks, not measurements: {', '.join(quick)})")
