@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from workflow.qstar import QPoint, bootstrap, estimate, search, universal_law
+from workflow.qstar import QPoint, bootstrap, estimate, isotonic, search, universal_law
 
 QSTAR = 1000.0      # J/kg, the threshold of the synthetic functions
 
@@ -38,11 +38,12 @@ def test_noise_free_threshold_found_exactly(x0):
     evaluate, calls = speed_axis(log_law)
     points, bracketed = search(evaluate, x0, factor=1.5, refine=3)
     assert bracketed and len(points) == len(calls) <= 12
-    qstar, a, b, window = estimate(points)
-    # the function is a line in ln Q near the threshold: the fit is exact
-    assert qstar == pytest.approx(QSTAR, rel=1e-9)
-    assert b == pytest.approx(-0.4, rel=1e-9) and len(window) >= 2
-    low, high, used = bootstrap(points, window, n=500)
+    est = estimate(points)
+    # the function is a line in ln Q: interpolating in ln Q is exact
+    assert est.qstar == pytest.approx(QSTAR, rel=1e-9)
+    assert points[est.pair[0]].mean > 0.5 >= points[est.pair[1]].mean
+    low, high, used = bootstrap(points, n=500)
+    assert used == 500
     assert low == pytest.approx(QSTAR, rel=1e-9) and high == pytest.approx(QSTAR, rel=1e-9)
 
 
@@ -57,49 +58,54 @@ def test_bracketing_steps():
     assert 0.1 * calls[3] ** 2 == pytest.approx(QSTAR, rel=1e-9)
 
 
-def test_noisy_interval_is_calibrated():
+@pytest.mark.parametrize("members", [4, 8])
+def test_noisy_interval_is_calibrated(members):
     """Members scattered by 0.03 (as the reference case's near Q*): over 60
     searches the 95 % interval holds the threshold in about 95 % of them
     and the estimate is unbiased (fixed seeds: the test is deterministic)."""
     estimates, covered, ratios = [], 0, []
     for seed in range(100, 160):
-        evaluate, _ = speed_axis(log_law, noise=0.03, members=8, seed=seed)
+        evaluate, _ = speed_axis(log_law, noise=0.03, members=members, seed=seed)
         points, bracketed = search(evaluate, 50.0, factor=1.5, refine=3)
-        qstar, a, b, window = estimate(points)
-        low, high, used = bootstrap(points, window, n=1000, seed=1)
-        assert bracketed and used == 1000 and low < qstar < high
+        qstar = estimate(points).qstar
+        low, high, used = bootstrap(points, n=500, seed=1)
+        assert bracketed and used == 500 and low <= qstar <= high
         estimates.append(qstar)
         covered += low < QSTAR < high
         ratios.append(high / low)
     assert covered >= 54                       # 90 %: 95 % less the binomial scatter
     assert abs(np.mean(estimates) / QSTAR - 1) < 0.01
-    assert np.std(estimates) / QSTAR < 0.02 and np.median(ratios) < 1.1
+    assert np.std(estimates) / QSTAR < 0.04 and np.median(ratios) < 1.3
 
 
 def test_universal_law_shape():
-    """The universal law is a line in Q, the fit one in ln Q: over the
-    transition (0.15 to 0.85, Q/Q* from 0.3 to 1.7) the threshold comes out
-    a few per cent low."""
+    """The universal law is a line in Q, the interpolation one in ln Q:
+    between the refined points around Q* the difference is below 0.1 %."""
     evaluate, _ = speed_axis(sl_law)
     points, _ = search(evaluate, 50.0, factor=1.5, refine=3)
-    qstar = estimate(points)[0]
-    assert 0.93 < qstar / QSTAR < 1.0
+    assert estimate(points).qstar == pytest.approx(QSTAR, rel=1e-3)
 
 
 def test_no_crossing_is_reported():
     evaluate, calls = speed_axis(lambda q: np.full_like(q, 0.9) if np.ndim(q) else 0.9 + 0 * q)
     points, bracketed = search(evaluate, 30.0, factor=2.0, refine=2, max_points=5)
     assert not bracketed and len(points) == 5
-    assert math.isnan(estimate(points)[0])
-    assert bootstrap(points, None)[2] == 0
+    assert math.isnan(estimate(points).qstar) and estimate(points).pair is None
+    assert bootstrap(points)[2] == 0
 
 
 def test_estimate_by_hand():
-    # two points in ln Q: f = 0.7 at Q = e^6, 0.3 at Q = e^7: crossing at e^6.5
+    # means 0.7 at Q = e^6, 0.3 at e^7 (crossing at e^6.5); a mean at e^6.8
+    # above its neighbour at lower energy is pooled with it (isotonic):
+    # (0.3 * 2 + 0.5 * 2) / 4 = 0.4 at e^6.8 and e^7 -> crossing at
+    # 6 + (0.7 - 0.5) / (0.7 - 0.4) * 0.8
     pts = [QPoint(1.0, math.exp(6.0), np.array([0.6, 0.8])),
-           QPoint(2.0, math.exp(7.0), np.array([0.3, 0.3]))]
-    qstar, a, b, window = estimate(pts)
-    assert window == [0, 1] and b == pytest.approx(-0.4) and qstar == pytest.approx(math.exp(6.5))
+           QPoint(3.0, math.exp(7.0), np.array([0.5, 0.5])),
+           QPoint(2.0, math.exp(6.8), np.array([0.3, 0.3]))]
+    est = estimate(pts)
+    assert list(est.monotone) == pytest.approx([0.7, 0.4, 0.4])
+    assert est.pair == (0, 2) and est.qstar == pytest.approx(math.exp(6.0 + 0.8 * 2.0 / 3.0))
+    assert list(isotonic([0.9, 0.5, 0.6, 0.1], [1, 1, 3, 1])) == pytest.approx([0.9, 0.575, 0.575, 0.1])
 
 
 def test_universal_law():

@@ -15,14 +15,17 @@ number on which Q grows) and runs an ensemble of members at each value:
 2. **refinement**: ``refine`` more values inside the bracket, each where
    the straight line through the bracket's two means (in ``ln x``) crosses
    0.5, kept to the middle half of the bracket;
-3. **estimate**: a least-squares line ``f = a + b ln Q`` through every
-   member's value at the points of the transition (ensemble means between
-   0.15 and 0.85; at least one on each side of 0.5): ``Q* = exp((0.5 - a)
-   / b)``. Near the threshold the ensembles' noise (a few hundredths)
-   exceeds the change of the mean between refinement points, so the line
-   uses the whole transition, not the two points around the crossing;
-4. **interval**: a bootstrap over members (each point's members resampled
-   with replacement, the line fitted again; 2.5 and 97.5 percentiles).
+3. **estimate**: the ensemble means, made non-increasing in Q by isotonic
+   regression (pool adjacent violators, weighted by members: a mean that
+   rises with energy is noise), and their crossing of 0.5 interpolated
+   linearly in ln Q between the two points around it. No shape is assumed:
+   the curves of the lattice model range from a line in ln Q (the reference
+   block) to a plateau and a step (small spheres, where members either keep
+   a half or split it);
+4. **interval**: bootstrap bands of the means (each point's members
+   resampled; mean +- Student quantile times the bootstrap standard error,
+   made non-increasing), inverted: the energies whose band holds 0.5
+   (:func:`bootstrap`).
 
 Everything the search ran is an ordinary sweep in ``DIR`` (members,
 tables, figures; resumable: a search started again reruns no finished
@@ -67,76 +70,98 @@ class QPoint:
         return float(np.mean(self.values)) if len(self.values) else math.nan
 
 
-#: The transition: points whose ensemble mean lies in this range are fitted.
-TRANSITION = (0.15, 0.85)
+def isotonic(y, w):
+    """The non-increasing sequence closest to ``y`` in weighted least squares
+    (pool adjacent violators); ``w`` the weights (members per point)."""
+    blocks = []                      # [mean, weight, count]
+    for yi, wi in zip(y, w):
+        blocks.append([float(yi), float(wi), 1])
+        while len(blocks) > 1 and blocks[-2][0] < blocks[-1][0]:
+            m2, w2, c2 = blocks.pop()
+            m1, w1, c1 = blocks.pop()
+            blocks.append([(m1 * w1 + m2 * w2) / (w1 + w2), w1 + w2, c1 + c2])
+    return np.repeat([b[0] for b in blocks], [b[2] for b in blocks])
 
 
-def _window(points, target):
-    """Indices (in Q order) of the points the line is fitted through: those
-    whose means lie in TRANSITION, provided the means cross ``target``
-    (one above it, one at or below it); None otherwise."""
-    order = sorted(range(len(points)), key=lambda i: points[i].q)
-    means = [points[i].mean for i in order]
-    if not any(means[k] > target >= means[k + 1] for k in range(len(order) - 1)):
-        return None
-    lo, hi = TRANSITION
-    win = [i for i, m in zip(order, means) if lo <= m <= hi]
-    above = [i for i in win if points[i].mean > target]
-    below = [i for i in win if points[i].mean <= target]
-    return win if above and below else None
+def _crossing(lnq, f, target):
+    """``(ln Q*, k)``: where the non-increasing ``f`` (at ascending ``lnq``)
+    crosses ``target``, by linear interpolation between points k and k + 1;
+    (NaN, None) if it does not."""
+    for k in range(len(f) - 1):
+        if f[k] > target >= f[k + 1]:
+            t = (f[k] - target) / (f[k] - f[k + 1])
+            return lnq[k] + t * (lnq[k + 1] - lnq[k]), k
+    return math.nan, None
 
 
-def _fit(qs, ys, target):
-    """``(Q*, a, b)`` of the least-squares line ``y = a + b ln q``; Q* is
-    NaN unless the line falls (b < 0)."""
-    x = np.log(qs)
-    xm = x.mean()
-    sxx = float(((x - xm) ** 2).sum())
-    if sxx == 0:
-        return math.nan, math.nan, math.nan
-    b = float(((x - xm) * (ys - ys.mean())).sum()) / sxx
-    a = float(ys.mean()) - b * xm
-    if not b < 0:
-        return math.nan, a, b
-    return math.exp((target - a) / b), a, b
+@dataclass
+class Estimate:
+    """Q* of a set of points: ``pair`` the indices (into the points) of the
+    two it lies between, ``order`` the indices in Q order, ``monotone`` the
+    isotonic means in that order."""
+    qstar: float
+    pair: tuple | None
+    order: list
+    monotone: np.ndarray
 
 
 def estimate(points, target=TARGET):
-    """``(Q*, a, b, window)`` from the points (see the module notes); Q* is
-    NaN without a crossing."""
-    win = _window(points, target)
-    if win is None:
-        return math.nan, math.nan, math.nan, None
-    qs = np.concatenate([np.full(len(points[i].values), points[i].q) for i in win])
-    ys = np.concatenate([np.asarray(points[i].values, float) for i in win])
-    qstar, a, b = _fit(qs, ys, target)
-    return qstar, a, b, win
+    """Q* from the points (module notes): the isotonic (non-increasing in Q)
+    regression of the ensemble means, weighted by members, and its crossing
+    of ``target`` interpolated linearly in ln Q."""
+    use = [i for i, p in enumerate(points) if len(p.values) and math.isfinite(p.q) and p.q > 0]
+    order = sorted(use, key=lambda i: points[i].q)
+    if len(order) < 2:
+        return Estimate(math.nan, None, order, np.array([]))
+    lnq = np.log([points[i].q for i in order])
+    mono = isotonic([points[i].mean for i in order], [len(points[i].values) for i in order])
+    lq, k = _crossing(lnq, mono, target)
+    if k is None:
+        return Estimate(math.nan, None, order, mono)
+    return Estimate(math.exp(lq), (order[k], order[k + 1]), order, mono)
 
 
-def bootstrap(points, window, target=TARGET, n=2000, seed=0, confidence=CONFIDENCE):
-    """``(low, high, used)``: the bootstrap interval of Q* with the fit
-    window kept, members resampled within each point; ``used`` resamples
-    gave a falling line."""
-    if window is None:
+def bootstrap(points, target=TARGET, n=2000, seed=0, confidence=CONFIDENCE):
+    """``(low, high, used)``: the interval of Q* from bootstrap bands of the
+    ensemble means. Each point's members are resampled ``n`` times (their
+    deviations from the mean scaled by ``sqrt(k/(k-1))``, so that the
+    resampled means spread as the mean does); the band at a point is its
+    mean +- the Student quantile for ``k - 1`` degrees of freedom times the
+    bootstrap standard error (a percentile band of 4 members is far too
+    narrow); the bands, made non-increasing, are inverted: the interval
+    runs from where the lower band crosses ``target`` to where the upper
+    one does (the energies whose band holds 0.5). ``high`` is inf when the
+    upper band stays above ``target`` at every point, ``low`` 0 when the
+    lower one is below at the first; ``used``: the resamples (0 without a
+    crossing).
+
+    Why bands, not the percentiles of the resampled crossing: those are
+    narrower than the estimate's real scatter (the crossing jumps between
+    the points the search placed): over 160 noisy synthetic searches of 8
+    members they held the threshold in 86 % of them; the bands hold it in
+    about 95 % with 4 or 8 members (tests/test_workflow_qstar.py)."""
+    from scipy.stats import t as student
+    est = estimate(points, target)
+    if est.pair is None:
         return math.nan, math.nan, 0
     rng = np.random.default_rng(seed)
-    vals = [np.asarray(points[i].values, float) for i in window]
-    qs = np.concatenate([np.full(len(v), points[i].q) for i, v in zip(window, vals)])
-    x = np.log(qs)
-    xm = x.mean()
-    dx = x - xm
-    sxx = float(dx @ dx)
-    # every resample at once: (n, members) values
-    ys = np.concatenate([v[rng.integers(0, len(v), size=(n, len(v)))] for v in vals], axis=1)
-    ym = ys.mean(axis=1)
-    b = (ys - ym[:, None]) @ dx / sxx
-    a = ym - b * xm
-    ok = b < 0
-    if not ok.any():
-        return math.nan, math.nan, 0
-    q = np.exp((target - a[ok]) / b[ok])
-    tail = 100 * (1 - confidence) / 2
-    return float(np.percentile(q, tail)), float(np.percentile(q, 100 - tail)), int(ok.sum())
+    lo_band, hi_band, w = [], [], []
+    for i in est.order:
+        v = np.asarray(points[i].values, float)
+        k = len(v)
+        c = v.mean() + (v - v.mean()) * (math.sqrt(k / (k - 1)) if k > 1 else 1.0)
+        se = float(c[rng.integers(0, k, size=(n, k))].mean(axis=1).std())
+        half = student.ppf((1 + confidence) / 2, k - 1) * se if k > 1 else 0.0
+        lo_band.append(v.mean() - half)
+        hi_band.append(v.mean() + half)
+        w.append(k)
+    lnq = np.log([points[i].q for i in est.order])
+    lo_band, hi_band = isotonic(lo_band, w), isotonic(hi_band, w)
+    a, ka = _crossing(lnq, lo_band, target)
+    b, kb = _crossing(lnq, hi_band, target)
+    low = math.exp(a) if ka is not None else (0.0 if lo_band[0] <= target else math.nan)
+    high = math.exp(b) if kb is not None else (math.inf if hi_band[-1] > target else math.nan)
+    return low, high, n
 
 
 def search(evaluate, x0, factor=1.5, refine=3, max_points=16, target=TARGET, lo=0.0,
@@ -255,8 +280,6 @@ def run_qstar(args, base, source, limits, scheduler):
                       f"{p.mean:.3f} ({len(done)} of {len(rows)} members)")
             return p
         points, bracketed = search(evaluate, x0, args.factor, args.refine, args.max_points)
-        qstar, a, b, win = estimate(points)
-        low, high, used = bootstrap(points, win, n=args.bootstrap)
 
         def reduced():
             """Stewart & Leinhardt's variables: M_lr / M_tot against Q_R."""
@@ -271,7 +294,7 @@ def run_qstar(args, base, source, limits, scheduler):
             return rp
         rp = reduced()
         # M_lr = 0.5 M_tot is a larger remnant than 0.5 M_t: bracket it too
-        while bracketed and estimate(rp)[3] is None and len(points) < args.max_points:
+        while bracketed and estimate(rp).pair is None and len(points) < args.max_points:
             if all(p.mean <= TARGET for p in rp if math.isfinite(p.mean)):
                 x = min(p.x for p in points) / args.factor
             else:
@@ -281,8 +304,14 @@ def run_qstar(args, base, source, limits, scheduler):
             except AxisOutOfRange:
                 break
             rp = reduced()
-        qr_star, ar, br, win_r = estimate(rp)
-        low_r, high_r, used_r = bootstrap(rp, win_r, n=args.bootstrap)
+        est, est_r = estimate(points), estimate(rp)
+        qstar, qr_star = est.qstar, est_r.qstar
+        low, high, used = bootstrap(points, n=args.bootstrap)
+        low_r, high_r, used_r = bootstrap(rp, n=args.bootstrap)
+
+        def fit(e):
+            return dict(between=[raw[i][0] for i in e.pair] if e.pair else [],
+                        monotone_mean={raw[i][0]: float(m) for i, m in zip(e.order, e.monotone)})
         final = bool(bracketed and math.isfinite(qstar))
         result.update(
             final=final, bracketed=bracketed, axis=args.axis, members_per_point=args.members,
@@ -293,10 +322,9 @@ def run_qstar(args, base, source, limits, scheduler):
             qstar_R_J_kg=_finite(qr_star), ci_R_low_J_kg=_finite(low_r),
             ci_R_high_J_kg=_finite(high_r), confidence=CONFIDENCE,
             bootstrap_resamples=args.bootstrap, bootstrap_used=used, bootstrap_used_R=used_r,
-            fit=dict(form="largest/target = a + b ln Q", a=_finite(a), b=_finite(b),
-                     points=[raw[i][0] for i in win] if win else [],
-                     a_R=_finite(ar), b_R=_finite(br),
-                     points_R=[raw[i][0] for i in win_r] if win_r else []),
+            fit=dict(method="isotonic (non-increasing in Q) regression of the ensemble means, "
+                            "weighted by members; crossing of 0.5 interpolated linearly in ln Q",
+                     **fit(est), R=fit(est_r)),
             points=[_point_record(p, raw[i][0], args.axis,
                                   [r for r in study.rows.values() if r["point"] == raw[i][0]])
                     for i, p in enumerate(points)])
@@ -304,7 +332,7 @@ def run_qstar(args, base, source, limits, scheduler):
             result["reason"] = (("no crossing of 0.5 found within --max-points energies"
                                  + (f" (the next value is out of range: {limit_hit[-1]})"
                                     if limit_hit else ""))
-                                if not bracketed else "the fitted line does not fall")
+                                if not bracketed else "the means do not cross 0.5")
         atomic_write_json(study.out / "qstar.json", result)
         write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
         if final:

@@ -161,12 +161,12 @@ def write_qstar_figure(path, result, points, points_r):
                 se = np.std(p.values, ddof=1) / math.sqrt(len(p.values)) if len(p.values) > 1 else 0
                 ax.errorbar(p.q / scale, p.mean, yerr=se, fmt="o", color="C0", capsize=3)
         fit = result.get("fit") or {}
-        fa, fb = (fit.get(k) for k in (("a_R", "b_R") if law else ("a", "b")))
-        win = [p.q for p in pts if p.name in fit.get("points_R" if law else "points", [])]
-        if qs and fa is not None and fb is not None and win:
-            qq = np.geomspace(min(win), max(win), 50)
-            ax.plot(qq / scale, fa + fb * np.log(qq), "-", color="C1", lw=1,
-                    label="fit: a + b ln Q")
+        mono = (fit.get("R") or {} if law else fit).get("monotone_mean") or {}
+        curve = sorted((p.q, mono[p.name]) for p in pts if p.name in mono)
+        if curve:
+            cq, cf = zip(*curve)
+            ax.plot(np.array(cq) / scale, cf, "-", color="C1", lw=1,
+                    label="isotonic mean (interpolated in ln Q)")
         if qs:
             ax.axvline(1.0, color="k", lw=0.8)
             if lo and hi:
