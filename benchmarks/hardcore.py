@@ -190,6 +190,41 @@ def analyse(res):
 
 # ---------------------------------------------------------------- measurement
 
+PER_STEP_N, PER_STEP_STEPS, PER_STEP_REPEATS = 46, 510, 4
+
+
+def per_step_points():
+    """Item 4: the block of ``make bench-scaling`` (46^3, its decks), quiet
+    and shattering, on 1 and 2 ranks: the impulse styles and stock at the
+    impulse method's time step for the reference impact, the spring styles
+    and stock at the spring rule's step (as ``bench-scaling``)."""
+    from workflow.rundir import plan
+    from .common import PAPER
+    import tomllib
+    from .styles import Block, Case
+    data = tomllib.loads(PAPER.read_text())
+    data["numerics"]["contact_method"] = "impulse"
+    dt_imp = plan(data).numerics.dt_rule
+    pts = []
+    for kind in ("quiet", "hot"):
+        block = Block(n=PER_STEP_N, steps=PER_STEP_STEPS, kind=kind)
+        for r in (1, 2):
+            pts += [(block, Case("impulse", "impulse", r, kind, dt=dt_imp)),
+                    (block, Case("stock, impulse dt", "stock", r, kind, dt=dt_imp)),
+                    (block, Case("spring", "new", r, kind)),
+                    (block, Case("stock", "stock", r, kind))]
+    return pts
+
+
+def measure_per_step(workdir, repeats=PER_STEP_REPEATS):
+    from dataclasses import asdict
+    from .styles import measure_cases
+    pts = per_step_points()
+    ref, runs = measure_cases(pts, repeats, Path(workdir) / "per_step")
+    return dict(reference=ref, repeats=repeats,
+                points=[dict(block=asdict(b), case=asdict(c)) for b, c in pts], runs=runs)
+
+
 def add_arguments(ap):
     ap.add_argument("--members", type=int, default=MEMBERS, help=f"members per ensemble ({MEMBERS})")
     ap.add_argument("--workers", type=int, default=2, help="one-rank members run at once")
@@ -199,6 +234,9 @@ def add_arguments(ap):
                     help="keep the members already in the record, run only the missing ones")
     ap.add_argument("--quick", action="store_true",
                     help="2 members, reference case, a few cases: a check, not a measurement")
+    ap.add_argument("--per-step-only", action="store_true",
+                    help="only the per-step cost on the bench-scaling block (kept with --resume)")
+    ap.add_argument("--no-per-step", action="store_true", help="skip the per-step cost")
 
 
 def scene_cases(quick=False):
@@ -224,6 +262,8 @@ def measure(args, workdir, command):
     def save():
         write_record(path, saved)
 
+    if args.per_step_only:
+        scenes = []
     for scene, refine in scenes:
         res = saved["results"].setdefault(scene, dict(refine=refine, overrides={}, kinds={}, runs={}))
         cases = [c for c in scene_cases(args.quick) if not only or c[0] in only]
@@ -241,6 +281,9 @@ def measure(args, workdir, command):
                              existing={n: res["runs"].get(n, []) for n, _, _ in cases},
                              on_record=on_record)
         res["runs"].update(runs)
+        save()
+    if not args.no_per_step and not args.quick:
+        saved["per_step"] = measure_per_step(workdir)
         save()
     version = next((r["version"] for res in saved["results"].values() for rs in res["runs"].values()
                     for r in rs), None)
@@ -386,6 +429,73 @@ def _verdicts(res, a):
     return L
 
 
+PER_STEP_TARGETS = {"hot": 1.3, "quiet": 1.1}    # issue 14 item 4
+
+
+def _per_step_report(ps):
+    """Item 4: time per element-step by case, ratios against stock at the
+    same time step, and where the difference goes (LAMMPS's sections)."""
+    pts = ps["points"]
+    by = {}
+    for r in ps["runs"]:
+        p = pts[r["case"]]
+        key = (p["case"]["label"], p["case"]["kind"], p["case"]["ranks"])
+        per = r["natoms"] * r["nsteps"]
+        by.setdefault(key, []).append(dict(r, per=per))
+    n = pts[0]["block"]["n"]
+    L = ["#### Per-step cost on the shattering block", "",
+         f"The {n}^3 block and decks of `make bench-scaling` (`benchmarks.styles.deck`; "
+         f"{pts[0]['block']['steps']} steps, {ps['repeats']} repeats, interleaved): *impulse* = "
+         "`harmonic/break` + `hardcore/impulse`, *spring* = `harmonic/break` + `hardcore/inelastic`, "
+         "each against stock (`harmonic` + `pair_style zero`) at the same time step: the impulse "
+         f"rule's ({pts[0]['case']['dt']:.3g} s) and the spring rule's "
+         f"({ps['reference']['dt']:.3g} s) for the reference impact. Time per element-step from "
+         "the fastest repeat (median in brackets); *quiet*: at rest, *hot*: bonds break and "
+         "contacts form.", "",
+         "| scene | ranks | impulse (s) | stock, impulse dt (s) | impulse / stock | spring (s) | "
+         "stock (s) | spring / stock | bonds broken (impulse) | collisions or contacts at the end |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    parts = []
+    verdict = []
+    for kind in ("quiet", "hot"):
+        for ranks in (1, 2):
+            def best(label):
+                rs = by.get((label, kind, ranks), [])
+                if not rs:
+                    return None, None, None
+                t = sorted(x["loop_time"] / x["per"] for x in rs)
+                return t[0], t[len(t) // 2], min(rs, key=lambda x: x["loop_time"] / x["per"])
+            imp, imp_med, imp_run = best("impulse")
+            st, st_med, st_run = best("stock, impulse dt")
+            sp, sp_med, _ = best("spring")
+            so, so_med, _ = best("stock")
+            if imp is None or st is None:
+                continue
+            L.append(f"| {kind} | {ranks} | {imp:.3g} ({imp_med:.3g}) | {st:.3g} ({st_med:.3g}) | "
+                     f"**{imp / st:.2f}** ({imp_med / st_med:.2f}) | "
+                     + (f"{sp:.3g} ({sp_med:.3g}) | {so:.3g} ({so_med:.3g}) | {sp / so:.2f} ({sp_med / so_med:.2f})"
+                        if sp and so else "- | - | -")
+                     + f" | {int(imp_run['bonds0'] - imp_run['bonds']):,} | {int(imp_run['contacts'])} |")
+            target = PER_STEP_TARGETS[kind]
+            verdict.append(f"{kind}, {ranks} rank{'s' if ranks > 1 else ''}: {imp / st:.2f}x "
+                           f"(target <= {target}: **{'met' if imp / st <= target else 'missed'}**)")
+            if ranks == 1:
+                secs = sorted(set(imp_run["sections"]) | set(st_run["sections"]))
+                parts.append((kind, {k: (imp_run["sections"].get(k, 0.0) - st_run["sections"].get(k, 0.0))
+                                     / st_run["loop_time"] for k in secs}))
+    L += ["", "Impulse against stock: " + "; ".join(verdict) + ".", "",
+          "Where the impulse styles' extra time goes (1 rank, fastest repeats, extra time by LAMMPS "
+          "section as a fraction of the stock loop; the collisions and their contact list are in "
+          "*Modify*, the internal fix's `pre_force`; the bond style's dashpot and break bookkeeping "
+          "in *Bond*):", "",
+          "| scene | " + " | ".join(k for k in parts[0][1]) + " |" if parts else "",
+          "|---|" + "---|" * len(parts[0][1]) if parts else ""]
+    for kind, d in parts:
+        L.append(f"| {kind} | " + " | ".join(f"{v:+.3f}" for v in d.values()) + " |")
+    L.append("")
+    return L
+
+
 def section(rec, out_dir):
     results = rec["results"]
     for res in results.values():
@@ -420,6 +530,8 @@ def section(rec, out_dir):
         L += [f"KS floor: {a['ks_floor']:.3f}.", ""]
         L += _verdicts(res, a) + [""]
     L += [f"![work-precision: spring and impulse fronts]({png})", ""]
+    if rec.get("per_step"):
+        L += _per_step_report(rec["per_step"])
     for res in results.values():
         res.pop("analysis", None)
     return "\n".join(L)

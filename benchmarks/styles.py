@@ -75,12 +75,13 @@ class Block:
 class Case:
     """One measured configuration: styles, feature switches, ranks."""
     label: str
-    styles: str = "new"          # "new", "stock" or "stock-soft"
+    styles: str = "new"          # "new", "stock", "stock-soft" or "impulse"
     ranks: int = 1
     kind: str = "quiet"
     tau: float | None = None     # None: the material's
     f: float | None = None
     skin_over_l0: float | None = None   # pair list's skin after create_bonds (None: the rule's)
+    dt: float | None = None      # time step (None: the rule's for the reference impact)
 
     def __str__(self):
         return f"{self.label} ({self.kind}, {self.ranks} rank{'s' if self.ranks > 1 else ''})"
@@ -121,12 +122,17 @@ def deck(block, case, ref, record="breaks.txt"):
         "stock": stock_bond,
         "stock-soft": stock_bond,
     }
+    styles["impulse"] = styles["new"]
+
     pair = {
         "new": [f"pair_style      hardcore/inelastic vmax {_g(ref['vmax'])} overlap {_g(ref['overlap'])}",
                 f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
         "stock": [],      # pair_style zero with the contact cut-off, as set up below
         "stock-soft": [f"pair_style      soft {_g(ref['d'])}",
                        "pair_coeff      * * 0.0    # A = 0: the loop without a force"],
+        # perfectly hard cores, collisions resolved within each step
+        "impulse": ["pair_style      hardcore/impulse",
+                    f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
     }
     if case.styles not in styles:
         raise ValueError(f"unknown styles {case.styles!r}")
@@ -173,7 +179,7 @@ def deck(block, case, ref, record="breaks.txt"):
         *skin,
         *pair[case.styles],
         *start,
-        f"timestep        {_g(ref['dt'])}",
+        f"timestep        {_g(ref['dt'] if case.dt is None else case.dt)}",
         "fix             integrate all nve",
         "thermo_style    custom step atoms bonds ke pe",
         "thermo_modify   norm no",

@@ -218,6 +218,30 @@ def test_plugin_in_modern_lammps_matches_debian_driver(tmp_path, ranks):
     assert_same_run(tmp_path / "debian", tmp_path / "modern")
 
 
+IMPULSE_DECK = DECK.replace("pair_style hardcore/inelastic vmax 1500 overlap 0.1",
+                            "pair_style hardcore/impulse") \
+    .replace("compute contact all pair hardcore/inelastic", "compute contact all pair hardcore/impulse")
+
+
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_impulse_contacts_in_modern_lammps_match_debian_driver(tmp_path, ranks):
+    """pair_style hardcore/impulse and its internal fix from the plugin:
+    the same deck with perfectly hard cores, the same run as the driver's."""
+    require_modern()
+    if ranks > 1 and not MODERN_MPIEXEC.is_file():
+        pytest.skip(f"no MPICH mpiexec next to {MODERN_LMP}")
+    assert IMPULSE_DECK.count("hardcore/impulse") == 2
+    run("debian", tmp_path / "debian", ranks, deck=IMPULSE_DECK)
+    modern_log = run("modern", tmp_path / "modern", ranks, deck=IMPULSE_DECK)
+    for kind, style in (("pair", "hardcore/impulse"), ("fix", "HARDCORE/IMPULSE")):
+        assert f"{kind} style plugin {style}\n" in modern_log
+    old = energies(tmp_path / "debian")
+    # collisions happen (c_contact[3]: collisions of the step) and bonds break
+    assert old["in_contact"].max() > 0 and old["broken"][-1] > 100
+    assert np.all(old["evdwl"] == 0.0)
+    assert_same_run(tmp_path / "debian", tmp_path / "modern")
+
+
 def test_restart_in_modern_lammps_continues_as_with_debian_driver(tmp_path):
     """Split at step 250 by write_restart / read_restart (the plugin loaded
     again before read_restart): the same continuation in both programs, and
