@@ -1,10 +1,10 @@
 # Thin front end. Every target installs what is missing first (make deps).
 PY      := .venv/bin/python
-NP      ?= 2
+NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore stress reliability clean
+.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance stress reliability clean
 all: build
 
 deps:
@@ -35,7 +35,7 @@ paper: build
 	$(PY) -m workflow ensemble inputs/paper_test_case.toml --members 8 --out results/paper/ensemble \
 		--force --compare results/paper
 
-bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore
+bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance
 
 bench-styles: build
 	$(PY) -m benchmarks styles
@@ -48,6 +48,10 @@ bench-accuracy: build
 
 bench-sorting: build
 	$(PY) -m benchmarks sorting
+
+# 1 rank, 2 ranks, 2 ranks balanced on scenes of growing size (--np auto's rule)
+bench-balance: build
+	$(PY) -m benchmarks balance
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

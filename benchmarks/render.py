@@ -27,7 +27,8 @@ from .styles import Block, Case
 
 #: Record name -> section marker, in the order of docs/benchmarks.md.
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
-            "scaling": "scaling", "sorting": "sorting", "hardcore": "hardcore"}
+            "scaling": "scaling", "sorting": "sorting", "hardcore": "hardcore",
+            "balance": "balance"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -632,6 +633,37 @@ def _autostop_report(a):
     return lines
 
 
+def _remnant_autostop_report(a):
+    """Auto-stop on a large vibrating remnant (issue 11 item 4)."""
+    if a is None:
+        return []
+    on, off = a["runs"]["auto"], a["runs"]["full"]
+    sc = a["scene"]
+    e_break = on["settle_epair"] / 10.0
+    lo, hi = a["summed_after_last_break"]
+    plo, phi = a["largest_after_last_break"]
+    lines = ["### Auto-stop on a large remnant", "",
+             f"The reference projectile on a {sc['side']}x{sc['side']}x{sc['side']} target "
+             f"({on['elements']} elements) at {sc['speed']:g} m/s, planned for {sc['duration']:g} s, "
+             f"on {a['np']} rank, with the default auto-stop (settle time {on['settle_time']:.3g} s, "
+             f"no single pair above 10 E_break = {on['settle_epair']:.4g} J) and without:", "",
+             "| run | end | steps | simulated s | loop time s | n_fragments | largest fragment (elements) |",
+             "|---|---|---|---|---|---|---|"]
+    for name, r in (("auto-stop", on), (f"full {sc['duration']:g} s", off)):
+        lines.append(f"| {name} | {r['end']} | {r['steps']} | {r['t']:.4g} | {r['loop_s']:.1f} | "
+                     f"{r['catalog']['n_fragments']} | {r['largest_elements']} |")
+    lines += ["", f"Auto-stop ends the run at {on['t']:.4g} s: **{100 * (1 - on['t'] / off['t']):.0f} % of "
+              f"the simulated time saved**; the catalog (every fragment's members) is "
+              f"{'**identical**' if a['same_members'] else '**DIFFERENT**'}. The last bond breaks at "
+              f"{a['last_break']:.4g} s. After it, the summed approach energy of the pairs within "
+              f"contact range, the first criterion, stays between {lo:.0f} and {hi:.0f} J "
+              f"({lo / e_break:.0f}-{hi / e_break:.0f} E_break) at every thermo step of the full run: a "
+              "sum over the contacts of a vibrating remnant grows with its size, so that criterion "
+              f"would never have stopped this run. The largest single pair stays between {plo:.3g} and "
+              f"{phi:.3g} J ({plo / e_break:.2g}-{phi / e_break:.2g} E_break).", ""]
+    return lines
+
+
 def _stress_figure(records, path):
     import matplotlib
     matplotlib.use("Agg")
@@ -690,7 +722,7 @@ def _runaway(records):
     return last_ok, base, fr
 
 
-def _stress_report(records, stamp, fig_name, wall, auto=None):
+def _stress_report(records, stamp, fig_name, wall, auto=None, remnant=None):
     tols = [r["momentum_tolerance"] for r in records if r.get("momentum_tolerance")]
     lines = ["## Stability stress test (`make stress`)", "",
              stamp_line(stamp) + f" Whole matrix: {len(records)} runs, "
@@ -768,6 +800,7 @@ def _stress_report(records, stamp, fig_name, wall, auto=None):
                   f"{(1 / LBAR) ** (1 / 3):.5f}` (partial runaways just below it). Keep f "
                   f"above `(l0/lbar)^(1/3)` ({(1 / LBAR) ** (1 / 3):.3f} for `lbar/l0 = {LBAR:g}`).", ""]
     lines += _autostop_report(auto)
+    lines += _remnant_autostop_report(remnant)
     return "\n".join(lines) + "\n"
 
 
@@ -1080,7 +1113,8 @@ def scaling_section(rec, out_dir=None):
 def stress_section(rec, out_dir):
     fig = "stress.png"
     _stress_figure(rec["cases"], Path(out_dir) / fig)
-    return _stress_report(rec["cases"], rec["stamp"], fig, rec["wall_s"], rec.get("autostop"))
+    return _stress_report(rec["cases"], rec["stamp"], fig, rec["wall_s"], rec.get("autostop"),
+                          rec.get("remnant_autostop"))
 
 
 def accuracy_section(rec, out_dir):
@@ -1313,8 +1347,63 @@ def hardcore_section(rec, out_dir):
     return section(rec, out_dir)
 
 
+# ==== balance
+def balance_summary(rec):
+    """Per scene and case: elements, median loop time, and at the end of
+    the run the largest and smallest elements per rank (of the fastest
+    repeat); the 2-rank efficiency t1 / (2 t2) of each 2-rank case."""
+    out = {}
+    for scene in rec["scenes"]:
+        rows = {}
+        for case in rec["cases"]:
+            recs = [r for r in rec["runs"] if r["scene"] == scene and r["case_name"] == case]
+            if not recs:
+                continue
+            best = min(recs, key=lambda r: r["loop_time"])
+            rows[case] = dict(elements=best["elements"], nsteps=best["nsteps"],
+                              loop=statistics.median(r["loop_time"] for r in recs),
+                              loops=[r["loop_time"] for r in recs], comm=best["comm_s"],
+                              cpu=best["cpu_percent"], atoms=best["atoms_per_rank"])
+        t1 = rows.get("1 rank", {}).get("loop")
+        for case, row in rows.items():
+            row["efficiency"] = t1 / (2 * row["loop"]) if t1 and row is not rows.get("1 rank") else None
+        out[scene] = rows
+    return out
+
+
+def balance_section(rec, out_dir):
+    from workflow import ranks
+    summary = balance_summary(rec)
+    lines = ["## Ranks and load balance (`make bench-balance`)", "",
+             stamp_line(rec["stamp"]) + f" {rec['repeats']} interleaved repeats; median loop times.",
+             "",
+             "Each scene runs through the workflow on 1 rank, on 2 ranks with LAMMPS's fixed "
+             "brick decomposition, and on 2 ranks with recursive coordinate bisection "
+             "(`balance_every` steps: `comm_style tiled`, `balance 1.0 rcb` at the start, `fix "
+             "balance ... 1.05 rcb`). Elements per rank are LAMMPS's `Nlocal` at the end of the "
+             "run (max / min); 2-rank efficiency is t(1 rank) / (2 t(2 ranks)).", "",
+             "| scene | elements | steps | case | loop time s | comm s | CPU % | elements per rank at the end (max / min) | 2-rank efficiency |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for scene, rows in summary.items():
+        for case, r in rows.items():
+            atoms = f"{r['atoms'][1]:.0f} / {r['atoms'][2]:.0f}" if r["atoms"] else "-"
+            eff = f"{r['efficiency']:.2f}" if r["efficiency"] is not None else "-"
+            lines.append(f"| {scene} | {r['elements']} | {r['nsteps']} | {case} | {r['loop']:.2f} | "
+                         f"{_fmt(r['comm'], '.2f')} | {_fmt(r['cpu'], '.0f')} | {atoms} | {eff} |")
+    pays = [rows["1 rank"]["elements"] for rows in summary.values()
+            if "2 ranks, rcb" in rows and "1 rank" in rows
+            and min(rows["2 ranks"]["loop"], rows["2 ranks, rcb"]["loop"]) < rows["1 rank"]["loop"]]
+    lines += ["", "A second rank pays from "
+              + (f"{min(pays)} elements" if pays else "none of these sizes")
+              + f"; `--np auto` gives a second rank from {2 * ranks.MIN_ELEMENTS_PER_RANK} elements "
+              f"(`workflow.ranks.MIN_ELEMENTS_PER_RANK = {ranks.MIN_ELEMENTS_PER_RANK}`) and "
+              f"rebalances every {ranks.BALANCE_EVERY} steps with more than one rank.", ""]
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS = {"styles": styles_section, "scaling": scaling_section, "stress": stress_section,
-             "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section}
+             "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section,
+             "balance": balance_section}
 
 
 # ==== files

@@ -20,7 +20,9 @@ stable region. Every case ends in one of three ways:
 * ``FAILED``: anything else, including a complete run that fails validation.
 
 The auto-stop measurement runs the reference case with and without
-auto-stop and replays other settle criteria on the full run's thermo log.
+auto-stop and replays other settle criteria on the full run's thermo log,
+and the same on a large remnant that keeps vibrating (an 8,000-element
+target), where a criterion summed over pairs never fires.
 """
 import copy
 import math
@@ -244,11 +246,69 @@ def autostop_measurement(workdir, np_=2):
                 late_epair_max=float(epair[late].max()))
 
 
+#: The large remnant of issue 11: the reference projectile on a 20x20x20
+#: target at 5 km/s, long enough (3 ms) for the breaking to end.
+REMNANT = dict(side=20, speed=5000.0, duration=3.0e-3)
+
+
+def remnant_autostop_measurement(workdir, np_=1):
+    """A target of 8,000 elements whose remnant keeps vibrating, with and
+    without auto-stop: when each ends, the catalogs (members and masses),
+    and, replayed on the full run's log, the sum over pairs of the approach
+    energy (the first criterion) and the largest single pair (today's)
+    after the last break."""
+    from analysis import read_breaks, read_log, run_analysis
+    from analysis.io import read_atom_dump
+    from workflow.rundir import generate
+
+    data = tomllib.loads(PAPER.read_text())
+    data["bodies"]["target"]["elements"] = [REMNANT["side"]] * 3
+    data["impact"]["speed"] = REMNANT["speed"]
+    data["numerics"]["duration"] = REMNANT["duration"]
+    data["output"]["snapshot_interval"] = REMNANT["duration"] / 6
+    data["output"]["checkpoint_interval"] = 0.0
+    data["title"] = "reference projectile on a 20x20x20 target at 5 km/s"
+    out, members = {}, {}
+    for auto in (True, False):
+        data["numerics"]["auto_stop"] = auto
+        run = Path(workdir) / f"remnant_auto_{auto}"
+        gen = generate(data, run, force=True)
+        info = run_generated(gen, np_)
+        if info["state"] not in ("complete", "settled"):
+            raise RuntimeError(f"{run}: ended {info['state']}: {info.get('detail')}")
+        summ = run_analysis(run)
+        loop = sum(b.loop_time for b in read_log(run / "log.lammps").finished_runs)
+        import pandas as pd
+        cat = pd.read_csv(run / "fragments.csv")
+        members[auto] = sorted(zip(cat["first_atom_id"].tolist(), cat["n_elements"].tolist()))
+        out[auto] = dict(steps=info["steps"], t=info["steps"] * info["dt"], end=info["end"],
+                         loop_s=loop, elements=gen.derived["system"]["atoms"],
+                         settle_time=gen.numerics.settle_time, settle_epair=gen.numerics.settle_epair,
+                         catalog={k: summ[k] for k in ("n_fragments", "largest_fraction")},
+                         largest_elements=int(cat["n_elements"].max()),
+                         validation_ok=summ["validation"]["ok"])
+    run = Path(workdir) / "remnant_auto_False"
+    blk = read_log(run / "log.lammps").finished_runs[0]
+    rows, h = np.array(blk.thermo_rows), blk.thermo_header
+    t = rows[:, h.index("Time")]
+    summed, largest = rows[:, h.index("c_epair[2]")], rows[:, h.index("c_epair[4]")]
+    breaks = read_breaks(run / "breaks.txt")["time"].to_numpy()
+    last = float(breaks.max()) if len(breaks) else 0.0
+    quiet = t >= last
+    return dict(runs={"auto": out[True], "full": out[False]}, np=np_, scene=REMNANT,
+                same_members=members[True] == members[False], last_break=last,
+                summed_after_last_break=[float(summed[quiet].min()), float(summed[quiet].max())],
+                largest_after_last_break=[float(largest[quiet].min()), float(largest[quiet].max())])
+
+
 # ---------------------------------------------------------------- command line
 
 def add_arguments(ap):
     ap.add_argument("--quick", action="store_true",
                     help="the quick subset (as in make test), no auto-stop measurement")
+    ap.add_argument("--autostop-only", action="store_true",
+                    help="measure auto-stop only (reference case and large remnant); the "
+                         "matrix's cases are kept from the existing record")
 
 
 def measure(args, workdir, command):
@@ -256,11 +316,20 @@ def measure(args, workdir, command):
     from workflow.launch import find_driver
     find_driver()
     t0 = time.perf_counter()
-    cases = run_matrix(matrix(quick=args.quick), workdir)
+    if args.autostop_only:
+        from .common import read_record, record_path
+        previous = read_record(args.records or record_path(NAME))
+        cases, stamp, wall = previous["cases"], previous["stamp"], previous["wall_s"]
+    else:
+        cases = run_matrix(matrix(quick=args.quick), workdir)
     auto = None if args.quick else autostop_measurement(workdir)
+    remnant = None if args.quick else remnant_autostop_measurement(workdir)
     version = next((r["lammps"] for r in cases if r.get("lammps")), None)
-    return dict(benchmark=NAME, command=command, quick=args.quick, stamp=machine_stamp(version),
-                wall_s=time.perf_counter() - t0, cases=cases, autostop=auto)
+    if not args.autostop_only:
+        stamp, wall = machine_stamp(version), time.perf_counter() - t0
+    return dict(benchmark=NAME, command=command, quick=args.quick, stamp=stamp, wall_s=wall,
+                cases=cases, autostop=auto, remnant_autostop=remnant,
+                autostop_stamp=machine_stamp(version))
 
 
 def exit_status(record):

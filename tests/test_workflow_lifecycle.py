@@ -209,10 +209,15 @@ def test_resumed_catalog_equals_the_unbroken_one(tmp_path):
     assert read_state(whole)["steps"] == read_state(cut)["steps"]
     summary = json.loads((whole / "summary.json").read_text())
     assert summary["bonds_broken"] == 0
+    spinning = np.sqrt(sum(a[f"spin_{c}_rad_s"] ** 2 for c in "xyz")) > 1e-3
     for name in a.dtype.names:
         if name.endswith("_deg"):   # +-180 deg are one direction
             diff = (a[name] - b[name] + 180.0) % 360.0 - 180.0
             assert np.allclose(diff, 0.0, atol=1e-6), name
+        elif name.startswith("spin_") and name.endswith("_rad_s"):   # round-off when at rest
+            assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-6), name
+        elif name == "spin_period_s":   # of a fragment that does not spin: round-off
+            assert np.allclose(a[name][spinning], b[name][spinning], rtol=1e-6), name
         else:
             assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-9), name
 

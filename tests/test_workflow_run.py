@@ -57,6 +57,11 @@ def test_run_directory_complete(run_dir):
     derived = json.loads((run_dir / "derived.json").read_text())
     num = derived["numerics"]
     assert info["exit_status"] == 0 and info["np"] == 2
+    # two ranks rebalance as the fragments fly apart (workflow.ranks)
+    from workflow.ranks import BALANCE_EVERY
+    i = info["command"].index("balance_every")
+    assert info["command"][i - 1:i + 2] == ["-var", "balance_every", str(BALANCE_EVERY)]
+    assert "rcb" in (run_dir / "log.lammps").read_text()
     assert info["steps"] == num["nsteps"] and info["dt"] == num["dt"]
     assert info["lammps_version"] and "Sep 2021" in info["lammps_version"]
     assert info["seed"] == 7 and info["wall_time_s"] > 0

@@ -57,6 +57,25 @@ _positive_int = _int_in(1, DEFAULT_LIMITS.max_flag_value)
 _ranks = _int_in(1, 4096)
 
 
+def _np(text):
+    """``--np``: ``auto`` (:func:`workflow.ranks.auto_ranks`) or a number of ranks."""
+    from .ranks import parse_ranks
+    try:
+        return parse_ranks(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _resolve_np(np_, n_elements):
+    """The ranks for ``--np``: ``auto`` by the scene's size."""
+    from .ranks import auto_ranks
+    if np_ != "auto":
+        return np_
+    chosen = auto_ranks(n_elements)
+    print(f"ranks: {chosen} (--np auto for {n_elements} elements, workflow.ranks)")
+    return chosen
+
+
 def _seconds(text):
     try:
         value = float(text)
@@ -130,7 +149,9 @@ def _parser():
             _limit_options(p)
             _set_option(p)
         if name in ("run", "resume"):
-            p.add_argument("--np", type=_ranks, default=1, help="MPI ranks (default 1)")
+            p.add_argument("--np", type=_np, default="auto",
+                           help="MPI ranks, or 'auto' (default): by the scene's size, "
+                                "at most the cores (workflow.ranks)")
             p.add_argument("--progress", type=_seconds, default=10.0,
                            help="seconds between progress lines (default 10)")
             p.add_argument("--no-analysis", action="store_true",
@@ -267,7 +288,7 @@ def _generate_and_run(args):
     from .runner import run_lammps
     from .runstate import read_state
     try:
-        status = run_lammps(gen.out, args.np, num.nsteps, num.dt,
+        status = run_lammps(gen.out, _resolve_np(args.np, d["atoms"]), num.nsteps, num.dt,
                             seed=gen.scene.numerics.seed, progress_every=args.progress,
                             driver=driver, lock=gen.lock)
         return _finish(args, gen.out, status, read_state(gen.out)["state"])
@@ -289,7 +310,9 @@ def _resume(args):
         extra_vars, nsteps, dt, segment = plan_resume(run_dir, args.extend, driver)
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint']}) to step {nsteps}")
-        status = run_lammps(run_dir, args.np, nsteps, dt,
+        from analysis.io import read_json
+        atoms = read_json(run_dir / "derived.json")["system"]["atoms"]
+        status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps, dt,
                             seed=read_state(run_dir).get("seed"),
                             progress_every=args.progress, driver=driver, lock=lock,
                             extra_vars=extra_vars, segment=segment)

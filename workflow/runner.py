@@ -255,9 +255,12 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
     ``extra_vars``: more ``-var`` settings (a resume's); ``segment``: what
     this segment is, recorded in ``run.json`` (``{'kind': 'resume', ...}``).
     """
+    from .ranks import balance_every
     run_dir = Path(run_dir).resolve()
     mpirun = find_mpirun()
     driver = driver or find_driver()
+    if np_ > 1:     # fragments fly apart unevenly: rebalance (workflow.ranks)
+        extra_vars = dict({"balance_every": balance_every(np_)}, **(extra_vars or {}))
     own_lock = lock is None
     if own_lock:
         lock = RunLock(run_dir).acquire()
