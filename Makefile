@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance stress reliability clean
+.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost stress reliability clean
 all: build
 
 deps:
@@ -52,6 +52,10 @@ bench-sorting: build
 # 1 rank, 2 ranks, 2 ranks balanced on scenes of growing size (--np auto's rule)
 bench-balance: build
 	$(PY) -m benchmarks balance
+
+# the break record's cost before and after it left the force computation
+bench-record-cost: build
+	$(PY) -m benchmarks record-cost
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

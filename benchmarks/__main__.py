@@ -6,6 +6,7 @@
     python -m benchmarks sorting    # make bench-sorting
     python -m benchmarks stress     # make stress
     python -m benchmarks balance    # make bench-balance
+    python -m benchmarks record-cost  # make bench-record-cost
     python -m benchmarks hardcore   # make bench-hardcore
     python -m benchmarks render     # docs/benchmarks.md and the README from the records
 
@@ -20,10 +21,11 @@ from pathlib import Path
 import sys
 import tempfile
 
-from . import accuracy, balance, hardcore, render, scaling, sorting, stress, styles
+from . import accuracy, balance, hardcore, record_cost, render, scaling, sorting, stress, styles
 from .common import QUICK, RECORDS, REPO, record_path, write_record
 
-MEASUREMENTS = {m.NAME: m for m in (styles, scaling, accuracy, sorting, stress, hardcore, balance)}
+MEASUREMENTS = {m.NAME: m for m in (styles, scaling, accuracy, sorting, stress, hardcore, balance,
+                                    record_cost)}
 
 
 def _parser():

@@ -28,7 +28,7 @@ from .styles import Block, Case
 #: Record name -> section marker, in the order of docs/benchmarks.md.
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
             "scaling": "scaling", "sorting": "sorting", "hardcore": "hardcore",
-            "balance": "balance"}
+            "balance": "balance", "record-cost": "record-cost"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -1401,9 +1401,34 @@ def balance_section(rec, out_dir):
     return "\n".join(lines) + "\n"
 
 
+# ==== the break record's cost
+def record_cost_section(rec, out_dir):
+    lines = ["## The break record outside the force computation (`make bench-record-cost`)", "",
+             stamp_line(rec["stamp"]) + f" {rec['repeats']} interleaved repeats.", "",
+             f"The shattering {rec['n']}^3 block of `make bench-scaling` (the new styles, "
+             "bonds breaking and contacts forming), with the styles of the commit before the "
+             f"change (`{rec['before']}`: the bond style gathers, sorts and writes the break record "
+             "on rank 0 inside the force computation of every step with breaks) and of this commit "
+             "(fix HARMONIC_BREAK buffers it and writes it at thermo steps). Loop time and LAMMPS's "
+             "Bond section (s), minimum over repeats:", "",
+             "| ranks | breaks | before: loop | after: loop | after / before | before: Bond | after: Bond |",
+             "|---|---|---|---|---|---|---|"]
+    for np_ in sorted({r["np"] for r in rec["runs"]}):
+        by = {b: [r for r in rec["runs"] if r["np"] == np_ and r["build"] == b] for b in ("before", "after")}
+        if not by["before"] or not by["after"]:
+            continue
+        lb, la = (min(r["loop_time"] for r in by[b]) for b in ("before", "after"))
+        bb, ba = (min(r["sections"].get("Bond", float("nan")) for r in by[b]) for b in ("before", "after"))
+        lines.append(f"| {np_} | {by['after'][0]['breaks']} | {lb:.2f} | {la:.2f} | **{la / lb:.2f}** | "
+                     f"{bb:.2f} | {ba:.2f} |")
+    lines += ["", "Both builds write the same number of breaks. On a loaded machine the 2-rank "
+              "times are dominated by ranks losing their cores (see the stamp's load average).", ""]
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS = {"styles": styles_section, "scaling": scaling_section, "stress": stress_section,
              "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section,
-             "balance": balance_section}
+             "balance": balance_section, "record-cost": record_cost_section}
 
 
 # ==== files
