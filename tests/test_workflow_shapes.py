@@ -416,10 +416,13 @@ def test_table_entries_have_sources_and_edge_warnings():
 def test_reference_case_generates_the_same_system_data():
     """system.data of the reference case and of the small test, as before
     shapes, lattices and layers existed (sha256 of the files of commit
-    ebf23bc)."""
+    ebf23bc, whose only contact was the spring-dashpot)."""
+    import tomllib
     for name, digest in (("paper_test_case", "d895fff4f7b047b237cfa09514d6aea7cc39f342219d6a3201e47e419689203a"),
                          ("small_test", "75026949f051b2e0fa4cb4141d68847018622a672052c48e4189f80c39edfa40")):
-        text = plan(REPO / "inputs" / f"{name}.toml").files["system.data"]
+        data = tomllib.loads((REPO / "inputs" / f"{name}.toml").read_text())
+        data["numerics"]["contact_method"] = "spring"
+        text = plan(data).files["system.data"]
         assert hashlib.sha256(text.encode()).hexdigest() == digest, name
 
 

@@ -23,6 +23,7 @@ import os
 from pathlib import Path
 import platform
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -50,9 +51,22 @@ def stamp():
     return dict(date=time.strftime("%Y-%m-%d"), cpu=cpu, nproc=os.cpu_count(), commit=commit)
 
 
+def cpu_seconds(log):
+    """LAMMPS's loop time times its '% CPU use' (the CPU time of the loop:
+    on a shared machine steadier than the wall time), summed over runs."""
+    import re
+    text = Path(log).read_text()
+    loops = [float(x) for x in re.findall(r"^Loop time of ([0-9.eE+-]+) on", text, re.M)]
+    use = [float(x) for x in re.findall(r"^([0-9.]+)% CPU use", text, re.M)]
+    return sum(a * b / 100 for a, b in zip(loops, use))
+
+
 def run(data, out):
-    """Generate and run the scene dict ``data`` in ``out`` (one rank);
+    """Generate and run the scene dict ``data`` in ``out`` (one rank) with
+    the spring-dashpot contact (the model of docs/model.md section 2.4);
     returns (summary or None, LAMMPS loop time)."""
+    data = copy.deepcopy(data)
+    data["numerics"].setdefault("contact_method", "spring")
     out = Path(out)
     if out.exists():
         shutil.rmtree(out)
@@ -144,7 +158,7 @@ def wave(work):
     central column first reaches a fraction (0.1, 0.25, 0.5) of the plateau
     v/2 = 10 m/s, fitted against its depth (5 l0 to 3/4 of the length).
     The low threshold follows the leading edge, which lateral release from
-    the block's sides cannot reach; the fcc lattice (Poisson's ratio 1/4)
+    the block's sides cannot reach; the fcc lattice (Poisson's ratio 1/3 along a cube axis)
     is wider so that the axis stays in uniaxial strain longer."""
     from analysis.io import read_atom_dump
     cases = [("sc", 12, 48), ("fcc", 22, 34)]
@@ -218,27 +232,35 @@ def energy(work, nsteps=100_000):
 
 
 # ---------------------------------------------------------------- Weibull cost
-def weibull(work, nsteps=600, repeats=3):
-    mat = dict(AL)
-    rows = []
+def weibull(work, nsteps=600, repeats=5):
+    """LAMMPS loop time of a 46^3 block with one bond type and with 32
+    Weibull quantile types, the two interleaved (repeat by repeat), one
+    rank; the load average is recorded (the machine may be shared)."""
+    from workflow.rundir import plan
+    cases = {}
     for types in (None, 32):
-        m = dict(mat)
+        m = dict(AL)
         if types:
             m.update(weibull_modulus=9.0, weibull_types=types)
         data = dict(title="Weibull cost", materials=dict(al=m),
                     bodies=dict(block=dict(material="al", elements=[46, 46, 46])),
                     numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, auto_stop=False))
-        from workflow.rundir import plan
         dt = plan(data).numerics.dt_rule
         data["numerics"].update(duration=nsteps * dt, dt=dt)
         data["output"] = dict(thermo_interval=100 * dt, snapshot_interval=nsteps * dt)
-        loops = []
-        for r in range(repeats):
-            _, loop = run(data, Path(work) / f"weibull-{types}-{r}")
-            loops.append(loop)
-            shutil.rmtree(Path(work) / f"weibull-{types}-{r}", ignore_errors=True)
-        rows.append(dict(bond_types=types or 1, elements=46 ** 3, steps=nsteps, loop_times=loops))
-    return rows
+        cases[types or 1] = data
+    loops = {k: [] for k in cases}
+    cpus = {k: [] for k in cases}
+    loads = []
+    for r in range(repeats):
+        for k, data in cases.items():
+            loads.append(os.getloadavg()[0])
+            _, loop = run(data, Path(work) / f"weibull-{k}-{r}")
+            loops[k].append(loop)
+            cpus[k].append(cpu_seconds(Path(work) / f"weibull-{k}-{r}" / "log.lammps"))
+            shutil.rmtree(Path(work) / f"weibull-{k}-{r}", ignore_errors=True)
+    return [dict(bond_types=k, elements=46 ** 3, steps=nsteps, loop_times=v, cpu_times=cpus[k],
+                 load_average=loads) for k, v in loops.items()]
 
 
 # ---------------------------------------------------------------- outcome against specific energy
@@ -338,9 +360,136 @@ def render(work):
     return rows
 
 
+def _stamp(entry):
+    st = entry["stamp"]
+    return (f"Measured {st['date']} on {st['nproc']} cores of {st['cpu']}, commit {st['commit']}"
+            + (f"; load average {min(entry['rows'][0]['load_average']):.1f} to "
+               f"{max(entry['rows'][0]['load_average']):.1f} (other sessions' runs)"
+               if entry["rows"] and "load_average" in entry["rows"][0] else "") + ".")
+
+
+def render_doc(record):
+    """docs/bodies.md from the record: every number computed here."""
+    out = ["# Bodies, lattices and strengths: measurements", "",
+           "Written by `tools/measure_bodies.py` from its record `docs/bodies.json`; the decisions they",
+           "support are docs/model.md 5.2.25 to 5.2.33. Every run goes through the workflow on one rank",
+           "with the spring-dashpot contact of docs/model.md section 2.4.", ""]
+    if "volumes" in record:
+        e = record["volumes"]
+        out += ["## Volumes", "", "Elements times the site volume against the analytic volume, mean and largest "
+                "absolute error over five sizes (1 to 1.29 units; a sphere of radius 1, an ellipsoid of "
+                "semi-axes 1, 0.7, 0.45, a cylinder of radius 0.6 and height 1.5), at 4 to 32 lattice "
+                "spacings per unit.", "", "| shape | lattice | spacings per unit | elements | mean error | "
+                "largest error |", "|---|---|---|---|---|---|"]
+        for r in e["rows"]:
+            out.append(f"| {r['shape']} | {r['lattice']} | {r['spacings_per_size']} | {r['elements']:,} | "
+                       f"{100 * r['mean_abs_error']:.2f} % | {100 * r['max_abs_error']:.2f} % |")
+        out += ["", "The curved shapes converge faster than one spacing over the size; the cylinder's flat ends "
+                "fall between planes of sites, an error of up to half a spacing at each end (a block given "
+                "by `elements` is exact by construction). " + _stamp(e), ""]
+    if "generate" in record:
+        e = record["generate"]
+        out += ["## Generating a million elements", "", "| lattice | elements | bonds | build_system (s) | "
+                "whole plan incl. the data file's text (s) |", "|---|---|---|---|---|"]
+        for r in e["rows"]:
+            out.append(f"| {r['lattice']} | {r['elements']:,} | {r['bonds']:,} | {r['build_system_s']:.1f} | "
+                       f"{r['plan_s']:.1f} |")
+        out += ["", "The lattice, types, placement and centre-of-mass frame take seconds; the rest is "
+                "`workflow/datafile.py` formatting the data file with `numpy.savetxt` (row by row). "
+                + _stamp(e), ""]
+    if "wave" in record:
+        e = record["wave"]
+        out += ["## Longitudinal wave speed", "", "A block struck face on by a plate of the same lattice at "
+                "20 m/s (nothing breaks); the front along the block's axis is where each element first reaches "
+                "a fraction of the plateau v/2, fitted against depth.", "",
+                "| lattice | elements | cross-section (cells) | l0 sqrt(k/m) (m/s) | leading edge, 10 % | "
+                "25 % | 50 % | bar speed (m/s) |", "|---|---|---|---|---|---|---|---|"]
+        for r in e["rows"]:
+            out.append(f"| {r['lattice']} | {r['elements']:,} | {r['cross_section_cells']} | {r['c_model']:.0f} | "
+                       + " | ".join(f"{r[f'c_at_{f}']:.0f} ({100 * r[f'rel_error_at_{f}']:+.1f} %)"
+                                    for f in ('0.1', '0.25', '0.5'))
+                       + f" | {r['c_bar']:.0f} |")
+        out += ["", "The leading edge travels at the derived speed on both lattices. On the simple cubic "
+                "lattice every row of the block is an independent chain (no lateral coupling), and the "
+                "half-plateau point lags by the chain's dispersion. On the fcc lattice (Poisson's ratio 1/3 "
+                "along a cube axis) the free sides of the block release the front: behind a longitudinal "
+                "precursor the rest of the step arrives later, towards the bar speed `sqrt(2/3) l0 sqrt(k/m)`, "
+                "so the half-plateau point is not a wave speed there. The long-wave speed of the generated "
+                "bonds is checked exactly by `tests/test_workflow_shapes.py` (dynamical matrix). "
+                + _stamp(e), ""]
+    if "energy" in record:
+        e = record["energy"]
+        out += ["## An unbreaking block with inelastic contacts", "", "No damping, `eta = 0.2`, every element "
+                "displaced by 1e-3 l0, 1e5 steps at the workflow's T_spring/50, overlap 0.2 (the accuracy "
+                "study's vibrating block).", "", "| lattice | elements | steps | energy at the end / start | "
+                "bonds broken |", "|---|---|---|---|---|"]
+        for r in e["rows"]:
+            out.append(f"| {r['lattice']} | {r['elements']} | {r['steps']:,} | {r['energy_end_over_start']:.3f} | "
+                       f"{r['bonds_broken']} |")
+        out += ["", "![energy](bodies_energy.png)", "", "The simple cubic block shears into diagonal contacts "
+                "(no restoring force against shear) and the inelastic contacts take its energy; the fcc "
+                "block's springs resist shear and its cores never meet. " + _stamp(e), ""]
+    if "weibull" in record:
+        e = record["weibull"]
+        out += ["## The cost of Weibull strengths", "", "A 46^3 block, 600 steps, one rank, the two cases "
+                "interleaved repeat by repeat.", "", "| bond types | LAMMPS loop time (s) | loop CPU time (s) |",
+                "|---|---|---|"]
+        for r in e["rows"]:
+            cpu = r.get("cpu_times")
+            out.append(f"| {r['bond_types']} | {', '.join(f'{x:.2f}' for x in r['loop_times'])} | "
+                       + (", ".join(f"{x:.2f}" for x in cpu) if cpu else "-") + " |")
+        one, many = e["rows"][0], e["rows"][1]
+        key = "cpu_times" if one.get("cpu_times") else "loop_times"
+        ratios = sorted(b / a for a, b in zip(one[key], many[key]))
+        out += ["", f"Paired ratios (32 types over 1, {key.replace('_', ' ')}): "
+                + ", ".join(f"{x:.2f}" for x in ratios) + f"; median {statistics.median(ratios):.2f}, "
+                f"fastest against fastest {min(many[key]) / min(one[key]):.2f}. The bond style looks its "
+                "coefficients up by type, so the types cost a table of 32 rows; without Weibull strengths "
+                "no type is added. " + _stamp(e), ""]
+    if "outcome" in record:
+        e = record["outcome"]
+        out += ["## Outcome against specific energy: a block and a sphere on both lattices", "",
+                "Reference-case aluminium (`r0 = 0.45 l0`, `lbar = 1.016 l0`, `tau = 20 l0/vs`, `eta = 0.2`), "
+                "a 3x3x3 projectile head-on along +x; the target a 10x10x10 block (sc), or the sphere of the "
+                "same volume (radius 6.2 l0) on the sc or the fcc lattice; auto-stop on. `Q = m_p v^2 / "
+                "(2 M_t)`.", "", "![outcome](bodies_outcome.png)", "",
+                "| target | elements | speed (m/s) | Q (J/kg) | largest | second | fragments | median b/a |",
+                "|---|---|---|---|---|---|---|---|"]
+        for r in sorted(e["rows"], key=lambda r: (r["target"], r["speed"])):
+            ba = "-" if r["median_b_over_a"] is None else f"{r['median_b_over_a']:.2f}"
+            out.append(f"| {r['target']} | {r['elements']} | {r['speed']:.0f} | {r['Q_J_kg']:.3g} | "
+                       f"{r['largest_fraction']:.3f} | {r['second_fraction']:.3f} | {r['n_fragments']} | {ba} |")
+        out += ["", "Q* (the largest fragment at half the mass), by linear interpolation in ln Q between the "
+                "two speeds that bracket it:", ""]
+        for target in ("block sc", "sphere sc", "sphere fcc"):
+            sel = sorted((r for r in e["rows"] if r["target"] == target), key=lambda r: r["Q_J_kg"])
+            q = None
+            for a, b in zip(sel, sel[1:]):
+                if a["largest_fraction"] >= 0.5 > b["largest_fraction"]:
+                    f = (a["largest_fraction"] - 0.5) / (a["largest_fraction"] - b["largest_fraction"])
+                    q = math.exp(math.log(a["Q_J_kg"]) + f * (math.log(b["Q_J_kg"]) - math.log(a["Q_J_kg"])))
+            out.append(f"* {target}: " + (f"{q:.3g} J/kg" if q else "not bracketed by the speeds run"))
+        out += ["", "One member per point (fragmentation is chaotic: the accuracy study's spread of the largest "
+                "fraction on the reference case is 0.02); `workflow qstar` runs ensembles. " + _stamp(e), ""]
+    if "render" in record:
+        e = record["render"]
+        out += ["## Pictures", "", "Drawing one panel and saving it (matplotlib, Agg, 6 x 5 in at 110 dpi), "
+                "random positions: the cut through a plane (`analysis.pictures.slice_panel`, a slab of 5 % of "
+                "the spread) against a 3-D scatter of every element.", "",
+                "| elements | cut (s) | 3-D scatter (s) |", "|---|---|---|"]
+        for r in e["rows"]:
+            out.append(f"| {r['elements']:,} | {r['slice_s']:.2f} | {r['scatter3d_s']:.2f} |")
+        out += ["", "OVITO 3.17.2 (PyPI, in a separate environment) imports the 1e6-element `fragments.dump` "
+                "in 2.1 s, but rendered nothing on this machine: without a Vulkan loader it refuses to render "
+                "(also with Tachyon), and with Debian's `libvulkan1` and `mesa-vulkan-drivers` (software "
+                "Vulkan) a Tachyon render of 1e4 elements did not finish in 300 s under a load average of 15. "
+                "`fragments.dump` is there for OVITO on a desktop. " + _stamp(e), ""]
+    return "\n".join(out)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--only", nargs="*", default=None, help="parts to measure (none: only render the doc)")
     ap.add_argument("--work", default=str(REPO / "results" / "measure-bodies"))
     args = ap.parse_args(argv)
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
@@ -360,6 +509,7 @@ def main(argv=None):
         outcome_figure(record["outcome"]["rows"], REPO / "docs" / "bodies_outcome.png")
     if "energy" in record:
         energy_figure(record["energy"]["rows"], REPO / "docs" / "bodies_energy.png")
+    atomic_write_text(REPO / "docs" / "bodies.md", render_doc(record) + "\n")
 
 
 if __name__ == "__main__":
