@@ -39,7 +39,6 @@
 #include "fragment_format.h"
 #include "lammps_compat.h"
 #include "memory.h"
-#include "neigh_list.h"
 #include "neighbor.h"
 #include "pair_hardcore_impulse.h"
 #include "update.h"
@@ -47,6 +46,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 
@@ -78,10 +78,10 @@ bool key_less(double t1, double a1, double b1, double t2, double a2, double b2)
 FixHardcoreImpulse::FixHardcoreImpulse(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), pair(nullptr), built_ncalls(-1), built_nall(-1), build_step(0),
     horizon(0.0), built_dt(0.0), nmax(0),
-    tau(nullptr), minkey(nullptr), shift(nullptr), tau_stamp(nullptr), key_stamp(nullptr),
+    tau(nullptr), minkey(nullptr), tau_stamp(nullptr), key_stamp(nullptr),
     changed_stamp(nullptr), step_id(0), stamp_counter(0), key_id(-1), change_id(-1), comm_mode(COMM_KEYS), step_count(0.0),
     step_max(0.0), total_count(0.0), total_dissipated(0.0), last_sweeps(0), capped_steps(0),
-    vector_step(-1), nbuilds(0), total_sweeps(0), nrescans(0)
+    vector_step(-1), nbuilds(0), total_sweeps(0), nrescans(0), ncandidate_builds(0)
 {
   if (narg != 3)
     error->all(FLERR, std::string("Illegal fix HARDCORE/IMPULSE command: takes no arguments"));
@@ -90,7 +90,6 @@ FixHardcoreImpulse::FixHardcoreImpulse(LAMMPS *lmp, int narg, char **arg) :
   global_freq = 1;
   extvector = 0;
   comm_forward = STATE_SIZE;
-  comm_reverse = STATE_SIZE;
   vector_values[0] = vector_values[1] = vector_values[2] = 0.0;
 }
 
@@ -100,7 +99,6 @@ FixHardcoreImpulse::~FixHardcoreImpulse()
 {
   memory->destroy(tau);
   memory->destroy(minkey);
-  memory->destroy(shift);
   memory->destroy(tau_stamp);
   memory->destroy(key_stamp);
   memory->destroy(changed_stamp);
@@ -139,6 +137,29 @@ void FixHardcoreImpulse::setup(int /*vflag*/)
   last_sweeps = 0;
 }
 
+/* ----------------------------------------------------------------------
+   the candidates for the set-up's diagnostics (LAMMPS has just built its
+   lists, atoms may have moved between ranks); the contact list at the
+   first step
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::setup_pre_force(int /*vflag*/)
+{
+  grow(atom->nmax);
+  build_candidates();
+  built_dt = -1.0;
+}
+
+/* ----------------------------------------------------------------------
+   the candidate pairs for the pair style's diagnostics: false if they are
+   not those of the atoms as they are now indexed
+------------------------------------------------------------------------- */
+
+bool FixHardcoreImpulse::candidates_current() const
+{
+  return neighbor->ncalls == built_ncalls && atom->nlocal + atom->nghost == built_nall;
+}
+
 /* ---------------------------------------------------------------------- */
 
 void FixHardcoreImpulse::grow(int n)
@@ -148,7 +169,6 @@ void FixHardcoreImpulse::grow(int n)
   nmax = n;
   memory->grow(tau, nmax, "hardcore/impulse:tau");
   memory->grow(minkey, KEY_SIZE * nmax, "hardcore/impulse:minkey");
-  memory->grow(shift, 3 * nmax, "hardcore/impulse:shift");
   memory->grow(tau_stamp, nmax, "hardcore/impulse:tau_stamp");
   memory->grow(key_stamp, nmax, "hardcore/impulse:key_stamp");
   memory->grow(changed_stamp, nmax, "hardcore/impulse:changed_stamp");
@@ -156,9 +176,9 @@ void FixHardcoreImpulse::grow(int n)
 }
 
 /* ----------------------------------------------------------------------
-   The contact list holds the pairs of the pair style's neighbour list
-   that may come within d of each other before the list's horizon (128 steps). Every
-   atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
+   The contact list holds the candidate pairs (build_candidates below)
+   that may come within d of each other before the list's horizon (128
+   steps). Every atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
    last looked at; a pair is left out if the two reference lines stay at
    least d + S apart (S the contact skin) from the start of its current
    path to the horizon. While each atom stays within S/3 of its line the
@@ -174,54 +194,144 @@ void FixHardcoreImpulse::grow(int n)
 
 void FixHardcoreImpulse::build_contact_list(double dt)
 {
-  double **x = atom->x;
-  double **v = atom->v;
-  NeighList *list = pair->list;
   const int nall = atom->nlocal + atom->nghost;
   // times are counted from the end of this step
   build_step = update->ntimestep;
   horizon = HORIZON_STEPS * dt;
-  // pair ids: row ii of LAMMPS's list starts at row_base[ii]
-  row_base.resize(list->inum + 1);
-  row_base[0] = 0;
-  for (int ii = 0; ii < list->inum; ii++)
-    row_base[ii + 1] = row_base[ii] + list->numneigh[list->ilist[ii]];
-  const int npairs = row_base[list->inum];
-  // the pairs of each atom: as the first of its row, as the second of others
-  atom_rows.assign(nall, -1);
-  rev_first.assign(nall + 1, 0);
-  for (int ii = 0; ii < list->inum; ii++) {
-    const int i = list->ilist[ii];
-    atom_rows[i] = ii;
-    const int *jlist = list->firstneigh[i];
-    for (int jj = 0; jj < list->numneigh[i]; jj++) rev_first[(jlist[jj] & NEIGHMASK) + 1]++;
-  }
-  for (int k = 0; k < nall; k++) rev_first[k + 1] += rev_first[k];
-  rev_pairs.resize(npairs);
-  fill.assign(rev_first.begin(), rev_first.end() - 1);
-  for (int ii = 0; ii < list->inum; ii++) {
-    const int i = list->ilist[ii];
-    const int *jlist = list->firstneigh[i];
-    for (int jj = 0; jj < list->numneigh[i]; jj++)
-      rev_pairs[fill[jlist[jj] & NEIGHMASK]++] = row_base[ii] + jj;
-  }
   ref.resize(REF_SIZE * nall);
   for (int a = 0; a < nall; a++) set_reference(a, 0.0);
-  member.assign(npairs, 0);
+  member.assign(cand_i.size(), 0);
   contacts.clear();
   event_time.clear();
   contact_stamp.clear();
-  for (int ii = 0; ii < list->inum; ii++) {
-    const int i = list->ilist[ii];
-    const int *jlist = list->firstneigh[i];
-    for (int jj = 0; jj < list->numneigh[i]; jj++)
-      consider(row_base[ii] + jj, i, jlist[jj] & NEIGHMASK, dt);
-  }
+  const int npairs = static_cast<int>(cand_i.size());
+  for (int p = 0; p < npairs; p++) consider(p, cand_i[p], cand_j[p], dt);
   nbuilds++;
+}
+
+/* ----------------------------------------------------------------------
+   Candidate pairs: every pair of a local atom with any atom (local or
+   ghost) closer than d + the neighbour skin, found with a sparse cell
+   list (cells of that size, sorted by cell, looked up in a hash table: the
+   cost follows the atoms, not the shrink-wrapped box, which grows to
+   metres as fragments fly apart; LAMMPS's binned lists grow with the box).
+   Rebuilt whenever LAMMPS rebuilds its lists, which it does once an atom
+   has moved half the skin: a pair left out cannot touch before then. A
+   pair of a local and a ghost atom is held by both ranks, so that each
+   rank sees every collision of its own atoms.
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::build_candidates()
+{
+  double **x = atom->x;
+  const int *type = atom->type;
+  const int nlocal = atom->nlocal;
+  const int nall = nlocal + atom->nghost;
+  const int ntypes = atom->ntypes;
+  double dmax = 0.0;
+  for (int i = 1; i <= ntypes; i++)
+    for (int j = 1; j <= ntypes; j++) dmax = std::max(dmax, pair->d[i][j]);
+  const double cut = dmax + neighbor->skin;
+  const double cutsq = cut * cut;
+  cand_i.clear();
+  cand_j.clear();
+  if (nall > 0 && cut > 0.0) {
+    // cell coordinates from the lowest corner, 21 bits each
+    double lo[3] = {x[0][0], x[0][1], x[0][2]};
+    for (int a = 1; a < nall; a++)
+      for (int k = 0; k < 3; k++) lo[k] = std::min(lo[k], x[a][k]);
+    const double inv = 1.0 / cut;
+    constexpr std::uint64_t MASK = (1u << 21) - 1;
+    keyed.resize(nall);
+    for (int a = 0; a < nall; a++) {
+      std::uint64_t key = 0;
+      for (int k = 0; k < 3; k++) {
+        const double c = std::floor((x[a][k] - lo[k]) * inv);
+        // beyond 2^21 cells (an extent of 2e6 contact distances) cells wrap:
+        // far atoms then share cells, which costs time but misses no pair
+        key = (key << 21) | (static_cast<std::uint64_t>(c) & MASK);
+      }
+      keyed[a] = {key, a};
+    }
+    std::sort(keyed.begin(), keyed.end());
+    // the occupied cells, and a hash table from cell key to cell
+    cell_start.clear();
+    cell_key.clear();
+    for (int k = 0; k < nall; k++)
+      if (k == 0 || keyed[k].first != keyed[k - 1].first) {
+        cell_start.push_back(k);
+        cell_key.push_back(keyed[k].first);
+      }
+    const int ncells = static_cast<int>(cell_key.size());
+    cell_start.push_back(nall);
+    int bits = 4;
+    while ((std::size_t(1) << bits) < 2 * static_cast<std::size_t>(ncells)) bits++;
+    const std::size_t size = std::size_t(1) << bits;
+    table.assign(size, -1);
+    // Fibonacci hashing: the top bits of the product mix all of the key's
+    auto slot = [bits](std::uint64_t key) {
+      return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+    };
+    for (int c = 0; c < ncells; c++) {
+      std::size_t h = slot(cell_key[c]);
+      while (table[h] >= 0) h = (h + 1) & (size - 1);
+      table[h] = c;
+    }
+    auto find = [&](std::uint64_t key) {
+      std::size_t h = slot(key);
+      while (table[h] >= 0) {
+        if (cell_key[table[h]] == key) return table[h];
+        h = (h + 1) & (size - 1);
+      }
+      return -1;
+    };
+    // each cell against itself and the 13 neighbours ahead of it
+    for (int c = 0; c < ncells; c++) {
+      const std::uint64_t key = cell_key[c];
+      const std::int64_t cx = (key >> 42) & MASK, cy = (key >> 21) & MASK, cz = key & MASK;
+      for (int off = 13; off < 27; off++) {
+        const int dx = off / 9 - 1, dy = (off / 3) % 3 - 1, dz = off % 3 - 1;
+        const std::uint64_t nkey = (static_cast<std::uint64_t>((cx + dx) & MASK) << 42) |
+            (static_cast<std::uint64_t>((cy + dy) & MASK) << 21) |
+            static_cast<std::uint64_t>((cz + dz) & MASK);
+        const int n = (off == 13) ? c : find(nkey);
+        if (n < 0) continue;
+        for (int ka = cell_start[c]; ka < cell_start[c + 1]; ka++) {
+          const int ia = keyed[ka].second;
+          const double xa = x[ia][0], ya = x[ia][1], za = x[ia][2];
+          const int kb0 = (n == c) ? ka + 1 : cell_start[n];
+          for (int kb = kb0; kb < cell_start[n + 1]; kb++) {
+            const int ib = keyed[kb].second;
+            if (ia >= nlocal && ib >= nlocal) continue;
+            const double dx2 = xa - x[ib][0], dy2 = ya - x[ib][1], dz2 = za - x[ib][2];
+            if (dx2 * dx2 + dy2 * dy2 + dz2 * dz2 >= cutsq) continue;
+            // the local atom first
+            const bool a_first = ia < nlocal && (ib >= nlocal || ia < ib);
+            cand_i.push_back(a_first ? ia : ib);
+            cand_j.push_back(a_first ? ib : ia);
+          }
+        }
+      }
+    }
+  }
+  // the candidates of each atom
+  const int npairs = static_cast<int>(cand_i.size());
+  cand_first.assign(nall + 1, 0);
+  for (int p = 0; p < npairs; p++) {
+    cand_first[cand_i[p] + 1]++;
+    cand_first[cand_j[p] + 1]++;
+  }
+  for (int a = 0; a < nall; a++) cand_first[a + 1] += cand_first[a];
+  cand_rows.resize(2 * static_cast<std::size_t>(npairs));
+  fill.assign(cand_first.begin(), cand_first.end() - 1);
+  for (int p = 0; p < npairs; p++) {
+    cand_rows[fill[cand_i[p]]++] = p;
+    cand_rows[fill[cand_j[p]]++] = p;
+  }
+  (void) type;
   built_ncalls = neighbor->ncalls;
   built_nall = nall;
-  (void) x;
-  (void) v;
+  ncandidate_builds++;
 }
 
 /* ----------------------------------------------------------------------
@@ -284,22 +394,10 @@ bool FixHardcoreImpulse::consider(int id, int i, int j, double dt)
 void FixHardcoreImpulse::rescan(int a, double dt, std::vector<int> *added)
 {
   set_reference(a, (update->ntimestep - build_step) * dt);
-  NeighList *list = pair->list;
-  const int ii = atom_rows[a];
-  if (ii >= 0) {
-    const int *jlist = list->firstneigh[a];
-    for (int jj = 0; jj < list->numneigh[a]; jj++)
-      if (consider(row_base[ii] + jj, a, jlist[jj] & NEIGHMASK, dt) && added)
-        added->push_back(static_cast<int>(contacts.size()) - 1);
-  }
-  for (int k = rev_first[a]; k < rev_first[a + 1]; k++) {
-    const int id = rev_pairs[k];
-    if (member[id]) continue;
-    // the row of pair id: the last row_base at or below it
-    const int row = static_cast<int>(std::upper_bound(row_base.begin(), row_base.end(), id) -
-                                     row_base.begin()) - 1;
-    const int i = list->ilist[row];
-    if (consider(id, i, a, dt) && added) added->push_back(static_cast<int>(contacts.size()) - 1);
+  for (int k = cand_first[a]; k < cand_first[a + 1]; k++) {
+    const int p = cand_rows[k];
+    if (consider(p, cand_i[p], cand_j[p], dt) && added)
+      added->push_back(static_cast<int>(contacts.size()) - 1);
   }
   nrescans++;
 }
@@ -334,12 +432,22 @@ void FixHardcoreImpulse::update_contact_list(double dt)
 {
   const int nall = atom->nlocal + atom->nghost;
   const double now = (update->ntimestep - build_step) * dt;
-  if (neighbor->ncalls != built_ncalls || nall != built_nall || !(pair->contact_skin > 0.0) ||
-      now > horizon * (1.0 - 1e-12) || dt != built_dt) {
-    built_dt = dt;
-    build_contact_list(dt);
+  if (neighbor->ncalls != built_ncalls || nall != built_nall) build_candidates();
+  else if (pair->contact_skin > 0.0 && now <= horizon * (1.0 - 1e-12) && dt == built_dt) {
+    rescan_strays(dt, now);
     return;
   }
+  built_dt = dt;
+  build_contact_list(dt);
+}
+
+/* ----------------------------------------------------------------------
+   the atoms that left their reference line, rescanned
+------------------------------------------------------------------------- */
+
+void FixHardcoreImpulse::rescan_strays(double dt, double now)
+{
+  const int nall = atom->nlocal + atom->nghost;
   const double *__restrict xf = atom->x[0];
   const double *__restrict vf = atom->v[0];
   const double *__restrict r = ref.data();
@@ -440,7 +548,8 @@ void FixHardcoreImpulse::collide(int i, int j, double t, double dt)
   const double e = pair->eta[type[a]][type[b]];
   const double mred = ma * mb / (ma + mb);
   const double impulse = -(1.0 + e) * mred * u;    // > 0, on a along n
-  const double share = (force->newton_pair || (a < atom->nlocal && b < atom->nlocal)) ? 1.0 : 0.5;
+  // a pair with a ghost is held by the ranks of both atoms
+  const double share = (a < atom->nlocal && b < atom->nlocal) ? 1.0 : 0.5;
   for (int k = 0; k < 3; k++) {
     const double p = impulse * n[k];
     const double dva = p / ma, dvb = -p / mb;
@@ -448,8 +557,6 @@ void FixHardcoreImpulse::collide(int i, int j, double t, double dt)
     v[b][k] += dvb;
     x[a][k] += rest * dva;
     x[b][k] += rest * dvb;
-    shift[3 * a + k] = rest * dva;
-    shift[3 * b + k] = rest * dvb;
   }
   tau[a] = tau[b] = t;
   tau_stamp[a] = tau_stamp[b] = step_id;
@@ -526,7 +633,6 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
   // periodic images (the same on all ranks)
   const bool ghosts = comm->nprocs > 1 || domain->xperiodic || domain->yperiodic ||
       domain->zperiodic;
-  const bool newton = force->newton_pair != 0;
   const tagint *tag = atom->tag;
 
   // sweep 0 looks at every contact; later sweeps at the candidates of the
@@ -560,10 +666,9 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
     }
     last_sweeps = sweep + 1;
     if (ghosts) {
+      // every rank has all the candidates of its own atoms: their keys are
+      // complete, the ghosts get them from their owners
       comm_mode = COMM_KEYS;
-      // with newton on, a pair with a ghost is held by one rank only: the
-      // owners merge the keys of their ghosts first
-      if (newton) fragment::reverse_comm(comm, this, KEY_SIZE);
       fragment::forward_comm(comm, this, KEY_SIZE);
     }
     change_id = ++stamp_counter;    // the changes of this sweep
@@ -576,7 +681,6 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
     }
     if (ghosts) {
       comm_mode = COMM_STATE;
-      if (newton) fragment::reverse_comm(comm, this, STATE_SIZE);
       fragment::forward_comm(comm, this, STATE_SIZE);
     }
     // the next sweep: the candidates left, the contacts of changed atoms,
@@ -608,13 +712,8 @@ void FixHardcoreImpulse::pre_force(int /*vflag*/)
 
 void FixHardcoreImpulse::add_contacts_of(int a, bigint mark)
 {
-  // contacts of a, found through its pairs: the contact index of a pair is
-  // member - 1
-  NeighList *list = pair->list;
-  const int ii = atom_rows[a];
-  if (ii >= 0)
-    for (int jj = 0; jj < list->numneigh[a]; jj++) push_active(member[row_base[ii] + jj], mark);
-  for (int k = rev_first[a]; k < rev_first[a + 1]; k++) push_active(member[rev_pairs[k]], mark);
+  // the contact index of a candidate pair is member - 1
+  for (int k = cand_first[a]; k < cand_first[a + 1]; k++) push_active(member[cand_rows[k]], mark);
 }
 
 void FixHardcoreImpulse::push_active(int m, bigint mark)
@@ -709,75 +808,6 @@ void FixHardcoreImpulse::unpack_forward_comm(int n, int first, double *buf)
 }
 
 /* ----------------------------------------------------------------------
-   newton on: keys of ghosts to their owners (smallest wins); ghosts
-   changed in this sweep to their owners, a flag then the position change,
-   v, tau (each atom collides at most once per sweep, on one rank)
-------------------------------------------------------------------------- */
-
-int FixHardcoreImpulse::pack_reverse_comm(int n, int first, double *buf)
-{
-  int m = 0;
-  const int last = first + n;
-  if (comm_mode == COMM_KEYS) {
-    const bigint stamp = key_id;
-    for (int i = first; i < last; i++) {
-      const double *key = minkey + KEY_SIZE * i;
-      const bool valid = key_stamp[i] == stamp;
-      buf[m++] = valid ? key[0] : INF;
-      buf[m++] = valid ? key[1] : INF;
-      buf[m++] = valid ? key[2] : INF;
-    }
-    return m;
-  }
-  double **v = atom->v;
-  for (int i = first; i < last; i++) {
-    if (!changed(i)) {
-      buf[m++] = 0.0;
-      continue;
-    }
-    buf[m++] = 1.0;
-    buf[m++] = shift[3 * i];
-    buf[m++] = shift[3 * i + 1];
-    buf[m++] = shift[3 * i + 2];
-    buf[m++] = v[i][0];
-    buf[m++] = v[i][1];
-    buf[m++] = v[i][2];
-    buf[m++] = atom_tau(i);
-  }
-  return m;
-}
-
-/* ---------------------------------------------------------------------- */
-
-void FixHardcoreImpulse::unpack_reverse_comm(int n, int *list, double *buf)
-{
-  int m = 0;
-  if (comm_mode == COMM_KEYS) {
-    for (int k = 0; k < n; k++) {
-      merge_key(list[k], buf[m], buf[m + 1], buf[m + 2]);
-      m += KEY_SIZE;
-    }
-    return;
-  }
-  double **x = atom->x;
-  double **v = atom->v;
-  for (int k = 0; k < n; k++) {
-    const int i = list[k];
-    if (buf[m++] == 0.0) continue;
-    for (int d = 0; d < 3; d++) {
-      shift[3 * i + d] = buf[m];
-      x[i][d] += buf[m++];
-    }
-    v[i][0] = buf[m++];
-    v[i][1] = buf[m++];
-    v[i][2] = buf[m++];
-    tau[i] = buf[m++];
-    tau_stamp[i] = step_id;
-    mark_changed(i);
-  }
-}
-
-/* ----------------------------------------------------------------------
    [1] collisions in the last step, [2] sweeps it took, [3] collisions so
    far, [4] steps that left collisions for the next one (maxsweeps
    reached), [5] kinetic energy removed by collisions so far, [6] pairs in
@@ -810,11 +840,14 @@ double FixHardcoreImpulse::compute_vector(int n)
 
 double FixHardcoreImpulse::memory_usage()
 {
-  double bytes = (double) nmax * (sizeof(double) * (1 + KEY_SIZE + 3) + 3 * sizeof(bigint));
+  double bytes = (double) nmax * (sizeof(double) * (1 + KEY_SIZE) + 3 * sizeof(bigint));
   bytes += (double) contacts.capacity() * sizeof(Contact);
   bytes += (double) (event_time.capacity() + ref.capacity()) * sizeof(double);
   bytes += (double) contact_stamp.capacity() * sizeof(bigint);
-  bytes += (double) (row_base.capacity() + atom_rows.capacity() + rev_first.capacity() +
-                     rev_pairs.capacity() + member.capacity()) * sizeof(int);
+  bytes += (double) (cand_i.capacity() + cand_j.capacity() + cand_first.capacity() +
+                     cand_rows.capacity() + member.capacity() + fill.capacity() +
+                     cell_start.capacity() + table.capacity()) * sizeof(int);
+  bytes += (double) keyed.capacity() * sizeof(std::pair<std::uint64_t, int>);
+  bytes += (double) cell_key.capacity() * sizeof(std::uint64_t);
   return bytes;
 }

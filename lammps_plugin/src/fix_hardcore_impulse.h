@@ -18,6 +18,8 @@
 
 #include "fix.h"
 
+#include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace LAMMPS_NS {
@@ -31,19 +33,23 @@ class FixHardcoreImpulse : public Fix {
   int setmask() override;
   void init() override;
   void setup(int) override;
+  void setup_pre_force(int) override;
   void pre_force(int) override;
   double compute_vector(int) override;
   double memory_usage() override;
 
   int pack_forward_comm(int, int *, double *, int, int *) override;
   void unpack_forward_comm(int, int, double *) override;
-  int pack_reverse_comm(int, int, double *) override;
-  void unpack_reverse_comm(int, int *, double *) override;
 
   // this rank's share of the collisions of the last step and the largest
   // approach energy of one of them (read by the pair style's diagnostics)
   double step_collisions() const { return step_count; }
   double step_max_energy() const { return step_max; }
+  // candidate pairs: every pair of a local atom closer than d + skin when
+  // LAMMPS last built its lists (i local), if current
+  bool candidates_current() const;
+  const std::vector<int> &candidate_i() const { return cand_i; }
+  const std::vector<int> &candidate_j() const { return cand_j; }
 
   enum { NVECTOR = 9 };
 
@@ -59,11 +65,14 @@ class FixHardcoreImpulse : public Fix {
   std::vector<Contact> contacts;
   std::vector<double> event_time;        // per contact, this sweep; < 0: none
   std::vector<bigint> contact_stamp;     // per contact: in the active set
-  std::vector<int> row_base;             // pair id of the first pair of each row
-  std::vector<int> atom_rows;            // row of each atom (-1: none)
-  std::vector<int> rev_first, rev_pairs;    // pairs in which an atom is the second
-  std::vector<int> member;               // per pair id: contact index + 1, 0: none
+  // candidate pairs (a local atom first) and each atom's candidates (CSR)
+  std::vector<int> cand_i, cand_j, cand_first, cand_rows;
+  std::vector<int> member;               // per candidate: contact index + 1, 0: none
   std::vector<int> fill;
+  // the sparse cell list of build_candidates()
+  std::vector<std::pair<std::uint64_t, int>> keyed;
+  std::vector<std::uint64_t> cell_key;
+  std::vector<int> cell_start, table;
   // reference line of each atom: position at the build's time, velocity
   enum { REF_SIZE = 6, HORIZON_STEPS = 128 };
   std::vector<double> ref;
@@ -81,7 +90,6 @@ class FixHardcoreImpulse : public Fix {
   int nmax;
   double *tau;            // start of the atom's current straight path within the step
   double *minkey;         // 3 per atom: (time, tag, tag) of its earliest collision
-  double *shift;          // 3 per atom: position change of this sweep (ghosts, newton on)
   bigint *tau_stamp, *key_stamp, *changed_stamp;
   bigint step_id;                 // stamp of tau: this step
   bigint stamp_counter;           // source of the two stamps below
@@ -98,10 +106,13 @@ class FixHardcoreImpulse : public Fix {
   bigint nbuilds;         // of the contact list (same on all ranks)
   bigint total_sweeps;    // over all steps (same on all ranks)
   bigint nrescans;        // atoms rescanned for the contact list (this rank)
+  bigint ncandidate_builds;
   double vector_values[3];
 
   void grow(int n);
+  void build_candidates();
   void build_contact_list(double dt);
+  void rescan_strays(double dt, double now);
   void update_contact_list(double dt);
   bool consider(int id, int i, int j, double dt);
   void rescan(int a, double dt, std::vector<int> *added);

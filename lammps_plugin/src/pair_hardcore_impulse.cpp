@@ -24,7 +24,6 @@
 #include "fragment_format.h"
 #include "memory.h"
 #include "modify.h"
-#include "neigh_list.h"
 #include "neighbor.h"
 #include "update.h"
 #include "utils.h"
@@ -32,6 +31,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 using namespace LAMMPS_NS;
 using fragment::num;
@@ -75,7 +75,7 @@ void PairHardcoreImpulse::compute(int eflag, int vflag)
 }
 
 /* ----------------------------------------------------------------------
-   on energy steps: the pairs of LAMMPS's list within contact range
+   on energy steps: the internal fix's candidate pairs within contact range
    (closer than d + contact_skin) that approach each other and their
    summed approach energy 0.5 m_red v_n^2 (per rank; compute pair sums
    them), the collisions of this step, and the largest energy of one pair:
@@ -91,17 +91,20 @@ void PairHardcoreImpulse::approach_diagnostics()
   const double *mass = atom->mass;
   const double *rmass = atom->rmass;
   const int nlocal = atom->nlocal;
-  const int newton_pair = force->newton_pair;
   double approaching = 0.0, energy = 0.0, largest = 0.0;
 
-  for (int ii = 0; ii < list->inum; ii++) {
-    const int i = list->ilist[ii];
-    const int *jlist = list->firstneigh[i];
-    const int jnum = list->numneigh[i];
-    const int itype = type[i];
-    const double mi = rmass ? rmass[i] : mass[itype];
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
+  // the internal fix's candidates: every pair of a local atom within
+  // d + skin (a pair with a ghost is held by the ranks of both atoms)
+  static const std::vector<int> none;
+  const bool current = fix_collide && fix_collide->candidates_current();
+  const std::vector<int> &ci = current ? fix_collide->candidate_i() : none;
+  const std::vector<int> &cj = current ? fix_collide->candidate_j() : none;
+  const int npairs = static_cast<int>(ci.size());
+  {
+    for (int p = 0; p < npairs; p++) {
+      const int i = ci[p], j = cj[p];
+      const int itype = type[i];
+      const double mi = rmass ? rmass[i] : mass[itype];
       const int jtype = type[j];
       const double delx = x[i][0] - x[j][0];
       const double dely = x[i][1] - x[j][1];
@@ -112,8 +115,7 @@ void PairHardcoreImpulse::approach_diagnostics()
       const double vdotr = (v[i][0] - v[j][0]) * delx + (v[i][1] - v[j][1]) * dely +
           (v[i][2] - v[j][2]) * delz;
       if (vdotr >= 0.0) continue;
-      // a pair with a ghost is seen on both ranks unless newton_pair is on
-      const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
+      const double share = j < nlocal ? 1.0 : 0.5;
       const double mj = rmass ? rmass[j] : mass[jtype];
       const double closing = 0.5 * (mi * mj / (mi + mj)) * vdotr * vdotr / rsq;
       approaching += share;
@@ -184,7 +186,7 @@ void PairHardcoreImpulse::settings(int narg, char **arg)
       } else if (strcmp(arg[iarg], "contactskin") == 0) {
         if (!(value >= 0.0))
           error->all(FLERR, "pair_style hardcore/impulse: contactskin = " + num(value) +
-                                " must be >= 0 (0: search LAMMPS's list at every step)");
+                                " must be >= 0 (0: the contact list anew at every step)");
         contact_skin_user = value;
       } else {
         error->all(FLERR, std::string("pair_style hardcore/impulse: unknown keyword ") +
@@ -248,12 +250,13 @@ void PairHardcoreImpulse::init_style()
                                   "yes'"));
   if (utils::strmatch(update->integrate_style, "^respa"))
     error->all(FLERR, std::string("pair_style hardcore/impulse does not support run_style respa"));
-  neighbor->request(this, instance_me);
+  // no neighbour list from LAMMPS: the internal fix finds its pairs with a
+  // sparse cell list (LAMMPS bins the whole shrink-wrapped box)
 
   // automatic contact skin: half the gap between the longest contact
   // distance and the shortest bond rest length, so that bonded neighbours
-  // at rest stay out of the per-step search; without bonds 0 (LAMMPS's
-  // list searched at every step)
+  // at rest stay out of the per-step search; without bonds 0 (the
+  // contact list built anew at every step)
   contact_skin = 0.0;
   if (contact_skin_user >= 0.0) {
     contact_skin = contact_skin_user;
@@ -270,7 +273,7 @@ void PairHardcoreImpulse::init_style()
     }
     if (rmin > dmax) contact_skin = 0.5 * (rmin - dmax);
   }
-  // the contact list is a subset of LAMMPS's list: no wider than it
+  // the contact list is a subset of the candidates: no wider than them
   if (contact_skin >= neighbor->skin) contact_skin = 0.0;
   ensure_fix();
 }
