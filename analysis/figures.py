@@ -240,10 +240,21 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
         out[name] = name
 
     from .fragments import mass_above_speed, size_distribution
-    one("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0))
-    one("fig_energy_log.png", lambda ax: plot_energy(ax, thermo, e0, log_time=True))
-    one("fig_size.png", lambda ax: plot_sizes(ax, size_distribution(catalog)))
-    one("fig_mass_speed.png", lambda ax: plot_mass_speed(ax, mass_above_speed(catalog)))
+
+    def two(name, left, right):
+        fig = new_figure((11.0, 4.2))
+        a1, a2 = fig.subplots(1, 2)
+        left(a1)
+        right(a2)
+        fig.tight_layout()
+        mark_not_final(fig, note)
+        save_figure(fig, run_dir / name)
+        out[name] = name
+
+    two("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0),
+        lambda ax: plot_energy(ax, thermo, e0, log_time=True))
+    two("fig_distributions.png", lambda ax: plot_sizes(ax, size_distribution(catalog)),
+        lambda ax: plot_mass_speed(ax, mass_above_speed(catalog)))
     one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
     one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
     fig = _angles_figure(catalog)

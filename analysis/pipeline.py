@@ -85,8 +85,8 @@ SUMMARY_KEYS = [
 #: The entries of :func:`impact_summary`.
 IMPACT_KEYS = SUMMARY_KEYS[SUMMARY_KEYS.index("Q_J_kg"):SUMMARY_KEYS.index("future_contacts")]
 
-FIGURES = ["fig_energy.png", "fig_energy_log.png", "fig_speed.png", "fig_mass.png", "fig_angles.png",
-           "fig_speed_mass.png", "fig_size.png", "fig_mass_speed.png", "sheet.png"]
+FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png",
+           "fig_distributions.png", "sheet.png"]
 #: The tables of the catalog besides fragments.csv.
 TABLES = ["size_distribution.csv", "mass_speed.csv", "fragments.dump", "fragment_labels.csv"]
 PICTURES = ["snapshots.png", "impact.gif", "slices.png"]

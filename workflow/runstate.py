@@ -55,7 +55,7 @@ CHECKPOINT_GLOB = "checkpoint.*.restart*"
 ANALYSIS = ("fragments.csv", "summary.json", "checks.json", "fig_energy.png",
             "fig_speed.png", "fig_mass.png", "fig_angles.png",
             "fig_speed_mass.png", "sheet.png", "snapshots.png", "impact.gif",
-            "fig_energy_log.png", "fig_size.png", "fig_mass_speed.png", "size_distribution.csv",
+            "fig_distributions.png", "size_distribution.csv",
             "mass_speed.csv", "fragments.dump", "fragment_labels.csv", "slices.png")
 PARTIAL_DIR = "partial"
 
