@@ -281,10 +281,14 @@ def collisions(proc):
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("ranks, newton", [(2, "on"), (2, "off"), (1, "off")])
-def test_same_bits_on_one_and_two_ranks(tmp_path, ranks, newton):
+@pytest.mark.parametrize("ranks, newton, tiled", [(2, "on", False), (2, "off", False),
+                                                  (1, "off", False), (2, "on", True)])
+def test_same_bits_on_one_and_two_ranks(tmp_path, ranks, newton, tiled):
     ref = run_lmp(gas_deck(), tmp_path / "ref")
-    other = run_lmp(gas_deck(newton=newton), tmp_path / "other", np_ranks=ranks)
+    deck = gas_deck(newton=newton)
+    if tiled:    # the workflow's load balancing: tiled communication, rcb
+        deck = deck.replace("fix 1 all nve", "comm_style tiled\nbalance 1.0 rcb\nfix 1 all nve")
+    other = run_lmp(deck, tmp_path / "other", np_ranks=ranks)
     a = read_dump_by_id(tmp_path / "ref" / "atoms.txt", ["x", "y", "z", "vx", "vy", "vz"])
     b = read_dump_by_id(tmp_path / "other" / "atoms.txt", ["x", "y", "z", "vx", "vy", "vz"])
     assert collisions(ref) > 500
