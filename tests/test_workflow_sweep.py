@@ -242,20 +242,23 @@ def test_killed_and_resumed(tmp_path):
 def test_failing_and_stopped_members_recorded(tmp_path):
     _driver_or_skip()
     sweep = _write_sweep(tmp_path / "s.toml", "\n".join([
-        '[[points]]', 'name = "bad_step"', '"numerics.dt" = 1e-6',
+        '[[points]]', 'name = "overlap"', '"impact.placement" = "given"',
+        '"bodies.projectile.center" = [-0.04, 0.0, 0.0]',
         '[[points]]', 'name = "halted"', '"numerics.halt_move_fraction" = 1e-4',
         '[[points]]', 'name = "fine"']))
     out = tmp_path / "out"
     res = _cli("sweep", sweep, "--out", out)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = pd.read_csv(out / "members.csv").set_index("name")
-    assert table.loc["bad_step_m000", "status"] == "failed"
-    assert "numerics.dt" in table.loc["bad_step_m000", "error"]
+    # valid as a scene, refused when the bodies are placed: recorded, no run
+    assert table.loc["overlap_m000", "status"] == "failed"
+    assert "overlap at start" in table.loc["overlap_m000", "error"]
+    assert not (out / "members" / "overlap_m000" / "run.json").exists()
     assert table.loc["halted_m000", "status"] == "stopped"
     assert table.loc["halted_m000", "limit"] == "move"
     assert table.loc["fine_m000", "status"] == "done" and table.loc["fine_m000", "n_fragments"] > 1
     pts = pd.read_csv(out / "points.csv").set_index("point")
-    assert pts.loc["bad_step", "n_failed"] == 1 and pts.loc["halted", "n_stopped"] == 1
+    assert pts.loc["overlap", "n_failed"] == 1 and pts.loc["halted", "n_stopped"] == 1
     assert pts.loc["fine", "n_done"] == 1 and pts["complete"].all()
     assert "1 done, 1 failed, 1 stopped" in res.stdout
 
@@ -288,3 +291,34 @@ def test_refuses_a_run_directory_and_cleans_killed_writes(tmp_path):
         assert json.loads((out / "sweep.json").read_text())["kind"] == "ensemble"
     finally:
         study.close()
+
+
+@pytest.mark.lammps
+def test_interrupted_and_resumed(tmp_path):
+    """SIGINT (Ctrl-C) stops the running members with a checkpoint and starts
+    no other; the tables say the sweep is not final; the same command
+    finishes it."""
+    _driver_or_skip()
+    sweep = _write_sweep(tmp_path / "s.toml", 'members = 2\n[axes]\n"numerics.duration" = [4e-5]')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "workflow", "sweep", str(sweep), "--out", str(out), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("members/*/thermo.txt")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    assert "stopping: members p000_m000 end at their next check" in stdout
+    info = json.loads((out / "members" / "p000_m000" / "run.json").read_text())
+    assert info["state"] == "killed" and info["checkpoints"]
+    assert not (out / "members" / "p000_m001").exists()       # never started
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "incomplete" and not status["final"] and status["pending"] == 2
+    assert set(pd.read_csv(out / "members.csv")["status"]) == {"pending"}
+    res = _cli("sweep", sweep, "--out", out)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    table = pd.read_csv(out / "members.csv")
+    assert (table["status"] == "done").all() and json.loads((out / "status.json").read_text())["final"]

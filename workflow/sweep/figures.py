@@ -186,3 +186,29 @@ def write_qstar_figure(path, result, points, points_r):
             ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     _save(fig, path)
+
+
+def write_qstar_comparison(path, searches, title=""):
+    """One figure of several Q* searches: the members' mean largest
+    fraction of the target against Q, each with its Q* and interval.
+    ``searches``: ``[(label, qstar.json dict)]``."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for i, (label, r) in enumerate(searches):
+        pts = sorted(r["points"], key=lambda p: p["Q_J_kg"])
+        q = np.array([p["Q_J_kg"] for p in pts])
+        m = np.array([p["largest_over_target_mean"] for p in pts], float)
+        se = np.array([p["largest_over_target_se"] or 0.0 for p in pts], float)
+        qs = r.get("qstar_J_kg")
+        ax.errorbar(q, m, yerr=se, fmt="o-", ms=4, capsize=2, color=f"C{i}",
+                    label=f"{label}: Q* = {qs:.3g} J/kg" if qs else f"{label}: no Q*")
+        if qs:
+            ax.axvline(qs, color=f"C{i}", lw=0.8, ls="--")
+    ax.axhline(0.5, color="0.5", lw=0.6, ls=":")
+    ax.set_xscale("log")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("Q = 0.5 m_p v^2 / M_t (J/kg)")
+    ax.set_ylabel("largest fragment / target mass (mean of 4)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
