@@ -25,7 +25,11 @@ number on which Q grows) and runs an ensemble of members at each value:
 4. **interval**: bootstrap bands of the means (each point's members
    resampled; mean +- Student quantile times the bootstrap standard error,
    made non-increasing), inverted: the energies whose band holds 0.5
-   (:func:`bootstrap`).
+   (:func:`bootstrap`). It measures the ensembles' scatter, with the mean
+   taken as linear in ln Q between the points; where members agree and the
+   mean steps between two points (small, little chaotic targets) the two
+   energies around the crossing (``fit.bracket_J_kg`` in qstar.json) are
+   the resolution of the search.
 
 Everything the search ran is an ordinary sweep in ``DIR`` (members,
 tables, figures; resumable: a search started again reruns no finished
@@ -309,8 +313,9 @@ def run_qstar(args, base, source, limits, scheduler):
         low, high, used = bootstrap(points, n=args.bootstrap)
         low_r, high_r, used_r = bootstrap(rp, n=args.bootstrap)
 
-        def fit(e):
+        def fit(e, pts):
             return dict(between=[raw[i][0] for i in e.pair] if e.pair else [],
+                        bracket_J_kg=[pts[i].q for i in e.pair] if e.pair else [],
                         monotone_mean={raw[i][0]: float(m) for i, m in zip(e.order, e.monotone)})
         final = bool(bracketed and math.isfinite(qstar))
         result.update(
@@ -324,7 +329,7 @@ def run_qstar(args, base, source, limits, scheduler):
             bootstrap_resamples=args.bootstrap, bootstrap_used=used, bootstrap_used_R=used_r,
             fit=dict(method="isotonic (non-increasing in Q) regression of the ensemble means, "
                             "weighted by members; crossing of 0.5 interpolated linearly in ln Q",
-                     **fit(est), R=fit(est_r)),
+                     **fit(est, points), R=fit(est_r, rp)),
             points=[_point_record(p, raw[i][0], args.axis,
                                   [r for r in study.rows.values() if r["point"] == raw[i][0]])
                     for i, p in enumerate(points)])
