@@ -22,7 +22,6 @@ Layout of ``DIR``:
     Figures (:mod:`workflow.sweep.figures`).
 """
 import json
-from pathlib import Path
 import shutil
 import time
 
