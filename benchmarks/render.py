@@ -633,7 +633,7 @@ def _autostop_report(a):
     return lines
 
 
-def _remnant_autostop_report(a):
+def _remnant_autostop_report(a, stamp=None):
     """Auto-stop on a large vibrating remnant (issue 11 item 4)."""
     if a is None:
         return []
@@ -643,6 +643,8 @@ def _remnant_autostop_report(a):
     lo, hi = a["summed_after_last_break"]
     plo, phi = a["largest_after_last_break"]
     lines = ["### Auto-stop on a large remnant", "",
+             (f"Auto-stop (both subsections) measured apart from the matrix: {stamp_line(stamp)} "
+              if stamp else "") +
              f"The reference projectile on a {sc['side']}x{sc['side']}x{sc['side']} target "
              f"({on['elements']} elements) at {sc['speed']:g} m/s, planned for {sc['duration']:g} s, "
              f"on {a['np']} rank, with the default auto-stop (settle time {on['settle_time']:.3g} s, "
@@ -722,7 +724,7 @@ def _runaway(records):
     return last_ok, base, fr
 
 
-def _stress_report(records, stamp, fig_name, wall, auto=None, remnant=None):
+def _stress_report(records, stamp, fig_name, wall, auto=None, remnant=None, autostop_stamp=None):
     tols = [r["momentum_tolerance"] for r in records if r.get("momentum_tolerance")]
     lines = ["## Stability stress test (`make stress`)", "",
              stamp_line(stamp) + f" Whole matrix: {len(records)} runs, "
@@ -800,7 +802,7 @@ def _stress_report(records, stamp, fig_name, wall, auto=None, remnant=None):
                   f"{(1 / LBAR) ** (1 / 3):.5f}` (partial runaways just below it). Keep f "
                   f"above `(l0/lbar)^(1/3)` ({(1 / LBAR) ** (1 / 3):.3f} for `lbar/l0 = {LBAR:g}`).", ""]
     lines += _autostop_report(auto)
-    lines += _remnant_autostop_report(remnant)
+    lines += _remnant_autostop_report(remnant, autostop_stamp)
     return "\n".join(lines) + "\n"
 
 
@@ -1114,7 +1116,7 @@ def stress_section(rec, out_dir):
     fig = "stress.png"
     _stress_figure(rec["cases"], Path(out_dir) / fig)
     return _stress_report(rec["cases"], rec["stamp"], fig, rec["wall_s"], rec.get("autostop"),
-                          rec.get("remnant_autostop"))
+                          rec.get("remnant_autostop"), rec.get("autostop_stamp"))
 
 
 def accuracy_section(rec, out_dir):
