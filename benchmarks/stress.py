@@ -193,24 +193,36 @@ def run_matrix(cases, workdir, progress=print):
 
 # ---------------------------------------------------------------- auto-stop
 
+def with_and_without_autostop(data, workdir, prefix, np_):
+    """Run the scene dict ``data`` with auto-stop and without, each in
+    ``workdir/PREFIX_auto_BOOL`` through the workflow, and analyse it:
+    ``{auto: (generated, run.json, summary, loop time s, catalog)}``."""
+    import pandas as pd
+    from analysis import read_log, run_analysis
+    from workflow.rundir import generate
+    done = {}
+    for auto in (True, False):
+        data = dict(data, numerics=dict(data["numerics"], auto_stop=auto))
+        run = Path(workdir) / f"{prefix}_auto_{auto}"
+        gen = generate(data, run, force=True)
+        info = run_generated(gen, np_)
+        if info["state"] not in ("complete", "settled"):
+            raise RuntimeError(f"{run}: ended {info['state']}: {info.get('detail')}")
+        summ = run_analysis(run)
+        loop = sum(b.loop_time for b in read_log(run / "log.lammps").finished_runs)
+        done[auto] = (gen, info, summ, loop, pd.read_csv(run / "fragments.csv"))
+    return done
+
+
 def autostop_measurement(workdir, np_=2):
     """The reference case with and without auto-stop: simulated time, loop
     time, the catalog of each, and (from the full run's log) when other
     settle criteria would have stopped it and whether a bond broke later."""
-    from analysis import read_breaks, read_log, run_analysis
-    from workflow.rundir import generate
+    from analysis import read_breaks, read_log
 
     data = tomllib.loads(PAPER.read_text())
     out = {}
-    for auto in (True, False):
-        data["numerics"]["auto_stop"] = auto
-        run = Path(workdir) / f"paper_auto_{auto}"
-        gen = generate(data, run, force=True)
-        info = run_generated(gen, np_)
-        if info["state"] not in ("complete", "settled"):
-            raise RuntimeError(f"{run}: the reference case ended {info['state']}: {info.get('detail')}")
-        summ = run_analysis(run)
-        loop = sum(b.loop_time for b in read_log(run / "log.lammps").finished_runs)
+    for auto, (gen, info, summ, loop, cat) in with_and_without_autostop(data, workdir, "paper", np_).items():
         out[auto] = dict(steps=info["steps"], t=info["steps"] * info["dt"],
                          nsteps=info["nsteps_planned"], end=info["end"], loop_s=loop,
                          settle_time=gen.numerics.settle_time, settle_epair=gen.numerics.settle_epair,
@@ -257,9 +269,7 @@ def remnant_autostop_measurement(workdir, np_=1):
     and, replayed on the full run's log, the sum over pairs of the approach
     energy (the first criterion) and the largest single pair (today's)
     after the last break."""
-    from analysis import read_breaks, read_log, run_analysis
-    from analysis.io import read_atom_dump
-    from workflow.rundir import generate
+    from analysis import read_breaks, read_log
 
     data = tomllib.loads(PAPER.read_text())
     data["bodies"]["target"]["elements"] = [REMNANT["side"]] * 3
@@ -269,17 +279,7 @@ def remnant_autostop_measurement(workdir, np_=1):
     data["output"]["checkpoint_interval"] = 0.0
     data["title"] = "reference projectile on a 20x20x20 target at 5 km/s"
     out, members = {}, {}
-    for auto in (True, False):
-        data["numerics"]["auto_stop"] = auto
-        run = Path(workdir) / f"remnant_auto_{auto}"
-        gen = generate(data, run, force=True)
-        info = run_generated(gen, np_)
-        if info["state"] not in ("complete", "settled"):
-            raise RuntimeError(f"{run}: ended {info['state']}: {info.get('detail')}")
-        summ = run_analysis(run)
-        loop = sum(b.loop_time for b in read_log(run / "log.lammps").finished_runs)
-        import pandas as pd
-        cat = pd.read_csv(run / "fragments.csv")
+    for auto, (gen, info, summ, loop, cat) in with_and_without_autostop(data, workdir, "remnant", np_).items():
         members[auto] = sorted(zip(cat["first_atom_id"].tolist(), cat["n_elements"].tolist()))
         out[auto] = dict(steps=info["steps"], t=info["steps"] * info["dt"], end=info["end"],
                          loop_s=loop, elements=gen.derived["system"]["atoms"],
