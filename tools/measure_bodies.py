@@ -207,7 +207,8 @@ def energy_scene(lattice, elements, nsteps):
     mat.update(tau=0.0, eta=0.2)
     data = dict(title=f"unbreaking block, {lattice}", materials=dict(al=mat),
                 bodies=dict(block=dict(material="al", lattice=lattice, elements=elements)),
-                numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, contact_overlap=0.2, auto_stop=False))
+                numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, contact_overlap=0.2, auto_stop=False,
+                              contact_method="spring"))
     dt = plan(data).numerics.t_spring_min / 50
     data["numerics"].update(duration=nsteps * dt, dt=dt)
     data["output"] = dict(thermo_interval=200 * dt, snapshot_interval=nsteps * dt)
@@ -244,7 +245,8 @@ def weibull(work, nsteps=600, repeats=5):
             m.update(weibull_modulus=9.0, weibull_types=types)
         data = dict(title="Weibull cost", materials=dict(al=m),
                     bodies=dict(block=dict(material="al", elements=[46, 46, 46])),
-                    numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, auto_stop=False))
+                    numerics=dict(duration=1e-3, seed=7, perturbation=1e-3, auto_stop=False,
+                                  contact_method="spring"))
         dt = plan(data).numerics.dt_rule
         data["numerics"].update(duration=nsteps * dt, dt=dt)
         data["output"] = dict(thermo_interval=100 * dt, snapshot_interval=nsteps * dt)
@@ -269,6 +271,7 @@ def outcome_scene(target, speed):
     proj = dict(AL)
     bodies = dict(projectile=dict(material="proj", elements=[3, 3, 3]))
     l0 = AL["l0"]
+    impact = dict(projectile="projectile", target="target", speed=speed, azimuth_deg=0.0)
     if target == "block sc":
         bodies["target"] = dict(material="al", elements=[10, 10, 10])
     else:
@@ -276,14 +279,16 @@ def outcome_scene(target, speed):
         # the sphere of the block's volume, 1000 l0^3
         bodies["target"] = dict(material="al", shape="sphere", radius=(3000 / (4 * math.pi)) ** (1 / 3) * l0,
                                 lattice=lattice)
+        if target.endswith("offset"):
+            # the projectile's rows between the target's, as on the block (even N)
+            impact["offset"] = [0.5 * l0, 0.5 * l0]
     return dict(title=f"{target} at {speed:g} m/s", materials=dict(al=mat, proj=proj), bodies=bodies,
-                impact=dict(projectile="projectile", target="target", speed=speed, azimuth_deg=0.0),
+                impact=impact,
                 numerics=dict(duration=1.5e-3, seed=1),
                 output=dict(thermo_interval=1e-6))
 
 
-def outcome(work):
-    targets = ["block sc", "sphere sc", "sphere fcc"]
+def outcome(work, targets=("block sc", "sphere sc", "sphere fcc")):
     speeds = [600.0, 1000.0, 1600.0, 2500.0, 4000.0, 6300.0]
     jobs = [(outcome_scene(t, v), Path(work) / f"outcome-{t.replace(' ', '-')}-{int(v)}")
             for t in targets for v in speeds]
@@ -305,9 +310,12 @@ def outcome_figure(rows, path):
     from analysis.figures import new_figure, save_figure
     fig = new_figure((6.4, 4.4))
     ax = fig.add_subplot()
-    for target, marker in (("block sc", "s"), ("sphere sc", "o"), ("sphere fcc", "^")):
+    for target, marker in (("block sc", "s"), ("sphere sc", "o"), ("sphere sc offset", "v"),
+                           ("sphere fcc", "^")):
         sel = sorted((r for r in rows if r["target"] == target), key=lambda r: r["Q_J_kg"])
-        ax.plot([r["Q_J_kg"] for r in sel], [r["largest_fraction"] for r in sel], marker=marker, label=target)
+        label = {"sphere sc": "sphere sc, head on (its rows aligned with the projectile's)",
+                 "sphere sc offset": "sphere sc, offset by l0/2"}.get(target, target)
+        ax.plot([r["Q_J_kg"] for r in sel], [r["largest_fraction"] for r in sel], marker=marker, label=label)
     ax.axhline(0.5, color="k", lw=0.6, ls=":")
     ax.set_xscale("log")
     ax.set_xlabel("specific energy Q = m_p v² / (2 M_t) (J/kg)")
@@ -409,7 +417,8 @@ def render_doc(record):
                        + " | ".join(f"{r[f'c_at_{f}']:.0f} ({100 * r[f'rel_error_at_{f}']:+.1f} %)"
                                     for f in ('0.1', '0.25', '0.5'))
                        + f" | {r['c_bar']:.0f} |")
-        out += ["", "The leading edge travels at the derived speed on both lattices. On the simple cubic "
+        out += ["", "The leading edge travels at the derived speed on both lattices (within the dispersive "
+                "precursor of the discrete lattice, about 1 %). On the simple cubic "
                 "lattice every row of the block is an independent chain (no lateral coupling), and the "
                 "half-plateau point lags by the chain's dispersion. On the fcc lattice (Poisson's ratio 1/3 "
                 "along a cube axis) the free sides of the block release the front: behind a longitudinal "
@@ -461,7 +470,7 @@ def render_doc(record):
                        f"{r['largest_fraction']:.3f} | {r['second_fraction']:.3f} | {r['n_fragments']} | {ba} |")
         out += ["", "Q* (the largest fragment at half the mass), by linear interpolation in ln Q between the "
                 "two speeds that bracket it:", ""]
-        for target in ("block sc", "sphere sc", "sphere fcc"):
+        for target in ("block sc", "sphere sc", "sphere sc offset", "sphere fcc"):
             sel = sorted((r for r in e["rows"] if r["target"] == target), key=lambda r: r["Q_J_kg"])
             q = None
             for a, b in zip(sel, sel[1:]):
@@ -469,6 +478,18 @@ def render_doc(record):
                     f = (a["largest_fraction"] - 0.5) / (a["largest_fraction"] - b["largest_fraction"])
                     q = math.exp(math.log(a["Q_J_kg"]) + f * (math.log(b["Q_J_kg"]) - math.log(a["Q_J_kg"])))
             out.append(f"* {target}: " + (f"{q:.3g} J/kg" if q else "not bracketed by the speeds run"))
+        plug = [r for r in e["rows"] if r["target"] == "sphere sc"]
+        if plug and max(r["largest_fraction"] for r in plug) - min(r["largest_fraction"] for r in plug) < 0.01:
+            out += ["", f"The simple cubic sphere hit head on keeps {plug[0]['largest_fraction']:.3f} of the mass at "
+                    "every speed: its rows of sites line up with the projectile's (a site at the sphere's "
+                    "centre, the projectile on the line through it), and the projectile punches out the 3 x 3 "
+                    "column ahead of it, whose lateral bonds offer no resistance to sliding (no shear "
+                    "stiffness, docs/model.md section 1.1), in slabs of 9 elements. "
+                    "The block's even N puts its rows between the projectile's; offset by half a spacing "
+                    "(`impact.offset = [l0/2, l0/2]`, 'sphere sc offset') the sphere breaks as the block does. "
+                    "The fcc sphere has no such plug, and breaks up at a lower specific energy than both "
+                    "(one reading, not measured here: its springs carry shear stresses to the bonds, where on "
+                    "the simple cubic lattice sliding and inelastic contacts take up part of the energy)."]
         out += ["", "One member per point (fragmentation is chaotic: the accuracy study's spread of the largest "
                 "fraction on the reference case is 0.02); `workflow qstar` runs ensembles. " + _stamp(e), ""]
     if "render" in record:
@@ -497,12 +518,18 @@ def main(argv=None):
     work.mkdir(parents=True, exist_ok=True)
     parts = dict(volumes=lambda: volumes(), generate=lambda: generate_time(), wave=lambda: wave(work),
                  energy=lambda: energy(work), weibull=lambda: weibull(work), outcome=lambda: outcome(work),
-                 render=lambda: render(work))
+                 outcome_offset=lambda: outcome(work, ("sphere sc offset",)), render=lambda: render(work))
     for name, fn in parts.items():
-        if args.only is not None and name not in args.only:
+        if args.only is None or name not in args.only:
             continue
         t0 = time.perf_counter()
-        record[name] = dict(stamp=stamp(), rows=fn(), wall_s=time.perf_counter() - t0)
+        rows = fn()
+        if name == "outcome_offset":    # rows of the outcome table
+            old = record["outcome"]
+            old["rows"] = [r for r in old["rows"] if r["target"] != "sphere sc offset"] + rows
+            old["wall_s"] += time.perf_counter() - t0
+        else:
+            record[name] = dict(stamp=stamp(), rows=rows, wall_s=time.perf_counter() - t0)
         atomic_write_text(RECORD, json.dumps(record, indent=1) + "\n")
         print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)
     if "outcome" in record:
