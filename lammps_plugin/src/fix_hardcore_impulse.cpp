@@ -177,16 +177,17 @@ void FixHardcoreImpulse::grow(int n)
 
 /* ----------------------------------------------------------------------
    The contact list holds the candidate pairs (build_candidates below)
-   that may come within d of each other before the list's horizon (128
-   steps). Every atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
+   that may come within d of each other before the list's horizon (8 to
+   128 steps, horizon_steps()). Every atom has a reference line, x_ref + v_ref (t - t_ref), set when it was
    last looked at; a pair is left out if the two reference lines stay at
    least d + S apart (S the contact skin) from the start of its current
    path to the horizon. While each atom stays within S/3 of its line the
    pair cannot touch; an atom that leaves it (bond forces, a collision) is
    rescanned: its line restarts where it is, with its velocity, and its
-   pairs are looked at again. The test is on both ends of an atom's
-   straight path within the step (the distance to a line is then largest
-   at one of them) and, after a collision, on its new end. Lines follow
+   pairs are looked at again. The test is on the end of an atom's straight
+   path within the step (its start was the previous end, tested then; the
+   distance to a line is largest at one end) and, after a collision, on its
+   new end. Lines follow
    flying fragments, so free flight costs nothing. At the horizon, and when
    LAMMPS rebuilds its list, the contact list is built anew (pairs that
    drifted apart leave it then). All of this is local to a rank.
@@ -197,7 +198,7 @@ void FixHardcoreImpulse::build_contact_list(double dt)
   const int nall = atom->nlocal + atom->nghost;
   // times are counted from the end of this step
   build_step = update->ntimestep;
-  horizon = HORIZON_STEPS * dt;
+  horizon = horizon_steps(dt) * dt;
   ref.resize(REF_SIZE * nall);
   for (int a = 0; a < nall; a++) set_reference(a, 0.0);
   member.assign(cand_i.size(), 0);
@@ -335,6 +336,39 @@ void FixHardcoreImpulse::build_candidates()
 }
 
 /* ----------------------------------------------------------------------
+   the horizon of the next contact list, in steps: long while fragments
+   fly (pairs within them barely close, and lines stay valid), short in a
+   hot, disordered body, where lines of neighbours closing at v cross the
+   contact skin S within S / v and would all enter the list: S over the
+   r.m.s. closing speed of the candidates, within [HORIZON_MIN,
+   HORIZON_MAX] steps (the list's extent, not its outcome)
+------------------------------------------------------------------------- */
+
+int FixHardcoreImpulse::horizon_steps(double dt) const
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  const int npairs = static_cast<int>(cand_i.size());
+  double sum = 0.0;
+  for (int p = 0; p < npairs; p++) {
+    const int i = cand_i[p], j = cand_j[p];
+    double rw = 0.0, rr = 0.0;
+    for (int k = 0; k < 3; k++) {
+      const double r = x[i][k] - x[j][k];
+      rw += r * (v[i][k] - v[j][k]);
+      rr += r * r;
+    }
+    if (rw < 0.0 && rr > 0.0) sum += rw * rw / rr;
+  }
+  const double skin = pair->contact_skin;
+  if (!(sum > 0.0) || !(skin > 0.0) || !(dt > 0.0)) return HORIZON_MAX;
+  const double closing = sqrt(sum / npairs);
+  const double steps = skin / (closing * dt);
+  if (!(steps < HORIZON_MAX)) return static_cast<int>(HORIZON_MAX);
+  return std::max(static_cast<int>(HORIZON_MIN), static_cast<int>(steps));
+}
+
+/* ----------------------------------------------------------------------
    atom a's reference line from where it is now (the end of the step, at
    time `now` from the build), with its velocity
 ------------------------------------------------------------------------- */
@@ -448,8 +482,10 @@ void FixHardcoreImpulse::update_contact_list(double dt)
 void FixHardcoreImpulse::rescan_strays(double dt, double now)
 {
   const int nall = atom->nlocal + atom->nghost;
+  // only the end of each path: its start is the end of the previous
+  // step's, looked at then (and again after its collisions), and the
+  // distance to a line is largest at one end of a straight path
   const double *__restrict xf = atom->x[0];
-  const double *__restrict vf = atom->v[0];
   const double *__restrict r = ref.data();
   const double l2 = pair->contact_skin * pair->contact_skin / 9.0;
   // blocks of atoms: a branch-free count first (vectorised), the rare
@@ -463,14 +499,11 @@ void FixHardcoreImpulse::rescan_strays(double dt, double now)
       const double ex = xf[3 * a] - ra[0] - now * ra[3];
       const double ey = xf[3 * a + 1] - ra[1] - now * ra[4];
       const double ez = xf[3 * a + 2] - ra[2] - now * ra[5];
-      const double sx = ex - dt * (vf[3 * a] - ra[3]);
-      const double sy = ey - dt * (vf[3 * a + 1] - ra[4]);
-      const double sz = ez - dt * (vf[3 * a + 2] - ra[5]);
-      nfar += (ex * ex + ey * ey + ez * ez > l2) | (sx * sx + sy * sy + sz * sz > l2);
+      nfar += ex * ex + ey * ey + ez * ez > l2;
     }
     if (nfar == 0) continue;
     for (int a = first; a < last; a++)
-      if (left_reference(a, dt, now)) rescan(a, dt, nullptr);
+      if (left_reference(a, 0.0, now)) rescan(a, dt, nullptr);
   }
 }
 

@@ -74,7 +74,7 @@ class FixHardcoreImpulse : public Fix {
   std::vector<std::uint64_t> cell_key;
   std::vector<int> cell_start, table;
   // reference line of each atom: position at the build's time, velocity
-  enum { REF_SIZE = 6, HORIZON_STEPS = 128 };
+  enum { REF_SIZE = 6, HORIZON_MIN = 8, HORIZON_MAX = 128 };
   std::vector<double> ref;
   bigint built_ncalls;
   int built_nall;
@@ -112,6 +112,7 @@ class FixHardcoreImpulse : public Fix {
   void grow(int n);
   void build_candidates();
   void build_contact_list(double dt);
+  int horizon_steps(double dt) const;
   void rescan_strays(double dt, double now);
   void update_contact_list(double dt);
   bool consider(int id, int i, int j, double dt);
