@@ -117,7 +117,7 @@ def test_a_read_only_directory_is_an_error_that_damages_nothing(tmp_path):
 
 
 def test_command_line_values_are_checked(tmp_path):
-    for args, words in ((["--np", "0"], "must be in [1, 4096]"), (["--np", "x"], "not an integer"),
+    for args, words in ((["--np", "0"], "must be in [1, 4096]"), (["--np", "x"], "expected 'auto' or a number of ranks"),
                         (["--progress", "nan"], "finite number"),
                         (["--max-elements", "-5"], "must be in [1,")):
         res = workflow("run", SMALL, "--out", tmp_path / "run", *args)

@@ -27,7 +27,7 @@ def test_np_values(text, value):
     assert parse_ranks(text) == value
 
 
-@pytest.mark.parametrize("text, message", [("0", "must be 'auto' or in"), ("4097", "must be"),
+@pytest.mark.parametrize("text, message", [("0", r"must be in \[1, 4096\] or 'auto'"), ("4097", "must be"),
                                            ("two", "expected 'auto' or a number"),
                                            ("1.5", "expected 'auto'")])
 def test_bad_np_is_one_line_naming_the_option(text, message):

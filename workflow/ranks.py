@@ -53,5 +53,5 @@ def parse_ranks(text):
     except ValueError:
         raise ValueError(f"--np = {text!r}: expected 'auto' or a number of ranks in [1, 4096]") from None
     if not 1 <= value <= 4096:
-        raise ValueError(f"--np = {value}: must be 'auto' or in [1, 4096]")
+        raise ValueError(f"--np = {value}: must be in [1, 4096] or 'auto'")
     return value
