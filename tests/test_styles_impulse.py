@@ -384,3 +384,25 @@ def test_write_data_round_trip(tmp_path):
     text = (tmp_path / "out.data").read_text()
     assert "Pair Coeffs # hardcore/impulse" in text
     assert f"1 {D:.15g} 0.35" in text
+
+
+def test_another_pair_style_after_it(tmp_path):
+    """The internal fix stays behind when hardcore/inelastic replaces
+    hardcore/impulse in the same input, and does nothing; back again, it
+    resolves collisions again."""
+    deck = deck_errors().replace("run 10", f"""set atom 1 vx 1000
+set atom 2 vx -1000
+timestep 1e-7
+run 20
+pair_style hardcore/inelastic vmax 2000 overlap 0.1
+pair_coeff 1 1 {D} 0.2
+run 20
+pair_style hardcore/impulse
+pair_coeff 1 1 {D} 0.2
+set atom 1 x -0.0095 y 0 z 0 vx 1000 vy 0 vz 0
+set atom 2 x 0.0095 y 0 z 0 vx -1000 vy 0 vz 0
+run 20
+print "COLLISIONS $(f_HARDCORE_IMPULSE[3])"
+""")
+    proc = run_lmp(deck, tmp_path)
+    assert float(proc.output.split("COLLISIONS ")[1].split()[0]) >= 2

@@ -115,10 +115,11 @@ int FixHardcoreImpulse::setmask()
 
 void FixHardcoreImpulse::init()
 {
-  pair = dynamic_cast<PairHardcoreImpulse *>(force->pair_match("hardcore/impulse", 1));
-  if (!pair)
-    error->all(FLERR, std::string("fix HARDCORE/IMPULSE is created by pair_style hardcore/impulse "
-                                  "and needs it (alone or as a sub-style of pair_style hybrid)"));
+  // after another pair_style has replaced hardcore/impulse the fix stays
+  // behind and does nothing
+  pair = force->pair ? dynamic_cast<PairHardcoreImpulse *>(force->pair_match("hardcore/impulse", 1))
+                     : nullptr;
+  if (!pair) return;
   if (utils::strmatch(update->integrate_style, "^respa"))
     error->all(FLERR, std::string("pair_style hardcore/impulse does not support run_style respa: "
                                   "its collisions happen between the drift and the forces of a "
@@ -145,6 +146,7 @@ void FixHardcoreImpulse::setup(int /*vflag*/)
 
 void FixHardcoreImpulse::setup_pre_force(int /*vflag*/)
 {
+  if (!pair) return;
   grow(atom->nmax);
   build_candidates();
   built_dt = -1.0;
@@ -655,6 +657,7 @@ void FixHardcoreImpulse::check_start_overlap(int i, int j, double dt)
 
 void FixHardcoreImpulse::pre_force(int /*vflag*/)
 {
+  if (!pair) return;
   const double dt = update->dt;
   step_count = step_max = 0.0;
   last_sweeps = 0;
