@@ -45,6 +45,8 @@ NAME = "hardcore"
 HELP = "the hard-core limit of the catalog and the contact methods' cost against it (make bench-hardcore)"
 
 LIMIT_OVERLAPS = (0.05, 0.025, 0.0125)
+#: the reference case is cheap enough for one stiffer ensemble
+LIMIT_OVERLAPS_BY_SCENE = {"paper": LIMIT_OVERLAPS + (0.00625,), "fine": LIMIT_OVERLAPS}
 LIMIT_W0_DT = 0.05
 MEMBERS = 8
 #: sizes (elements) at which the cumulative mass distribution is compared
@@ -59,6 +61,19 @@ SPRING_DEFAULT = dict(contact_method="spring", contact_overlap=0.025, contact_w0
 def limit_case(overlap):
     return (f"limit-ov{overlap:g}",
             dict(contact_method="spring", contact_overlap=overlap, contact_w0_dt=LIMIT_W0_DT))
+
+
+#: a second series towards the limit at the workflow's own w0 dt (0.2), to
+#: stiffer contacts than the first can afford (reference case): how much the
+#: estimate depends on the step the ensembles ran at. Its softest member is
+#: today's defaults (spring-default).
+CHECK_W0_DT = 0.2
+CHECK_OVERLAPS = (0.0125, 0.00625, 0.003125)
+
+
+def check_case(overlap):
+    return (f"spring-ov{overlap:g}-w0dt{CHECK_W0_DT:g}",
+            dict(contact_method="spring", contact_overlap=overlap, contact_w0_dt=CHECK_W0_DT))
 
 
 def front_cases():
@@ -148,6 +163,7 @@ def extrapolate(stats_by_overlap):
     stiff = stats_by_overlap[xs[0]]
     limit["spread"] = {k: stiff[k]["std"] for k in OBS}
     limit["spread"]["cdf"] = float(np.max(stiff["cdf"]["std"]))
+    limit["overlaps"] = xs
     return limit
 
 
@@ -174,8 +190,14 @@ def analyse(res):
     """Limit, per-case statistics and comparisons of one scene's runs."""
     runs = res["runs"]
     stats = {n: ensemble_stats(r) for n, r in runs.items() if len(r) > 1}
-    by_overlap = {ov: stats[limit_case(ov)[0]] for ov in LIMIT_OVERLAPS if limit_case(ov)[0] in stats}
+    by_overlap = {ov: s for n, s in stats.items() if res["kinds"].get(n) == "limit"
+                  for ov in [res["overrides"][n]["contact_overlap"]]}
     out = dict(stats=stats)
+    check = {ov: s for n, s in stats.items()
+             if res["kinds"].get(n) == "check" or n == "spring-default"
+             for ov in [res["overrides"][n]["contact_overlap"]]}
+    if len(check) >= 3:
+        out["check"] = extrapolate(check)
     if len(by_overlap) >= 2:
         limit = extrapolate(by_overlap)
         out["limit"] = limit
@@ -239,8 +261,10 @@ def add_arguments(ap):
     ap.add_argument("--no-per-step", action="store_true", help="skip the per-step cost")
 
 
-def scene_cases(quick=False):
-    cases = [limit_case(ov) + ("limit",) for ov in LIMIT_OVERLAPS] + front_cases()
+def scene_cases(scene="paper", quick=False):
+    cases = [limit_case(ov) + ("limit",) for ov in LIMIT_OVERLAPS_BY_SCENE[scene]] + front_cases()
+    if scene == "paper":
+        cases += [check_case(ov) + ("check",) for ov in CHECK_OVERLAPS]
     if quick:
         keep = {"limit-ov0.05", "limit-ov0.025", "spring-default", "impulse-0.05"}
         cases = [c for c in cases if c[0] in keep]
@@ -266,7 +290,7 @@ def measure(args, workdir, command):
         scenes = []
     for scene, refine in scenes:
         res = saved["results"].setdefault(scene, dict(refine=refine, overrides={}, kinds={}, runs={}))
-        cases = [c for c in scene_cases(args.quick) if not only or c[0] in only]
+        cases = [c for c in scene_cases(scene, args.quick) if not only or c[0] in only]
         base = impact_scene(refine)
         for n, o, kind in cases:
             res["overrides"][n] = o
@@ -292,7 +316,7 @@ def measure(args, workdir, command):
         saved["command"] = f"`{command}`"
     saved["members"] = members
     saved["perturbation"] = PERTURBATION
-    saved["limit_overlaps"] = list(LIMIT_OVERLAPS)
+    saved["limit_overlaps"] = {k: list(v) for k, v in LIMIT_OVERLAPS_BY_SCENE.items()}
     saved["limit_w0_dt"] = LIMIT_W0_DT
     saved["cdf_sizes"] = list(CDF_SIZES)
     saved["total_s"] = saved.get("total_s", 0.0) + time.perf_counter() - t0
@@ -355,7 +379,7 @@ def _plot(results, path):
 def _limit_table(res, a, rec):
     L = ["| ensemble | steps | members | cost (s) | n_fragments | largest_fraction | KE ratio |",
          "|---|---|---|---|---|---|---|"]
-    for ov in rec["limit_overlaps"]:
+    for ov in sorted(a["limit"]["overlaps"], reverse=True):
         n = limit_case(ov)[0]
         s = a["stats"].get(n)
         if not s:
@@ -365,6 +389,19 @@ def _limit_table(res, a, rec):
                  + " | ".join(f"{_pm(s[k]['mean'], s[k]['se'])} (spread {s[k]['std']:.2g})"
                               for k in OBS) + " |")
     lim = a["limit"]
+    chk = a.get("check")
+    if chk:
+        for ov in sorted(chk["overlaps"], reverse=True):
+            n = "spring-default" if ov == SPRING_DEFAULT["contact_overlap"] else check_case(ov)[0]
+            s = a["stats"].get(n)
+            if s:
+                L.append(f"| check: spring, overlap {ov:g}, w0 dt {CHECK_W0_DT:g} | {s['nsteps']} | "
+                         f"{s['members']} | {s['cost_s']:.2f} | "
+                         + " | ".join(f"{_pm(s[k]['mean'], s[k]['se'])} (spread {s[k]['std']:.2g})"
+                                      for k in OBS) + " |")
+        L.append(f"| check: the same at w0 dt {CHECK_W0_DT:g} (overlap -> 0) | - | - | - | "
+                 + " | ".join(f"{_pm(chk[k]['value'], chk[k]['se'])} (spread {chk['spread'][k]:.2g}, "
+                              f"chi2 {chk[k]['chi2']:.2g})" for k in OBS) + " |")
     L.append("| **hard-core limit** (overlap -> 0) | - | - | - | "
              + " | ".join(f"**{_pm(lim[k]['value'], lim[k]['se'])}** (spread {lim['spread'][k]:.2g}, "
                           f"slope {lim[k]['slope']:.3g}, chi2 {lim[k]['chi2']:.2g})" for k in OBS) + " |")
@@ -385,17 +422,21 @@ def _front_table(res, a):
          "largest_fraction | KE ratio | max abs(ΔF(n)) | KS mass | within spread |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, c in a["compare"].items():
-        if res["kinds"].get(n) == "limit":
+        if res["kinds"].get(n) in ("limit", "check"):
             continue
         s = a["stats"][n]
         o = ", ".join(f"{k}={v}" for k, v in res["overrides"][n].items())
         ratio = f"{s['cost_s'] / base['cost_s']:.3f}" if base else "-"
-        cells = [f"{s[k]['mean']:.4g}: {c[k]['diff']:+.3g} ± {c[k]['se']:.2g}" for k in OBS]
-        cdf = f"{c['cdf']['diff']:.3f} (n = {c['cdf']['at']})"
+        mark = {True: " ✓", False: ""}
+        cells = [f"{s[k]['mean']:.4g}: {c[k]['diff']:+.3g} ± {c[k]['se']:.2g}{mark[c[k]['within']]}"
+                 for k in OBS]
+        cdf = f"{c['cdf']['diff']:.3f} (n = {c['cdf']['at']}){mark[c['cdf']['within']]}"
         label = f"**{n}**" if n == "spring-default" else n
+        outside = [k for k in OBS + ("cdf",) if not c[k]["within"]]
+        verdict = "yes" if not outside else "no: " + ", ".join("F(n)" if k == "cdf" else k for k in outside)
         L.append(f"| {label} | {o} | {s['nsteps']} | {s['members']} | "
                  f"{s['cost_s']:.2f} ± {s['cost_se']:.2f} | {ratio} | " + " | ".join(cells)
-                 + f" | {cdf} | {a['ks'][n]:.3f} | {'yes' if c['all_within'] else 'no'} |")
+                 + f" | {cdf} | {a['ks'][n]:.3f} | {verdict} |")
     L.append("")
     return L
 
@@ -418,6 +459,19 @@ def _verdicts(res, a):
          + ("**within** the spread on every statistic" if d["all_within"] else
             "**outside** the spread on " + ", ".join(k for k in OBS + ("cdf",) if not d[k]["within"]))
          + "."]
+    chk = a.get("check")
+    if chk:
+        lim = a["limit"]
+        L.append(f"* the second series (w0 dt {CHECK_W0_DT:g}, overlap down to "
+                 f"{min(chk['overlaps']):g}) reaches "
+                 + "; ".join(f"{k} {chk[k]['value']:.4g} ± {chk[k]['se']:.2g}" for k in OBS)
+                 + " at zero overlap, against " + "; ".join(f"{lim[k]['value']:.4g}" for k in OBS)
+                 + ": the estimate's dependence on the step the spring ensembles ran at. Against it "
+                 "the impulse settings differ by "
+                 + "; ".join(f"`{n}` " + ", ".join(f"{k} {a['stats'][n][k]['mean'] - chk[k]['value']:+.3g}"
+                                                   for k in OBS)
+                             for n in a["compare"] if res["kinds"].get(n) == "impulse")
+                 + ".")
     if best:
         n, ratio = best
         L.append(f"* cheapest impulse setting within the spread on every statistic: `{n}`, "
@@ -426,6 +480,17 @@ def _verdicts(res, a):
                  f"**{'met' if ratio <= AIM else 'missed'}**).")
     else:
         L.append("* no impulse setting is within the spread on every statistic.")
+    near = [(a["stats"][n]["cost_s"] / base["cost_s"], n) for n, c in a["compare"].items()
+            if res["kinds"].get(n) == "impulse"
+            and all(c[k]["within"] for k in OBS + ("cdf",) if k != "ke_ratio")]
+    if near and not best:
+        ratio, n = min(near)
+        L.append(f"* cheapest impulse setting within the spread on every statistic but the KE ratio: "
+                 f"`{n}`, **{ratio:.3f}x** the loop time of today's defaults (target <= {TARGET}: "
+                 f"**{'met' if ratio <= TARGET else 'missed'}**; aim {AIM}: "
+                 f"**{'met' if ratio <= AIM else 'missed'}**); its KE ratio differs from the limit by "
+                 f"{a['compare'][n]['ke_ratio']['diff']:+.3g} ± {a['compare'][n]['ke_ratio']['se']:.2g}, "
+                 f"today's defaults by {d['ke_ratio']['diff']:+.3g} ± {d['ke_ratio']['se']:.2g}.")
     return L
 
 
@@ -509,14 +574,14 @@ def section(rec, out_dir):
          f"Ensembles of {rec['members']} members (perturbation {rec['perturbation']:g} l0, seeds "
          "1000 + member), each member on one rank, two at a time, every case of a scene "
          "interleaved by member; cost = mean LAMMPS loop time per member ± its standard error. "
-         f"**The hard-core limit**: spring ensembles at overlap "
-         f"{', '.join(f'{o:g}' for o in rec['limit_overlaps'])} (w0 dt {rec['limit_w0_dt']:g}), "
+         "**The hard-core limit**: spring ensembles at decreasing overlap "
+         f"(w0 dt {rec['limit_w0_dt']:g}; the overlaps in each table), "
          "each statistic fitted by a straight line in the overlap (weights 1/se^2) and taken at "
          "zero overlap, ± the fit's standard error (chi2: reduced chi-square of the fit, one degree "
          "of freedom). *Spread*: the standard deviation of one member of the stiffest ensemble. "
          "Each case's difference from the limit is ± the standard errors of its mean and of the "
          "limit together; *within spread*: every statistic, and F(n) at every size, differs from "
-         "the limit by less than one member's spread. KS mass: Kolmogorov-Smirnov distance of the "
+         "the limit by less than one member's spread (✓ marks each that does). KS mass: Kolmogorov-Smirnov distance of the "
          "pooled mass-weighted size distribution from the stiffest ensemble's (its floor, half "
          "against half of that ensemble, below each table).", ""]
     for scene, res in results.items():

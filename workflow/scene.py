@@ -110,7 +110,7 @@ class NumericsSpec:
     contact_overlap: float = 0.025    # docs/benchmarks.md (accuracy)
     # "spring": pair_style hardcore/inelastic; "impulse": hardcore/impulse
     contact_method: str = "spring"
-    impulse_move_fraction: float = 0.05
+    impulse_move_fraction: float = 0.1
     max_move_fraction: float = 0.05
     skin_over_l0: float = 1.0    # docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
