@@ -414,30 +414,78 @@ def test_table_entries_have_sources_and_edge_warnings():
     assert "chain reaction" in plan(scene(dict(elements=[3, 3, 3]), materials=dict(al=weak))).numerics.warnings[0]
 
 
+def _numbers_by_column(text):
+    """The data file as ``(section, row tokens)``: the section is the last
+    line that starts with a word (Masses, Atoms, ...)."""
+    section, rows = "header", []
+    for line in text.splitlines():
+        tokens = line.split("#")[0].split()
+        if tokens and tokens[0][0].isalpha():
+            section = line
+        rows.append((section, tokens))
+    return rows
+
+
+def assert_same_data_file(got, want, rel=1e-14):
+    """Integers and words exactly, floats to ``rel`` of the largest value
+    of their column in ``want`` (a coordinate near 0 is compared at the
+    scale of the body, not of itself)."""
+    got_rows, want_rows = _numbers_by_column(got), _numbers_by_column(want)
+    assert len(got_rows) == len(want_rows)
+    scale = {}
+    for section, tokens in want_rows:
+        for c, tok in enumerate(tokens):
+            try:
+                value = abs(float(tok))
+            except ValueError:
+                continue
+            scale[section, c] = max(scale.get((section, c), 0.0), value)
+    for n, ((section, a), (_, b)) in enumerate(zip(got_rows, want_rows), 1):
+        assert len(a) == len(b), (n, a, b)
+        for c, (x, y) in enumerate(zip(a, b)):
+            try:
+                float(y)
+                word = y.lstrip("-").isdigit()           # an integer
+            except ValueError:
+                word = True
+            if word:
+                assert x == y, (n, section, x, y)
+            else:
+                assert abs(float(x) - float(y)) <= rel * scale[section, c], (n, section, x, y)
+
+
 def test_reference_case_generates_the_same_system_data():
-    """system.data of the reference case and of the small test, as before
-    shapes, lattices and layers existed (sha256 of the files of commit
-    ebf23bc, whose only contact was the spring-dashpot)."""
+    """system.data of the reference case and of the small test against the
+    files kept in tests/data (written by workflow/reproducible.py's exact
+    arithmetic, commit of issue 19; before it the sums went through BLAS
+    and the files differed by CPU in their last bits)."""
     import tomllib
-    for name, digest in (("paper_test_case", "d895fff4f7b047b237cfa09514d6aea7cc39f342219d6a3201e47e419689203a"),
-                         ("small_test", "75026949f051b2e0fa4cb4141d68847018622a672052c48e4189f80c39edfa40")):
+    for name in ("paper_test_case", "small_test"):
         data = tomllib.loads((REPO / "inputs" / f"{name}.toml").read_text())
         data["numerics"]["contact_method"] = "spring"
-        text = plan(data).files["system.data"]
-        assert hashlib.sha256(text.encode()).hexdigest() == digest, name
+        want = (REPO / "tests" / "data" / f"{name}.system.data").read_text()
+        assert_same_data_file(plan(data).files["system.data"], want)
 
 
-def test_a_million_element_sphere_generates_in_seconds():
-    import time
+def test_the_golden_comparison_sees_a_changed_element():
+    text = (REPO / "tests" / "data" / "small_test.system.data").read_text()
+    assert_same_data_file(text.replace("-0.050000000000000003", "-0.050000000000000017", 1), text)
+    with pytest.raises(AssertionError):
+        assert_same_data_file(text.replace("-0.050000000000000003", "-0.05000000000001", 1), text)
+    with pytest.raises(AssertionError):
+        assert_same_data_file(text.replace("\n1 1 1 ", "\n1 2 1 ", 1), text)
+
+
+@pytest.mark.slow
+def test_a_million_element_sphere_generates():
+    """Its generation time is measured by tools/measure_bodies.py
+    (docs/bodies.md), not here."""
     from workflow.assemble import _fill_body
     from workflow.derive import derive_materials
     from workflow.scene import parse_scene
     s = parse_scene(scene(dict(shape="sphere", radius=62 * L0, lattice="fcc")))
-    t0 = time.perf_counter()
     pos, bonds, *_ = _fill_body("target", s.bodies["target"], derive_materials(s)["al"])
-    elapsed = time.perf_counter() - t0
     assert len(pos) > 1_000_000 and len(bonds) > 5.5 * len(pos)
-    assert elapsed < 20
 
 
 @pytest.mark.parametrize("name", ["sphere_offcentre", "core_mantle", "mask_body", "fcc_target"])

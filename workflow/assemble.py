@@ -29,6 +29,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import reproducible as exact
 from .errors import SceneError, bad
 from .lattice import (block_offsets, cell_edge, fill, flaw_mask, inside_block,
                       perturbation_displacements, rotation_matrix, site_step, site_volume)
@@ -115,11 +116,11 @@ class PlacedBody:
     @property
     def geometric_center(self):
         """The centre of the body's shape, world frame (m)."""
-        return self.center - self.rotation @ self.body_com
+        return self.center - exact.matvec(self.rotation, self.body_com)
 
     def to_body_frame(self, points):
         """World points (N, 3) in the frame of the body's shape."""
-        return (np.asarray(points) - self.center) @ self.rotation + self.body_com
+        return exact.points_times(np.asarray(points) - self.center, self.rotation) + self.body_com
 
     def region_contains(self, points, pad):
         """True for world points inside the body's region: its shape less
@@ -143,15 +144,15 @@ class PlacedBody:
 
 
 def impact_direction(azimuth_deg, elevation_deg):
-    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
-    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    (ca, sa), (ce, se) = exact.cos_sin_deg(azimuth_deg), exact.cos_sin_deg(elevation_deg)
+    return np.array([ce * ca, ce * sa, se])
 
 
 def flight_direction(impact):
     """The unit vector of the projectile's flight relative to the target."""
     if impact.direction is not None:
         d = np.asarray(impact.direction, dtype=float)
-        return d / np.linalg.norm(d)
+        return d / exact.norm(d)
     return impact_direction(impact.azimuth_deg, impact.elevation_deg)
 
 
@@ -160,9 +161,9 @@ def impact_frame(d):
     (horizontal; +x for a vertical flight) and ``e2 = d x e1`` (upwards for a
     horizontal flight). An offset ``(u, v)`` is ``u e1 + v e2``."""
     perp = np.cross([0.0, 0.0, 1.0], d)
-    if np.linalg.norm(perp) < 1e-12:
+    if exact.norm(perp) < 1e-12:
         perp = np.array([1.0, 0.0, 0.0])
-    perp /= np.linalg.norm(perp)
+    perp /= exact.norm(perp)
     return perp, np.cross(d, perp)
 
 
@@ -177,17 +178,17 @@ def aim(impact, target):
     if impact.offset is not None:
         (u, v), key = impact.offset, "impact.offset"
     elif impact.impact_angle_deg is not None:
-        b = target.shape.radius * math.sin(math.radians(impact.impact_angle_deg))
-        phi = math.radians(impact.offset_angle_deg)
-        u, v, key = b * math.cos(phi), b * math.sin(phi), "impact.impact_angle_deg"
+        b = target.shape.radius * exact.sin_deg(impact.impact_angle_deg)
+        cos_phi, sin_phi = exact.cos_sin_deg(impact.offset_angle_deg)
+        u, v, key = b * cos_phi, b * sin_phi, "impact.impact_angle_deg"
         ref = target.geometric_center
     else:
         b, key = impact.impact_parameter, "impact.impact_parameter"
         if impact.offset_angle_deg == 0:
             u, v = b, 0.0
         else:
-            phi = math.radians(impact.offset_angle_deg)
-            u, v = b * math.cos(phi), b * math.sin(phi)
+            cos_phi, sin_phi = exact.cos_sin_deg(impact.offset_angle_deg)
+            u, v = b * cos_phi, b * sin_phi
     return ref + (u * e1 + v * e2), (u, v), key
 
 
@@ -226,8 +227,8 @@ def _place_on_line(proj, target, impact, l0):
         info.update(offset_m=[u, v], offset_axes=[e1.tolist(), e2.tolist()])
         if target.shape.kind == "sphere":    # from the sphere's centre
             r = target.geometric_center - foot
-            b = float(np.linalg.norm(r - np.dot(r, d) * d))
-            info["impact_angle_deg"] = math.degrees(math.asin(min(1.0, b / target.shape.radius)))
+            b = exact.norm(r - exact.dot(r, d) * d)
+            info["impact_angle_deg"] = exact.asin_deg(min(1.0, b / target.shape.radius))
     proj.info.update(info)
 
 
@@ -254,7 +255,7 @@ def _check_overlaps(bodies):
 def _in_region(region, q):
     """Points ``q`` of a body's frame in the frame of a layer or cavity."""
     rot = rotation_matrix(region.orientation)
-    return (np.asarray(q) - np.asarray(region.center)) @ rot
+    return exact.points_times(np.asarray(q) - np.asarray(region.center), rot)
 
 
 def _block_cells(name, spec, mat):
@@ -420,13 +421,13 @@ def place_bodies(scene, materials, types=None):
                     table.append(t)
                     btype[across] = t.index
         masses = np.array([m.m for m in mats])[part]
-        com = masses @ pos / masses.sum()
-        if np.linalg.norm(com) <= COM_ROUNDOFF * mat.l0:
+        com = exact.weighted_sum(masses, pos) / exact.total(masses)
+        if exact.norm(com) <= COM_ROUNDOFF * mat.l0:
             com = np.zeros(3)
         else:
             pos = pos - com
         rot = rotation_matrix(spec.orientation)
-        local = pos @ rot.T
+        local = exact.points_times(pos, rot.T)
         local = local + perturbation_displacements(
             len(local), scene.numerics.perturbation, mat.l0, seed, stream=index)
         broken = flaw_mask(len(bonds), spec.flaws, seed, stream=index)
@@ -460,7 +461,7 @@ def place_bodies(scene, materials, types=None):
             _place_on_line(proj, target, impact,
                            max(proj.material.l0, target.material.l0))
         else:
-            closing = np.dot(target.center - proj.center, d)
+            closing = exact.dot(target.center - proj.center, d)
             if not closing > 0:
                 raise bad("impact.azimuth_deg/elevation_deg",
                           (impact.azimuth_deg, impact.elevation_deg),

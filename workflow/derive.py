@@ -5,6 +5,7 @@ run directory so that a user can check it by hand.
 """
 import math
 
+from . import reproducible as exact
 from .errors import SceneError, bad
 from .lattice import site_volume
 from .materials import (CORE_EDGE, TABLE, TABLE_SOURCE, PBAR_DEFAULT, Material,
@@ -173,7 +174,7 @@ def _weibull(spec, mat):
         f"Weibull strengths: breakup strain lbar/l0 - 1 of each bond drawn from P(< e) = 1 - "
         f"exp(-(e/{scale:.6g})^{v['weibull_modulus']:g}) ({'weibull_scale' if 'weibull_scale' in v else 'scale = the breakup strain above'}),"
         f" as {types} equally likely bond types at the mid-quantiles: strains {e[0]:.4g} to {e[-1]:.4g}"
-        f" (median {scale * math.log(2) ** (1 / v['weibull_modulus']):.4g})")
+        f" (median {scale * exact.power(exact.log(2.0), 1 / v['weibull_modulus']):.4g})")
 
 
 def _edge_warnings(spec, mat):
@@ -188,7 +189,7 @@ def _edge_warnings(spec, mat):
             "of neighbours nearly touch at rest, so the lattice stiffens almost at once under "
             "compression (an impact barely breaks it); the reference case uses r0_over_l0 = 0.45 "
             "(docs/model.md 5.2.30)")
-    runaway = (mat.l0 / mat.lbar) ** (1 / 3)
+    runaway = exact.cbrt(mat.l0 / mat.lbar)
     if mat.f < 1 and mat.f < runaway:
         mat.warnings.append(
             f"{path}.f = {mat.f:g}: below (l0/lbar)^(1/3) = {runaway:.6g}: three breaks next to a "

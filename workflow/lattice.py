@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from . import reproducible as exact
+
 LATTICES = ("sc", "fcc")
 #: Nearest neighbours of a site (one of each pair of opposite offsets), in
 #: units of the grid step :func:`site_step`.
@@ -45,7 +47,7 @@ def sites_per_cell(lattice):
 
 def site_volume(lattice, l0):
     """Volume per site: ``l0^3`` (sc), ``(sqrt(2) l0)^3 / 4 = l0^3/sqrt(2)`` (fcc)."""
-    return cell_edge(lattice, l0) ** 3 / sites_per_cell(lattice)
+    return exact.cube(cell_edge(lattice, l0)) / sites_per_cell(lattice)
 
 
 def block_offsets(lattice, cells):
@@ -107,13 +109,7 @@ def fill(lattice, l0, half, inside, offset=(0.0, 0.0, 0.0), parity=0):
 def rotation_matrix(angles_deg):
     """Rotation by ``angles_deg = (ax, ay, az)`` degrees about the fixed x,
     then y, then z axes: ``R = Rz Ry Rx`` (3 x 3)."""
-    ax, ay, az = np.radians(angles_deg)
-    cx, sx, cy, sy, cz, sz = (np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay),
-                              np.cos(az), np.sin(az))
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    return exact.rotation_matrix_deg(angles_deg)
 
 
 def block_positions(n, l0):
@@ -154,17 +150,19 @@ def flaw_mask(nbonds, fraction, seed, stream=0):
 def perturbation_displacements(npoints, fraction, l0, seed, stream=0):
     """Random displacements (N, 3) of an ensemble member: every coordinate
     an independent normal number of standard deviation ``fraction * l0``,
-    from ``numpy.random.default_rng([seed, 1000 + stream])`` (a stream
-    separate from the flaws'). Zeros when ``fraction`` is 0."""
+    from the uniform doubles of ``numpy.random.default_rng([seed, 1000 +
+    stream])`` by Box-Muller (``reproducible.standard_normal``: the same
+    bits on every machine; a stream separate from the flaws'). Zeros when
+    ``fraction`` is 0."""
     if fraction <= 0:
         return np.zeros((npoints, 3))
     rng = np.random.default_rng([seed, 1000 + stream])
-    return fraction * l0 * rng.standard_normal((npoints, 3))
+    return fraction * l0 * exact.standard_normal(rng, (npoints, 3))
 
 
 def inside_block(points, n, l0, center, rotation, pad):
     """True for each point lying inside the block (``n``, ``l0``, centred at
     ``center``, rotated by ``rotation``) grown by ``pad`` on every side."""
-    local = (np.asarray(points) - center) @ rotation   # R^T (p - c)
+    local = exact.points_times(np.asarray(points) - center, rotation)   # R^T (p - c)
     half = 0.5 * (np.asarray(n) - 1) * l0 + pad
     return np.all(np.abs(local) <= half, axis=1)

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from . import reproducible as exact
+
 N_PER_CM2 = 1.0e4  # Pa per N/cm^2
 
 #: Source of the figures of the entries without their own ``sources``.
@@ -186,7 +188,7 @@ CORE_EDGE = 0.01
 
 def spring_constant(m, vs, l0):
     """Eq. (3): ``k = m (vs/l0)^2`` (N/m)."""
-    return m * (vs / l0) ** 2
+    return m * exact.square(vs / l0)
 
 
 def sound_speed(m, k, l0):
@@ -199,8 +201,8 @@ def element_mass(rho, l0, lattice="sc"):
     l0^3`` (sc, eq. (4)) or ``rho l0^3 / sqrt(2)`` (fcc: 4 sites per cubic
     cell of edge ``sqrt(2) l0``), kg."""
     if lattice == "sc":
-        return rho * l0 ** 3
-    return rho * l0 ** 3 / math.sqrt(2.0)
+        return rho * exact.cube(l0)
+    return rho * exact.cube(l0) / math.sqrt(2.0)
 
 
 def spring_from_modulus(E, l0, lattice="sc"):
@@ -230,7 +232,7 @@ def weibull_breakup_strains(scale, modulus, ntypes):
     exp(-(e/scale)^modulus)``: the quantiles at the mid-probabilities
     ``(q + 1/2)/ntypes`` (docs/model.md 5.2.29)."""
     p = (0.5 + np.arange(ntypes)) / ntypes
-    return scale * (-np.log1p(-p)) ** (1.0 / modulus)
+    return scale * exact.power(-exact.log1p(-p), 1.0 / modulus)
 
 
 def interface_bond(a, b):

@@ -71,6 +71,7 @@ import numpy as np
 
 from scipy.spatial import cKDTree
 
+from . import reproducible as exact
 from .errors import SceneError, bad
 from .limits import DEFAULT_LIMITS
 
@@ -213,7 +214,7 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         _derived(f"T_spring({n})", t, f"the mass and spring constant of materials.{n}"
                  if n in mats else f"the masses and interface spring of {n}")
     t_min = min(t_spring.values())
-    speeds = np.linalg.norm(snap.velocities, axis=1)
+    speeds = exact.row_norms(snap.velocities)
     v_fast = float(speeds.max()) if snap.N else 0.0
     if scene.impact is not None:
         v_ref = scene.impact.speed
@@ -358,7 +359,7 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         warnings.append(f"auto-stop: the settle time {settle:.4g} s is shorter than a sound "
                         f"transit of the smallest body ({transit_min:.4g} s); the run may end "
                         "before the fragment catalog is settled")
-    e_break = min(0.5 * m.k * (m.lbar - m.l0) ** 2 for m in mats.values())
+    e_break = min(0.5 * m.k * exact.square(m.lbar - m.l0) for m in mats.values())
     # energy check relative to max(|E0|, energy_floor): a body at rest has
     # E0 of round-off size, which round-off alone would "exceed"
     energy_floor = 1e-6 * snap.N * e_break

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from . import reproducible as exact
 from .errors import ExitStatus, SceneError
 
 __all__ = ["QPoint", "estimate", "search", "bootstrap", "run_qstar", "universal_law",
@@ -117,12 +118,12 @@ def estimate(points, target=TARGET):
     order = sorted(use, key=lambda i: points[i].q)
     if len(order) < 2:
         return Estimate(math.nan, None, order, np.array([]))
-    lnq = np.log([points[i].q for i in order])
+    lnq = exact.log(np.array([points[i].q for i in order]))
     mono = isotonic([points[i].mean for i in order], [len(points[i].values) for i in order])
     lq, k = _crossing(lnq, mono, target)
     if k is None:
         return Estimate(math.nan, None, order, mono)
-    return Estimate(math.exp(lq), (order[k], order[k + 1]), order, mono)
+    return Estimate(exact.exp(lq), (order[k], order[k + 1]), order, mono)
 
 
 def bootstrap(points, target=TARGET, n=2000, seed=0, confidence=CONFIDENCE):
@@ -159,12 +160,12 @@ def bootstrap(points, target=TARGET, n=2000, seed=0, confidence=CONFIDENCE):
         lo_band.append(v.mean() - half)
         hi_band.append(v.mean() + half)
         w.append(k)
-    lnq = np.log([points[i].q for i in est.order])
+    lnq = exact.log(np.array([points[i].q for i in est.order]))
     lo_band, hi_band = isotonic(lo_band, w), isotonic(hi_band, w)
     a, ka = _crossing(lnq, lo_band, target)
     b, kb = _crossing(lnq, hi_band, target)
-    low = math.exp(a) if ka is not None else (0.0 if lo_band[0] <= target else math.nan)
-    high = math.exp(b) if kb is not None else (math.inf if hi_band[-1] > target else math.nan)
+    low = exact.exp(a) if ka is not None else (0.0 if lo_band[0] <= target else math.nan)
+    high = exact.exp(b) if kb is not None else (math.inf if hi_band[-1] > target else math.nan)
     return low, high, n
 
 
@@ -209,7 +210,7 @@ def search(evaluate, x0, factor=1.5, refine=3, max_points=16, target=TARGET, lo=
         fl, fh = low.mean, high.mean
         t = (fl - target) / (fl - fh) if fl != fh else 0.5
         t = min(0.75, max(0.25, t))
-        x = math.exp(math.log(low.x) + t * (math.log(high.x) - math.log(low.x)))
+        x = exact.exp(exact.log(low.x) + t * (exact.log(high.x) - exact.log(low.x)))
         p = run(x)
         if p.mean > target:
             low = p

@@ -11,6 +11,7 @@ import shutil
 
 import numpy as np
 
+from . import reproducible as exact
 from .assemble import atom_types, bond_types, build_system
 from .datafile import data_text
 from .derive import derive_materials
@@ -93,9 +94,9 @@ def _derived_dict(scene, materials, placed, snap, num):
     bodies = {}
     for b in placed:
         sel = snap.bodies == b.index
-        m = float(snap.masses[sel].sum())
-        com = snap.masses[sel] @ snap.positions[sel] / m
-        vcom = snap.masses[sel] @ snap.velocities[sel] / m
+        m = exact.total(snap.masses[sel])
+        com = exact.weighted_sum(snap.masses[sel], snap.positions[sel]) / m
+        vcom = exact.weighted_sum(snap.masses[sel], snap.velocities[sel]) / m
         shape = b.shape.kind
         bodies[b.name] = dict(
             type=b.parts[0].index, material=b.material.name,
@@ -131,9 +132,9 @@ def _derived_dict(scene, materials, placed, snap, num):
             projectile=imp.projectile, target=imp.target, speed=imp.speed,
             azimuth_deg=imp.azimuth_deg, elevation_deg=imp.elevation_deg,
             placement=imp.placement,
-            projectile_ke_lab=0.5 * mp * imp.speed ** 2,
-            projectile_ke_per_target_mass=0.5 * mp * imp.speed ** 2 / mt,
-            reduced_ke=0.5 * mp * mt / (mp + mt) * imp.speed ** 2)
+            projectile_ke_lab=0.5 * mp * exact.square(imp.speed),
+            projectile_ke_per_target_mass=0.5 * mp * exact.square(imp.speed) / mt,
+            reduced_ke=0.5 * mp * mt / (mp + mt) * exact.square(imp.speed))
     return out
 
 

@@ -12,6 +12,7 @@ import os
 import stat
 import tomllib
 
+from . import reproducible as exact
 from .errors import SceneError, bad
 from .lammps_text import identifier, title
 from .lattice import LATTICES, cell_edge, site_step, site_volume, sites_per_cell
@@ -672,8 +673,8 @@ def _impact(raw, bodies):
                 raise SceneError(f"impact.{key}: give the direction of flight either as "
                                  "impact.direction or by azimuth_deg and elevation_deg")
         dx, dy, dz = iv["direction"]
-        iv["azimuth_deg"] = math.degrees(math.atan2(dy, dx))
-        iv["elevation_deg"] = math.degrees(math.atan2(dz, math.hypot(dx, dy)))
+        iv["azimuth_deg"] = exact.atan2_deg(dy, dx)
+        iv["elevation_deg"] = exact.atan2_deg(dz, exact.norm([dx, dy]))
     aims = [k for k in ("impact_parameter", "offset", "impact_angle_deg") if k in iv]
     if len(aims) > 1:
         raise SceneError(f"impact.{aims[1]}: give one of impact.impact_parameter, "

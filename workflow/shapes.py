@@ -30,6 +30,7 @@ import stat
 
 import numpy as np
 
+from . import reproducible as exact
 from .errors import SceneError, bad
 
 __all__ = ["SHAPES", "ON_SURFACE", "Shape", "load_mask", "MASK_VOXELS_PER_ELEMENT"]
@@ -81,13 +82,13 @@ class Shape:
         if self.kind == "block":
             return float(np.prod(self.size))
         if self.kind == "sphere":
-            return 4.0 / 3.0 * math.pi * self.radius ** 3
+            return 4.0 / 3.0 * math.pi * exact.cube(self.radius)
         if self.kind == "ellipsoid":
             a, b, c = self.semi_axes
             return 4.0 / 3.0 * math.pi * a * b * c
         if self.kind == "cylinder":
-            return math.pi * self.radius ** 2 * self.height
-        return float(np.count_nonzero(self.mask)) * self.voxel ** 3
+            return math.pi * exact.square(self.radius) * self.height
+        return float(np.count_nonzero(self.mask)) * exact.cube(self.voxel)
 
     def contains(self, points, pad=0.0):
         """True for each point (N, 3) of the shape's own frame inside the
@@ -103,17 +104,17 @@ class Shape:
             r = self.radius + pad
             if r <= 0:
                 return np.zeros(len(p), dtype=bool)
-            return np.einsum("ij,ij->i", p, p) <= (r + tol) ** 2
+            return exact.squared_norms(p) <= exact.square(r + tol)
         if self.kind == "ellipsoid":
             ax = np.asarray(self.semi_axes) + pad
             if np.any(ax <= 0):
                 return np.zeros(len(p), dtype=bool)
-            return np.sum((p / (ax + tol)) ** 2, axis=1) <= 1.0
+            return exact.squared_norms(p / (ax + tol)) <= 1.0
         if self.kind == "cylinder":
             r, h = self.radius + pad, 0.5 * self.height + pad
             if r <= 0 or h <= 0:
                 return np.zeros(len(p), dtype=bool)
-            return ((p[:, 0] ** 2 + p[:, 1] ** 2 <= (r + tol) ** 2)
+            return ((p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1] <= exact.square(r + tol))
                     & (np.abs(p[:, 2]) <= h + tol))
         n = np.asarray(self.mask.shape)
         # voxel i spans [(i - n/2) v, (i + 1 - n/2) v); a point on a face

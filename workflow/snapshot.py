@@ -5,6 +5,8 @@ they are set, so that a writer never sees an inconsistent system.
 """
 import numpy as np
 
+from . import reproducible as exact
+
 
 class Snapshot:
     """Elements (point masses with hard cores) and the bonds between them.
@@ -158,21 +160,22 @@ class Snapshot:
         return out
 
     def total_mass(self):
-        return float(self.masses.sum())
+        return exact.total(self.masses)
 
+    # exact sums: these reach the data file through to_com_frame, and a BLAS
+    # reduction would round them by CPU (workflow/reproducible.py)
     def center_of_mass(self):
-        return self.masses @ self.positions / self.total_mass()
+        return exact.weighted_sum(self.masses, self.positions) / self.total_mass()
 
     def momentum(self):
-        return self.masses @ self.velocities
+        return exact.weighted_sum(self.masses, self.velocities)
 
     def kinetic_energy(self):
-        return 0.5 * float(self.masses @ np.einsum("ij,ij->i", self.velocities,
-                                                   self.velocities))
+        return 0.5 * exact.total(self.masses * exact.squared_norms(self.velocities))
 
     def bond_lengths(self):
         d = self.positions[self.bonds[:, 0]] - self.positions[self.bonds[:, 1]]
-        return np.linalg.norm(d, axis=1)
+        return exact.row_norms(d)
 
     def to_com_frame(self):
         """Shift to the centre-of-mass frame: COM at the origin, zero momentum."""

@@ -33,6 +33,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from .. import reproducible as exact
 from ..atomic import atomic_write_bytes, atomic_write_text
 
 __all__ = ["MARKER", "ID_COLUMNS", "DERIVED_COLUMNS", "DISTRIBUTION_COLUMNS",
@@ -101,14 +102,14 @@ def speed_mass_fit(mass, speed, small_fraction=0.1, min_count=5):
     speed = np.asarray(speed, float)
     use = (speed > 0) & (mass < small_fraction * mass.sum())
     n = int(use.sum())
-    x, y = np.log(mass[use]), np.log(speed[use])
+    x, y = exact.log(mass[use]), exact.log(speed[use])
     if n < max(min_count, 3) or np.ptp(x) == 0:
         return math.nan, math.nan, n
     xm = x - x.mean()
-    sxx = float(xm @ xm)
-    slope = float(xm @ (y - y.mean())) / sxx
+    sxx = exact.dot(xm, xm)
+    slope = exact.dot(xm, y - y.mean()) / sxx
     resid = y - y.mean() - slope * xm
-    err = math.sqrt(float(resid @ resid) / (n - 2) / sxx)
+    err = math.sqrt(exact.dot(resid, resid) / (n - 2) / sxx)
     return -slope, err, n
 
 
