@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost stress reliability clean
+.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility stress reliability clean
 all: build
 
 deps:
@@ -16,8 +16,14 @@ $(BUILD)/lmp: deps $(wildcard lammps_plugin/src/*) lammps_plugin/CMakeLists.txt
 
 build: $(BUILD)/lmp
 
+# the suite on both cores (pytest-xdist), without the tests marked slow;
+# make test-long runs everything, the fuzz tests with all their examples
+# (before an issue is resolved)
 test: build
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n 2 -m "not slow" tests
+
+test-long: build
+	FRAGMENT_TEST_LONG=1 $(PY) -m pytest -q -n 2 tests
 
 # the styles as a plugin in a modern LAMMPS (PyPI wheel in .venv-modern,
 # tools/deps_modern.sh) against build/lmp: README "On a modern LAMMPS"
@@ -35,7 +41,7 @@ paper: build
 	$(PY) -m workflow ensemble inputs/paper_test_case.toml --members 8 --out results/paper/ensemble \
 		--force --compare results/paper
 
-bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance
+bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance bench-reproducibility
 
 bench-styles: build
 	$(PY) -m benchmarks styles
@@ -63,6 +69,10 @@ bench-balance: build
 # the break record's cost before and after it left the force computation
 bench-record-cost: build
 	$(PY) -m benchmarks record-cost
+
+# where a run of one data file is bit-identical and where not (docs/reproducibility.md)
+bench-reproducibility: build
+	$(PY) -m benchmarks reproducibility
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

@@ -71,6 +71,9 @@ def _main(argv=None) -> int:
     parser.add_argument("run_dir", help="run directory (dump.atoms, dump.bonds, thermo.txt, run.json, ...)")
     parser.add_argument("--pictures", action="store_true",
                         help="also render snapshots.png and impact.gif (slower)")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="write the tables only: no fig_*.png and sheet.png (most of the "
+                             "time of an analysis); old ones are removed")
     parser.add_argument("--partial", action="store_true",
                         help="analyse a run that is not final (killed, stopped, failed, still running) "
                              "up to its last snapshot; outputs go to DIR/partial/, marked not final")
@@ -99,7 +102,7 @@ def _main(argv=None) -> int:
         previous = None
     try:
         s = run_analysis(args.run_dir, pictures=args.pictures, small_fraction=args.small_fraction,
-                         partial=args.partial)
+                         partial=args.partial, figures=not args.no_figures)
     except KeyboardInterrupt as exc:
         if args.debug:
             raise

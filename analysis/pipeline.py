@@ -59,7 +59,6 @@ import pandas as pd
 
 from workflow.runstate import FINAL_STATES, PARTIAL_DIR, read_state
 
-from .figures import write_figures, write_sheet
 from .encounters import bounding_radii, future_contacts
 from .composition import element_info
 from .fragments import (FragmentAnalysis, body_column, fragments_after_breaks, mass_above_speed,
@@ -367,7 +366,7 @@ def _check_bond_ids(path, bonds, ids, what):
                                  "dump.atoms")
 
 
-def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
+def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False, figures=True):
     """Analyse one run directory and write its outputs (see module notes).
 
     Parameters
@@ -376,6 +375,13 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         A run directory written by the workflow.
     pictures : bool
         Also render ``snapshots.png`` and ``impact.gif`` (slower).
+    figures : bool
+        Draw the figures and the sheet (``fig_*.png``, ``sheet.png``); they
+        are most of an analysis's time, and ensemble and sweep members, whose
+        tables are what counts, go without them. Without them any old
+        ``fig_*.png`` and ``sheet.png`` of the directory are removed, so
+        that no figure of an earlier analysis stands beside the new
+        tables.
     small_fraction : float
         Fragments lighter than this fraction of the total mass form the
         range of the power-law fit.
@@ -556,8 +562,14 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False):
         # makes numpy and matplotlib warn; the figures are drawn all the same
         warnings.simplefilter("ignore", RuntimeWarning)
         with np.errstate(all="ignore"):
-            write_figures(out, thermo, e0, cat, fit, element_mass, note=note)
-            write_sheet(out / "sheet.png", title, summary, thermo, e0, cat, fit, element_mass, note=note)
+            if figures:
+                from .figures import write_figures, write_sheet   # matplotlib: only when drawn
+                write_figures(out, thermo, e0, cat, fit, element_mass, note=note)
+                write_sheet(out / "sheet.png", title, summary, thermo, e0, cat, fit, element_mass,
+                            note=note)
+    if not figures:
+        for name in FIGURES:
+            (out / name).unlink(missing_ok=True)
 
     if pictures:
         from .pictures import frame_positions, impact_plane, subsample, write_movie, write_slices, write_snapshots

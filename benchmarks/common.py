@@ -157,6 +157,21 @@ def loadavg():
         return "?"
 
 
+def blas_kernel():
+    """numpy's BLAS and the kernel it picked for this CPU ("OpenBLAS 0.3.23
+    Zen"), which rounds its reductions in its own way (docs/reproducibility.md)."""
+    try:
+        from threadpoolctl import threadpool_info
+        import numpy  # noqa: F401  (loads its BLAS)
+        blas = [i for i in threadpool_info() if i.get("user_api") == "blas"]
+    except ImportError:
+        return "unknown"
+    if not blas:
+        return "unknown"
+    b = blas[0]
+    return f"{b.get('internal_api', '?')} {b.get('version', '?')} {b.get('architecture', '?')}"
+
+
 def machine_stamp(lammps_version=None, load=None):
     """Date, machine, software and commit of a measurement, as a dict
     (``load``: the load averages to quote, e.g. at the start and the end)."""
@@ -168,6 +183,7 @@ def machine_stamp(lammps_version=None, load=None):
         "os": f"{platform.system()} {platform.release()}",
         "lammps": lammps_version or "unknown",
         "commit": git_commit(short=True) or "unknown",
+        "blas": blas_kernel(),
     }
     if load:
         stamp["load"] = load

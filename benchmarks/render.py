@@ -21,6 +21,7 @@ from workflow.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
 from .common import RECORDS, REPO, read_record
+from .reproducibility import section as reproducibility_section
 from .scaling import Point
 from .stress import BASE as STRESS_BASE
 from .styles import Block, Case
@@ -28,7 +29,7 @@ from .styles import Block, Case
 #: Record name -> section marker, in the order of docs/benchmarks.md.
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
             "scaling": "scaling", "impact": "impact", "sorting": "sorting", "hardcore": "hardcore",
-            "balance": "balance", "record-cost": "record-cost"}
+            "balance": "balance", "record-cost": "record-cost", "reproducibility": "reproducibility"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -45,6 +46,7 @@ def stamp_line(stamp):
     return (f"Measured {stamp['date']} on {stamp['nproc']} cores of "
             f"{stamp['cpu']} ({stamp['os']}); LAMMPS {stamp['lammps']}; "
             f"commit {stamp['commit']}"
+            + (f"; numpy's BLAS {stamp['blas']}" if stamp.get("blas") else "")
             + (f"; load average (1/5/15 min) {stamp['load']}" if stamp.get("load") else "")
             + ".")
 
@@ -1545,7 +1547,8 @@ def record_cost_section(rec, out_dir):
 
 RENDERERS = {"styles": styles_section, "scaling": scaling_section, "impact": impact_section, "stress": stress_section,
              "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section,
-             "balance": balance_section, "record-cost": record_cost_section}
+             "balance": balance_section, "record-cost": record_cost_section,
+             "reproducibility": lambda rec, out_dir: reproducibility_section(rec, out_dir)}
 
 
 # ==== files

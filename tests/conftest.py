@@ -8,6 +8,15 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+#: make test-long (FRAGMENT_TEST_LONG=1): the slow tests too, and the fuzz
+#: tests with all their examples
+LONG = os.environ.get("FRAGMENT_TEST_LONG") == "1"
+
+
+def examples(short, long):
+    """A fuzz test's number of examples: ``short`` in make test, ``long``
+    in make test-long."""
+    return long if LONG else short
 
 from workflow.lammps_styles import driver_path, load_styles  # noqa: E402
 

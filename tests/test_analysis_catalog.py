@@ -151,7 +151,7 @@ def test_element_info_new_and_old_derived_json():
 def test_labels_written_with_the_last_snapshot(tmp_path):
     d = tmp_path / "run"
     write_tiny_run(d)
-    run_analysis(d)
+    run_analysis(d, figures=False)
     cat = pd.read_csv(d / "fragments.csv")
     labels = pd.read_csv(d / "fragment_labels.csv")
     lines = (d / "fragments.dump").read_text().splitlines()

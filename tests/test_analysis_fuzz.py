@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+
+from conftest import examples
 from hypothesis import strategies as st
 
 from analysis import (
@@ -212,7 +214,7 @@ def test_run_analysis_on_mutated_run_dirs(template, files, muts, partial):
         for name, m in zip(files, muts):
             (d / name).write_bytes(mutate((template / name).read_bytes(), m))
         try:
-            summary = run_analysis(d, pictures=False, partial=partial)
+            summary = run_analysis(d, pictures=False, partial=partial, figures=False)
         except (RunNotFinal, *ALLOWED) as exc:
             assert "\n" not in str(exc).strip() or isinstance(exc, FileNotFoundError), str(exc)
         else:
@@ -240,7 +242,7 @@ def test_run_analysis_on_any_run_json(template, state, fields, partial):
             info["state"] = state
         (d / "run.json").write_text(json.dumps(info))
         try:
-            summary = run_analysis(d, pictures=False, partial=partial)
+            summary = run_analysis(d, pictures=False, partial=partial, figures=False)
         except (RunNotFinal, *ALLOWED):
             pass
         else:
@@ -279,7 +281,7 @@ def run_values(draw):
                 dt=draw(st.sampled_from([1e-300, 1e-9, 1.0])))
 
 
-@settings(max_examples=10, **FUZZ)
+@settings(max_examples=examples(3, 10), **FUZZ)
 @given(values=run_values())
 def test_run_analysis_on_generated_runs(values, monkeypatch_module):
     """Well-formed run directories with odd numbers: the analysis and the
@@ -301,7 +303,7 @@ def test_run_analysis_on_generated_runs(values, monkeypatch_module):
 @pytest.fixture(scope="module")
 def monkeypatch_module():
     mp = pytest.MonkeyPatch()
-    mp.setattr(analysis.pipeline, "write_sheet",
+    mp.setattr(analysis.figures, "write_sheet",
                lambda path, title, summary, *args, **kwargs: analysis.figures._summary_text(summary))
     yield mp
     mp.undo()

@@ -37,12 +37,9 @@ def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("impact") / "run"
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     proc = subprocess.run([sys.executable, "-m", "workflow", "run", str(SCENE), "--np", "1", "--out", str(out),
-                           "--force"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+                           "--force", "--pictures"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    # the workflow calls analysis.run_analysis at the end; run it again with pictures
-    from analysis import run_analysis
-
-    run_analysis(out, pictures=True)
     return out
 
 

@@ -72,8 +72,26 @@ def test_outputs_of_the_tiny_run(run):
     umask = os.umask(0)
     os.umask(umask)
     assert (d / "summary.json").stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600
+    # without figures: the same tables, and no figure of the older analysis
+    tables = {n: (d / n).read_bytes() for n in ("fragments.csv", "summary.json", "checks.json")}
+    assert run_analysis(d, figures=False) == summary
+    assert {n: (d / n).read_bytes() for n in tables} == tables
+    assert not [n for n in FIGURES if (d / n).exists()]
 
 
+def test_running_twice_gives_identical_tables(run):
+    """Nothing depends on the clock (the figures and pictures too: the slow
+    test below)."""
+    d, _ = run
+    names = ["fragments.csv", "summary.json", "checks.json", "size_distribution.csv",
+             "mass_speed.csv", "fragments.dump", "fragment_labels.csv"]
+    run_analysis(d, figures=False)
+    first = {n: (d / n).read_bytes() for n in names}
+    run_analysis(d, figures=False)
+    assert {n: (d / n).read_bytes() for n in names} == first
+
+
+@pytest.mark.slow
 def test_running_twice_gives_identical_outputs(run):
     d, _ = run
     run_analysis(d, pictures=True)
@@ -102,7 +120,7 @@ def test_power_law_entry_on_many_fragments(tmp_path):
     v = rng.normal(size=(n, 3))
     run_dir = write_run_dir(tmp_path / "r", np.array(ids), [1] * n, {1: 0.5}, np.array([x, x + v]),
                             np.array([v, v]), np.array(bonds), np.array(bonds), steps=(0, 10))
-    s = run_analysis(run_dir)
+    s = run_analysis(run_dir, figures=False)
     pl = s["mass_power_law"]
     assert s["n_fragments"] == 55
     assert pl["n_min_elements"] == 1 and pl["n_max_elements"] == 3 and pl["n_fragments_fit"] == 54
@@ -114,7 +132,7 @@ def test_pictures_when_asked(run):
     from PIL import Image
 
     d, _ = run
-    run_analysis(d, pictures=True)
+    run_analysis(d, pictures=True, figures=False)
     assert (d / "snapshots.png").stat().st_size > 1000
     with Image.open(d / "impact.gif") as gif:
         assert gif.n_frames == 3
@@ -139,7 +157,7 @@ def test_truncated_dump_at_a_snapshot_boundary_is_caught(run):
     text = (d / "dump.atoms").read_text()
     (d / "dump.atoms").write_text(text[:text.rindex("ITEM: TIMESTEP")])  # last snapshot lost
     with pytest.raises(RunFileError, match=r"dump.atoms: last snapshot is at step 50 but run.json says"):
-        run_analysis(d)
+        run_analysis(d, figures=False)
 
 
 def test_thermo_from_log_when_thermo_txt_is_missing(run):
@@ -148,12 +166,12 @@ def test_thermo_from_log_when_thermo_txt_is_missing(run):
     (d / "log.lammps").write_text(
         "   Step          Time          KinEng         PotEng         TotEng\n"
         "0 0 10 0 10\n50 0.005 5 0 5\n100 0.01 2.5 0 2.5\nLoop time of 0.1 on 1 procs for 100 steps\n")
-    assert run_analysis(d)["kinetic_energy_ratio_final"] == pytest.approx(0.25)
+    assert run_analysis(d, figures=False)["kinetic_energy_ratio_final"] == pytest.approx(0.25)
     (d / "log.lammps").unlink()
     with pytest.raises(FileNotFoundError, match="thermo.txt: file is missing"):
-        run_analysis(d)
+        run_analysis(d, figures=False)
 
 
 def test_missing_run_directory(tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere: run directory is missing"):
-        run_analysis(tmp_path / "nowhere")
+        run_analysis(tmp_path / "nowhere", figures=False)

@@ -45,7 +45,7 @@ def killed(tmp_path):
 def test_a_killed_run_is_refused_with_what_it_holds(killed):
     d = killed
     with pytest.raises(RunNotFinal) as info:
-        run_analysis(d)
+        run_analysis(d, figures=False)
     assert str(info.value) == (
         f"{d}: the run is killed (signal SIGTERM) at step 140 of 1000 (last snapshot at step 100); "
         f"its catalog would not be final. Analyse it anyway with --partial (outputs go to {d}/partial/, "
@@ -59,7 +59,8 @@ def test_a_killed_run_is_refused_with_what_it_holds(killed):
 def test_partial_analysis_goes_to_partial_marked_not_final(killed, monkeypatch):
     d = killed
     notes = []
-    real_figures, real_sheet = pipeline.write_figures, pipeline.write_sheet
+    from analysis import figures as drawn
+    real_figures, real_sheet = drawn.write_figures, drawn.write_sheet
 
     def figures(*args, note=None):
         notes.append(("figures", note))
@@ -69,8 +70,8 @@ def test_partial_analysis_goes_to_partial_marked_not_final(killed, monkeypatch):
         notes.append(("sheet", note))
         return real_sheet(path, title, *args, note=note)
 
-    monkeypatch.setattr(pipeline, "write_figures", figures)
-    monkeypatch.setattr(pipeline, "write_sheet", sheet)
+    monkeypatch.setattr(drawn, "write_figures", figures)
+    monkeypatch.setattr(drawn, "write_sheet", sheet)
     summary = run_analysis(d, partial=True, pictures=True)
     assert list(summary) == SUMMARY_KEYS and SUMMARY_KEYS[-2:] == ["run_state", "final"]
     assert summary["final"] is False and summary["run_state"] == "killed"
@@ -87,15 +88,15 @@ def test_partial_analysis_goes_to_partial_marked_not_final(killed, monkeypatch):
 
 def test_a_later_final_analysis_removes_partial(killed):
     d = killed
-    run_analysis(d, partial=True)
+    run_analysis(d, partial=True, figures=False)
     assert (d / "partial" / "summary.json").exists()
     _set_run_json(d, state="complete", steps=100)    # resumed to the end (here: same snapshots)
-    summary = run_analysis(d)
+    summary = run_analysis(d, figures=False)
     assert summary["final"] is True and summary["run_state"] == "complete"
     assert not (d / "partial").exists()
     assert json.loads((d / "summary.json").read_text())["final"] is True
     # partial=True on a final run: an ordinary final analysis
-    assert run_analysis(d, partial=True)["final"] is True and not (d / "partial").exists()
+    assert run_analysis(d, partial=True, figures=False)["final"] is True and not (d / "partial").exists()
 
 
 def test_running_with_the_lock_free_reads_as_killed(tmp_path):
@@ -103,8 +104,8 @@ def test_running_with_the_lock_free_reads_as_killed(tmp_path):
     write_tiny_run(d, state="running")
     with pytest.raises(RunNotFinal, match=r"the run is killed \(the workflow process died while the run was "
                                           r"going \(run.json still said 'running'\)\) at step 100"):
-        run_analysis(d)
-    assert run_analysis(d, partial=True)["run_state"] == "killed"
+        run_analysis(d, figures=False)
+    assert run_analysis(d, partial=True, figures=False)["run_state"] == "killed"
 
 
 def test_running_with_the_lock_held_says_so(tmp_path):
@@ -113,7 +114,7 @@ def test_running_with_the_lock_held_says_so(tmp_path):
     with RunLock(d):
         with pytest.raises(RunNotFinal, match=r"the run is running at step 100 .*; it is still going \(its lock is "
                                               r"held\).* Wait for it to end, or analyse it now with --partial"):
-            run_analysis(d)
+            run_analysis(d, figures=False)
 
 
 def test_stopped_run_names_its_limit(tmp_path):
@@ -121,7 +122,7 @@ def test_stopped_run_names_its_limit(tmp_path):
     write_tiny_run(d, state="stopped", limit="move", detail="an element moved 2.1 r0 in one step")
     with pytest.raises(RunNotFinal, match=r": the run is stopped \(limit move; an element moved 2.1 r0 in one "
                                           r"step\) at step 100 of 100 \(last snapshot at step 100\)"):
-        run_analysis(d)
+        run_analysis(d, figures=False)
 
 
 def test_no_run_json_is_not_final(tmp_path):
@@ -130,20 +131,20 @@ def test_no_run_json_is_not_final(tmp_path):
     (d / "run.json").unlink()
     with pytest.raises(RunNotFinal, match=r"run: no run.json: .*\(last snapshot at step 100\); its catalog would "
                                           r"not be final. Analyse it anyway with --partial"):
-        run_analysis(d)
-    s = run_analysis(d, partial=True)
+        run_analysis(d, figures=False)
+    s = run_analysis(d, partial=True, figures=False)
     assert s["run_state"] is None and s["final"] is False and s["wall_time_s"] is None
 
 
 def test_settled_and_legacy_run_json_are_final(tmp_path):
     d = tmp_path / "run"
     write_tiny_run(d, state="settled")
-    assert run_analysis(d)["run_state"] == "settled"
+    assert run_analysis(d, figures=False)["run_state"] == "settled"
     info = json.loads((d / "run.json").read_text())
     del info["state"]
     info["end"] = "duration"    # written before run states existed
     (d / "run.json").write_text(json.dumps(info))
-    assert run_analysis(d)["run_state"] == "complete"
+    assert run_analysis(d, figures=False)["run_state"] == "complete"
 
 
 @pytest.mark.parametrize("content, problem", [
@@ -158,7 +159,7 @@ def test_malformed_run_json_is_named(tmp_path, content, problem):
     write_tiny_run(d)
     (d / "run.json").write_text(content)
     with pytest.raises(RunFileError, match=problem) as info:
-        run_analysis(d)
+        run_analysis(d, figures=False)
     assert not isinstance(info.value, RunNotFinal)
 
 
@@ -166,9 +167,9 @@ def test_final_run_steps_must_match_the_last_snapshot_but_not_a_partial_one(tmp_
     d = tmp_path / "run"
     write_tiny_run(d, run_steps=200)
     with pytest.raises(RunFileError, match=r"last snapshot is at step 100 but run.json says the run has 200"):
-        run_analysis(d)
+        run_analysis(d, figures=False)
     _set_run_json(d, state="failed", error="ERROR: Lost atoms")
-    assert run_analysis(d, partial=True)["steps"] == 200
+    assert run_analysis(d, partial=True, figures=False)["steps"] == 200
 
 
 # --------------------------------------------------------------------------
@@ -216,7 +217,7 @@ def test_cli_filesystem_error_names_the_file(tmp_path, monkeypatch, capsys):
 def test_a_failed_write_leaves_the_old_file_whole(tmp_path, monkeypatch):
     d = tmp_path / "run"
     write_tiny_run(d)
-    run_analysis(d)
+    run_analysis(d, figures=False)
     old = (d / "summary.json").read_bytes()
     _set_run_json(d, wall_time_s=9.0)
     real_fsync = os.fsync
@@ -230,7 +231,7 @@ def test_a_failed_write_leaves_the_old_file_whole(tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "fsync", fsync)
     with pytest.raises(OSError, match=r"Read-only file system: .*summary.json"):
-        run_analysis(d)
+        run_analysis(d, figures=False)
     assert (d / "summary.json").read_bytes() == old
     assert not list(d.glob(".*.tmp"))
 

@@ -111,7 +111,7 @@ def test_auto_stop_same_catalog(workdir):
         assert rec["outcome"] == "ok", rec
         run = workdir / case["name"]
         info = json.loads((run / "run.json").read_text())
-        runs[auto] = (info, run_analysis(run))
+        runs[auto] = (info, run_analysis(run, figures=False))
     (info_a, sum_a), (info_f, sum_f) = runs[True], runs[False]
     assert info_a["end"] == "settled" and info_f["end"] == "duration"
     assert info_a["steps"] < 0.8 * info_f["steps"]

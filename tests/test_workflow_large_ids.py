@@ -47,7 +47,7 @@ def runs(tmp_path_factory):
         num = gen.plan.derived["numerics"]
         status = run_lammps(gen.out, 1, num["nsteps"], num["dt"], stream=io.StringIO())
         assert status == 0, (gen.out / "log.lammps").read_text()[-2000:]
-        run_analysis(gen.out)
+        run_analysis(gen.out, figures=False)
         made[name] = gen.out
     return made
 

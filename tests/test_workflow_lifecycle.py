@@ -23,10 +23,12 @@ from workflow.runstate import live_processes, read_state
 REPO = scenes.REPO
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_rmaps_base_oversubscribe="1")
-# ~1,000 elements, 2e-3 s: about 100,000 steps, several seconds on 2 cores
+# ~1,000 elements, 5e-4 s: about 26,000 steps, 4-5 s on one core; a kill
+# comes within the first 2.5 checkpoints (a quarter of the run), which leaves
+# seconds before the end
 LONG = scenes.edited(scenes.load(), **{
-    "bodies.target.elements": [10, 10, 10], "numerics.duration": 2.0e-3,
-    "numerics.auto_stop": False, "output.checkpoint_interval": 2.0e-4})
+    "bodies.target.elements": [10, 10, 10], "numerics.duration": 5.0e-4,
+    "numerics.auto_stop": False, "output.checkpoint_interval": 5.0e-5})
 MOMENTS = random.Random(20261215)
 
 pytestmark = [pytest.mark.lammps]
@@ -190,7 +192,7 @@ def test_resumed_catalog_equals_the_unbroken_one(tmp_path):
         "bodies.target.flaws": 0.0, "bodies.target.elements": [5, 5, 5]})
     scene = scenes.write(tmp_path / "slow.toml", data)
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert workflow("run", scene, "--out", whole).returncode == 0
+    assert workflow("run", scene, "--out", whole, "--no-figures").returncode == 0
     res = workflow("run", scene, "--out", cut, "--no-analysis")
     assert res.returncode == 0
     info = read_state(cut)
@@ -201,7 +203,7 @@ def test_resumed_catalog_equals_the_unbroken_one(tmp_path):
     (cut / f"checkpoint.{kept[1]}.restart").unlink()
     from workflow.atomic import atomic_write_json
     atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
-    res = workflow("resume", cut)
+    res = workflow("resume", cut, "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr
     a = np.genfromtxt(whole / "fragments.csv", delimiter=",", names=True)
     b = np.genfromtxt(cut / "fragments.csv", delimiter=",", names=True)
@@ -247,7 +249,8 @@ def test_two_runs_cannot_share_a_directory(long_scene, tmp_path):
 
 
 def test_extend_a_settled_run_from_where_it_ended(tmp_path):
-    data = scenes.edited(LONG, **{"numerics.auto_stop": True, "numerics.duration": 4e-3})
+    # the small scene settles after about 1 ms (4 transits of its target)
+    data = scenes.edited(scenes.load(), **{"numerics.auto_stop": True, "numerics.duration": 2e-3})
     scene = scenes.write(tmp_path / "settle.toml", data)
     out = tmp_path / "run"
     assert workflow("run", scene, "--out", out, "--no-analysis").returncode == 0

@@ -15,8 +15,8 @@ from .limits import DEFAULT_LIMITS, Limits
 from .runstate import FINAL_STATES, RunLocked
 
 
-def _analyse(run_dir, pictures=False, stream=sys.stdout):
-    """Call ``analysis.run_analysis(run_dir, pictures)``; returns an exit
+def _analyse(run_dir, pictures=False, stream=sys.stdout, figures=True):
+    """Call ``analysis.run_analysis(run_dir, pictures, figures)``; returns an exit
     status (OK, or INTERNAL if the analysis failed: the run's files stay)."""
     try:
         analysis = importlib.import_module("analysis")
@@ -25,10 +25,10 @@ def _analyse(run_dir, pictures=False, stream=sys.stdout):
         print(f"analysis skipped: analysis.run_analysis is not available ({exc})",
               file=stream)
         return ExitStatus.OK
-    print(f"analysis: analysis.run_analysis({str(run_dir)!r}, pictures={pictures})",
-          file=stream, flush=True)
+    print(f"analysis: analysis.run_analysis({str(run_dir)!r}, pictures={pictures}, "
+          f"figures={figures})", file=stream, flush=True)
     try:
-        run_analysis(run_dir, pictures=pictures)
+        run_analysis(run_dir, pictures=pictures, figures=figures)
     except OSError as exc:
         where = exc.filename or run_dir
         print(f"analysis failed: {where}: {exc.strerror or exc}", file=stream)
@@ -116,6 +116,9 @@ def _study_options(p):
     p.add_argument("--engine", choices=("mpirun", "library"), default="mpirun",
                    help="under mpirun: run each member as its own mpirun job (default) or "
                         "through the LAMMPS Python module on the group's communicator")
+    p.add_argument("--figures", action="store_true",
+                   help="draw each member's fig_*.png and sheet.png too (default: its "
+                        "tables only; the study's own figures are always drawn)")
     p.add_argument("--mode", choices=("auto", "local", "mpi"), default="auto",
                    help="auto (default): mpi4py groups when started by mpirun, else a "
                         "local pool of mpirun jobs")
@@ -158,6 +161,8 @@ def _parser():
                            help="do not call analysis.run_analysis afterwards")
             p.add_argument("--pictures", action="store_true",
                            help="also render snapshots and the movie of the impact")
+            p.add_argument("--no-figures", action="store_true",
+                           help="analyse without fig_*.png and sheet.png (the tables only)")
     text = "run a sweep file: a base scene at parameter points, members per point"
     p = sub.add_parser("sweep", help=text, description=text)
     p.add_argument("sweep", help="sweep file (TOML), see inputs/README.md")
@@ -202,7 +207,7 @@ def _finish(args, run_dir, status, state):
         return status
     if args.no_analysis:
         return ExitStatus.OK
-    return _analyse(run_dir, pictures=args.pictures)
+    return _analyse(run_dir, pictures=args.pictures, figures=not args.no_figures)
 
 
 def _scene_arg(args, limits):
@@ -260,7 +265,7 @@ def _study(args):
     if args.command == "qstar":
         from .qstar import run_qstar
         return run_qstar(args, base, source, limits, sched)
-    study = sw.Study(args.out, spec, kind, limits)
+    study = sw.Study(args.out, spec, kind, limits, member_figures=args.figures)
     status = sw.execute(study, sched, force=args.force)
     if status is not None and args.command == "ensemble" and args.compare:
         from .sweep.paper import compare_with_single

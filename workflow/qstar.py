@@ -259,7 +259,7 @@ def run_qstar(args, base, source, limits, scheduler):
     find_driver()
     find_mpirun()
     spec0 = _expand("Q* search", base, source, [], 1e-6, limits, False)
-    study = Study(args.out, spec0, "qstar", limits)
+    study = Study(args.out, spec0, "qstar", limits, member_figures=args.figures)
     raw = []     # (name, {axis: x}, members)
     result = {}
     limit_hit = []

@@ -56,6 +56,7 @@ class MemberContext:
     base_source: str
     keys: tuple
     limits: object
+    figures: bool = False     # each member's fig_*.png and sheet.png
 
     def member_scene(self, member):
         from ..overrides import scene_with_overrides
@@ -271,7 +272,7 @@ def run_member(ctx, member, engine):
         if state in FINAL_STATES:
             try:
                 from analysis import run_analysis
-                summary = run_analysis(out)
+                summary = run_analysis(out, figures=ctx.figures)
                 catalog = _catalog(out)
             except Exception as exc:    # recorded: the run's files stay
                 return finish("failed", derived=derived,

@@ -50,10 +50,11 @@ class Study:
     Only the coordinating process (rank 0 under MPI) calls :meth:`open`,
     :meth:`record` and :meth:`write`; every process can run members."""
 
-    def __init__(self, out, spec, kind="sweep", limits=DEFAULT_LIMITS):
+    def __init__(self, out, spec, kind="sweep", limits=DEFAULT_LIMITS, member_figures=False):
         self.out = check_out(out)
         self.members_dir = self.out / "members"
         self.spec, self.kind, self.limits = spec, kind, limits
+        self.member_figures = member_figures
         self.rows = {}
         self.ran = set()      # members run by this invocation (not read back)
         self.lock = None
@@ -67,7 +68,7 @@ class Study:
     def context(self):
         """What a worker needs to run this study's members."""
         return MemberContext(self.members_dir, self.spec.base, self.spec.base_source,
-                             tuple(self.spec.keys), self.limits)
+                             tuple(self.spec.keys), self.limits, self.member_figures)
 
     def finished(self, member):
         row = read_marker(self.members_dir / member.name)
