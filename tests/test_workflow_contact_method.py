@@ -112,7 +112,7 @@ def test_impulse_run_on_one_and_two_ranks(tmp_path):
     runs = {}
     for np_ in (1, 2):
         out = tmp_path / f"np{np_}"
-        res = workflow("run", scene, "--out", out, "--np", np_)
+        res = workflow("run", scene, "--out", out, "--np", np_, "--no-figures")
         assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
         info = json.loads((out / "run.json").read_text())
         assert info["state"] == "complete"
