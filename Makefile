@@ -16,14 +16,16 @@ $(BUILD)/lmp: deps $(wildcard lammps_plugin/src/*) lammps_plugin/CMakeLists.txt
 
 build: $(BUILD)/lmp
 
-# the suite on both cores (pytest-xdist), without the tests marked slow;
+# the suite on both cores (pytest-xdist; 3 workers keep 2 cores busy while
+# tests wait on their LAMMPS processes: 160 s against 210 s with 2, issue 19),
+# without the tests marked slow;
 # make test-long runs everything, the fuzz tests with all their examples
 # (before an issue is resolved)
 test: build
-	$(PY) -m pytest -q -n 2 -m "not slow" tests
+	$(PY) -m pytest -q -n 3 --dist worksteal -m "not slow" tests
 
 test-long: build
-	FRAGMENT_TEST_LONG=1 $(PY) -m pytest -q -n 2 tests
+	FRAGMENT_TEST_LONG=1 $(PY) -m pytest -q -n 3 --dist worksteal tests
 
 # the styles as a plugin in a modern LAMMPS (PyPI wheel in .venv-modern,
 # tools/deps_modern.sh) against build/lmp: README "On a modern LAMMPS"
