@@ -14,12 +14,13 @@ spread of an ensemble of perturbed members run in the same measurement
 import json
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 import time
 
 import numpy as np
+
+from analysis.io import read_atom_dump, read_breaks
 
 from .common import PAPER, REPO, loadavg, machine_stamp
 
@@ -43,38 +44,34 @@ def _workflow(*args, env=None):
     return proc
 
 
-def _last_snapshot(run_dir):
-    """The last ``dump.atoms`` frame as text rows sorted by id (bitwise
-    comparable: LAMMPS prints every digit the deck asks for)."""
-    lines = (Path(run_dir) / "dump.atoms").read_text().splitlines()
-    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
-    step = int(lines[max(i for i, ln in enumerate(lines[:start]) if ln == "ITEM: TIMESTEP") + 1])
-    rows = sorted(lines[start + 1:], key=lambda ln: int(ln.split()[0]))
-    return step, rows
+def _last_frame(run_dir):
+    """``(step, positions, velocities)`` of the last snapshot, by atom id
+    (analysis.io.read_atom_dump: the text parsed to doubles exactly)."""
+    traj = read_atom_dump(Path(run_dir) / "dump.atoms")
+    return (int(traj.steps[-1]),) + tuple(traj.frame(traj.n_frames - 1))
 
 
 def _breaks(run_dir):
-    return [ln.split()[:4] for ln in (Path(run_dir) / "breaks.txt").read_text().splitlines()
-            if ln and not ln.startswith("#")]
+    return read_breaks(Path(run_dir) / "breaks.txt")[["step", "id1", "id2"]].to_numpy().tolist()
 
 
 def _compare(run_dir, base_dir):
     """What of ``run_dir`` is the same as ``base_dir``'s."""
-    step, rows = _last_snapshot(run_dir)
-    base_step, base_rows = _last_snapshot(base_dir)
+    step, x, v = _last_frame(run_dir)
+    base_step, base_x, base_v = _last_frame(base_dir)
     a, b = _breaks(run_dir), _breaks(base_dir)
-    first = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+    first = next((i for i, (p, q) in enumerate(zip(a, b)) if p != q), None)
     if first is None and len(a) != len(b):
         first = min(len(a), len(b))
-    out = dict(identical=step == base_step and rows == base_rows and a == b,
+    same_end = step == base_step and x.shape == base_x.shape
+    out = dict(identical=same_end and np.array_equal(x, base_x) and np.array_equal(v, base_v)
+               and a == b,
                last_step=step, base_last_step=base_step, breaks=len(a),
                first_different_break=first,
                first_different_break_step=(int((a if first < len(a) else b)[first][0])
                                            if first is not None else None))
-    if step == base_step and len(rows) == len(base_rows):
-        x = np.array([r.split()[3:6] for r in rows], float)
-        y = np.array([r.split()[3:6] for r in base_rows], float)
-        out["max_position_difference_m"] = float(np.max(np.abs(x - y)))
+    if same_end:
+        out["max_position_difference_m"] = float(np.max(np.abs(x - base_x)))
     summary = json.loads((Path(run_dir) / "summary.json").read_text())
     out["statistics"] = {k: summary[k] for k in STATISTICS}
     return out
@@ -108,8 +105,7 @@ def measure(args, workdir, command):
     load = loadavg()
     t0 = time.perf_counter()
     workdir = Path(workdir)
-    scene = workdir / "scene.toml"
-    shutil.copy(PAPER, scene)
+    scene = PAPER
     runs = {}
 
     def run(name, np_=1, env=None, newton="on"):

@@ -172,6 +172,8 @@ def cbrt(x):
 _SIN_SERIES = [(-1) ** k / math.factorial(2 * k + 1) for k in range(10)]
 _COS_SERIES = [(-1) ** k / math.factorial(2 * k) for k in range(10)]
 _RADIANS_PER_DEGREE = math.pi / 180.0
+# atan t = sum (-1)^k t^(2k+1) / (2k+1), for t^2 <= tan^2(pi/16) = 0.0396
+_ATAN_SERIES = [(-1) ** k / (2 * k + 1) for k in range(12)]
 
 
 def cos_sin_deg(angle_deg):
@@ -213,10 +215,7 @@ def atan2_deg(y, x):
     for _ in range(2):
         t = t / (1.0 + math.sqrt(1.0 + t * t))
         halvings += 1
-    t2 = t * t
-    # atan t = sum (-1)^k t^(2k+1) / (2k+1), t^2 <= 0.0396: 12 terms
-    series = [(-1) ** k / (2 * k + 1) for k in range(12)]
-    angle = (2 ** halvings) * t * _horner(series, t2) / _RADIANS_PER_DEGREE
+    angle = (2 ** halvings) * t * _horner(_ATAN_SERIES, t * t) / _RADIANS_PER_DEGREE
     if ax == ay:
         angle = 45.0                      # exact on the diagonals
     if ay > ax:
