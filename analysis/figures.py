@@ -20,7 +20,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormat
 from .io import atomic_write_bytes
 
 __all__ = [
-    "new_figure", "save_figure",
+    "new_figure", "save_figure", "fixed_layout",
     "plot_energy", "plot_speeds", "plot_mass", "plot_azimuth", "plot_elevation", "plot_speed_mass",
     "plot_sizes", "plot_mass_speed", "write_figures", "write_sheet", "mark_not_final",
 ]
@@ -32,6 +32,21 @@ def new_figure(figsize=(6.0, 4.2)):
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig
+
+
+def fixed_layout(fig, rows=1, cols=1, left=0.75, right=0.2, bottom=0.55, top=0.4, wgap=0.85, hgap=0.85,
+                 note=False):
+    """Place a grid of axes with margins and gaps in inches (room for tick
+    labels, axis labels and a title at the sizes used here), and 0.35 in more
+    at the top for a suptitle when ``note``. Instead of ``tight_layout``, which
+    draws the figure once more to measure it: 45 % of a run's figure time
+    (docs/model.md 5.2.38)."""
+    width, height = fig.get_size_inches()
+    top += 0.35 if note else 0.0
+    axes_w = (width - left - right - (cols - 1) * wgap) / cols
+    axes_h = (height - bottom - top - (rows - 1) * hgap) / rows
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                        top=1 - top / height, wspace=wgap / axes_w, hspace=hgap / axes_h)
 
 
 def save_figure(fig, path, dpi=DPI):
@@ -212,16 +227,14 @@ def _angles_figure(catalog):
     plot_elevation(a2, catalog)
     plot_azimuth(a3, catalog, by_mass=True)
     plot_elevation(a4, catalog, by_mass=True)
-    fig.tight_layout()
     return fig
 
 
 def mark_not_final(fig, note):
-    """Write ``note`` (``NOT FINAL (...)``) in red across the top of ``fig``
-    and leave room for it; nothing when ``note`` is None."""
+    """Write ``note`` (``NOT FINAL (...)``) in red across the top of ``fig``;
+    nothing when ``note`` is None (:func:`fixed_layout` leaves the room)."""
     if note:
         fig.suptitle(note, color="red", fontsize=10, fontweight="bold")
-        fig.tight_layout(rect=(0, 0, 1, 0.93))
 
 
 def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
@@ -234,7 +247,7 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
     def one(name, draw):
         fig = new_figure()
         draw(fig.add_subplot())
-        fig.tight_layout()
+        fixed_layout(fig, note=bool(note))
         mark_not_final(fig, note)
         save_figure(fig, run_dir / name)
         out[name] = name
@@ -246,7 +259,7 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
         a1, a2 = fig.subplots(1, 2)
         left(a1)
         right(a2)
-        fig.tight_layout()
+        fixed_layout(fig, cols=2, note=bool(note))
         mark_not_final(fig, note)
         save_figure(fig, run_dir / name)
         out[name] = name
@@ -258,6 +271,7 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
     one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
     one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
     fig = _angles_figure(catalog)
+    fixed_layout(fig, rows=2, cols=2, note=bool(note))
     mark_not_final(fig, note)
     save_figure(fig, run_dir / "fig_angles.png")
     out["fig_angles.png"] = "fig_angles.png"
@@ -320,7 +334,7 @@ def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass, no
     """One PNG page: the five figures and the summary numbers; ``note``
     (the mark of a run that is not final) follows the title, in red."""
     fig = new_figure((18.0, 9.5))
-    gs = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 0.95])
+    gs = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 1.5])
     plot_energy(fig.add_subplot(gs[0, 0]), thermo, e0)
     plot_mass(fig.add_subplot(gs[0, 1]), catalog, fit, element_mass)
     plot_speed_mass(fig.add_subplot(gs[0, 2]), catalog)
@@ -335,5 +349,5 @@ def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass, no
         fig.suptitle(f"{title} \u2014 {note}", fontsize=14, color="red")
     else:
         fig.suptitle(title, fontsize=14)
-    fig.tight_layout()
+    fixed_layout(fig, rows=2, cols=4, top=0.75, right=0.1, wgap=0.9)
     save_figure(fig, path, dpi=90)

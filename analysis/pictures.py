@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colormaps
 
-from .figures import new_figure, save_figure
+from .figures import fixed_layout, new_figure, save_figure
 from .io import atomic_write_bytes
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions", "write_slices", "slice_panel",
@@ -134,7 +134,8 @@ def write_slices(path, traj, masses, labels, sizes_of_label, times, plane, thick
         fig.suptitle(f"{note}\n{title}", fontsize=8, color="red", wrap=True)
     else:
         fig.suptitle(title, fontsize=8, wrap=True)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fixed_layout(fig, rows=rows, cols=len(idx), left=0.6, right=0.15, bottom=0.45, top=0.7, wgap=0.65,
+                 hgap=0.55, note=bool(note))
     save_figure(fig, path, dpi=100)
 
 

@@ -1,6 +1,7 @@
 """Shared helpers for tests that drive the real LAMMPS styles."""
 
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -19,6 +20,18 @@ def examples(short, long):
     return long if LONG else short
 
 from workflow.lammps_styles import driver_path, load_styles  # noqa: E402
+
+# The tests send SIGINT to the workflow as a user's Ctrl-C does. A suite
+# started in the background of a non-interactive shell inherits SIGINT
+# ignored, and its children would keep ignoring it (Python installs its
+# handler only when SIGINT is not ignored): restore the interactive default.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+# One machine: Open MPI's ob1 messaging (shared memory) without probing for
+# UCX devices first, which costs 0.23 s of every MPI start here (0.52 s ->
+# 0.29 s for build/lmp -h); a user's setting wins.
+os.environ.setdefault("OMPI_MCA_pml", "ob1")
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}

@@ -37,8 +37,7 @@ def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("impact") / "run"
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     proc = subprocess.run([sys.executable, "-m", "workflow", "run", str(SCENE), "--np", "1", "--out", str(out),
-                           "--force", "--pictures"], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=600)
+                           "--force"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return out
 
@@ -68,6 +67,18 @@ def test_fragment_count_matches_the_break_record(run_dir):
     assert summary["n_fragments"] > 1  # 3.162 km/s breaks the small target
 
 
-def test_pictures_exist(run_dir):
-    for name in ["sheet.png", "snapshots.png", "impact.gif"]:
+def test_figures_exist(run_dir):
+    for name in ["sheet.png", "fig_mass.png", "fig_energy.png"]:
+        assert (run_dir / name).stat().st_size > 1000, name
+    assert not (run_dir / "impact.gif").exists()    # pictures only when asked
+
+
+@pytest.mark.slow
+def test_pictures_of_a_real_run(run_dir):
+    """The pictures of a real LAMMPS run (the tiny run's are in
+    test_analysis_pipeline: the same writers, in make test)."""
+    proc = subprocess.run([sys.executable, "-m", "analysis", str(run_dir), "--pictures"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    for name in ["sheet.png", "snapshots.png", "slices.png", "impact.gif"]:
         assert (run_dir / name).stat().st_size > 1000, name

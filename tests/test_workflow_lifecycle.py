@@ -23,11 +23,11 @@ from workflow.runstate import live_processes, read_state
 REPO = scenes.REPO
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_rmaps_base_oversubscribe="1")
-# ~1,000 elements, 5e-4 s: about 26,000 steps, 4-5 s on one core; a kill
-# comes within the first 2.5 checkpoints (a quarter of the run), which leaves
-# seconds before the end
+# ~1,000 elements, 2.5e-4 s: about 13,000 steps, 2-3 s on one core, five
+# checkpoints; a kill comes within the first 1.8 checkpoints, which leaves
+# more than a second before the end (more under load: the run slows too)
 LONG = scenes.edited(scenes.load(), **{
-    "bodies.target.elements": [10, 10, 10], "numerics.duration": 5.0e-4,
+    "bodies.target.elements": [10, 10, 10], "numerics.duration": 2.5e-4,
     "numerics.auto_stop": False, "output.checkpoint_interval": 5.0e-5})
 MOMENTS = random.Random(20261215)
 
@@ -133,7 +133,7 @@ def test_sigkill_of_the_workflow_leaves_no_process(long_scene, tmp_path):
     out = tmp_path / "run"
     proc = start(long_scene, out, np_=2)
     wait_for_step(out, 0)
-    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.2, 2.5)))
+    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.1, 1.8)))
     proc.kill()
     proc.wait()
     no_process_left(out)
@@ -148,7 +148,7 @@ def test_sigkill_of_one_rank_fails_the_run_cleanly(long_scene, tmp_path):
     out = tmp_path / "run"
     proc = start(long_scene, out, np_=2)
     wait_for_step(out, 0)
-    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.2, 2.5)))
+    wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.1, 1.8)))
     ranks = [p for p in live_processes(out)
              if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
     assert len(ranks) == 2, ranks
@@ -237,11 +237,14 @@ def test_no_settling_before_the_bodies_meet(tmp_path):
     assert read_state(out)["state"] == "complete"
 
 
-def test_two_runs_cannot_share_a_directory(long_scene, tmp_path):
+def test_two_runs_cannot_share_a_directory(tmp_path):
+    # lasts long enough for the second command to be refused while the first
+    # runs, on a loaded machine; stopped as soon as it is
+    scene = scenes.write(tmp_path / "longer.toml", scenes.edited(LONG, **{"numerics.duration": 2e-3}))
     out = tmp_path / "run"
-    proc = start(long_scene, out)
+    proc = start(scene, out)
     wait_for_step(out, 10)
-    res = workflow("run", long_scene, "--out", out, "--force", "--no-analysis")
+    res = workflow("run", scene, "--out", out, "--force", "--no-analysis")
     assert res.returncode == ExitStatus.BUSY, res.stderr
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=120)

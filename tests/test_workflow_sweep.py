@@ -307,7 +307,9 @@ def test_interrupted_and_resumed(tmp_path):
     no other; the tables say the sweep is not final; the same command
     finishes it."""
     _driver_or_skip()
-    sweep = _write_sweep(tmp_path / "s.toml", 'members = 2\n[axes]\n"numerics.duration" = [4e-5]')
+    # members of about 2 s: long enough for the signal to land inside one
+    # on a loaded machine
+    sweep = _write_sweep(tmp_path / "s.toml", 'members = 2\n[axes]\n"numerics.duration" = [1e-4]')
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "workflow", "sweep", str(sweep), "--out", str(out), "--jobs", "1"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -330,3 +332,42 @@ def test_interrupted_and_resumed(tmp_path):
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = pd.read_csv(out / "members.csv")
     assert (table["status"] == "done").all() and json.loads((out / "status.json").read_text())["final"]
+
+
+def test_a_stop_reaches_only_members_whose_lammps_runs(tmp_path):
+    """STOP goes only into a member directory whose run has started: one
+    still being generated would refuse a directory that holds it."""
+    from types import SimpleNamespace
+    from workflow.runstate import RunLock, write_state
+    from workflow.sweep.schedule import _touch_stop
+    study = SimpleNamespace(members_dir=tmp_path)
+    for name, state in [("starting", None), ("running", "running"), ("done", "complete")]:
+        (tmp_path / name).mkdir()
+        if state:
+            write_state(tmp_path / name, {}, state)
+    with RunLock(tmp_path / "starting"), RunLock(tmp_path / "running"):   # as the members hold them
+        _touch_stop(study, ["starting", "running", "done", "missing"])
+    assert sorted(p.parent.name for p in tmp_path.glob("*/STOP")) == ["running"]
+
+
+def test_a_member_asked_to_stop_before_lammps_starts_does_not_start(tmp_path):
+    import threading
+    from workflow.sweep.member import MemberContext, MemberInterrupted, run_member
+    from workflow.sweep.spec import Member
+    spec = ensemble_spec(load(), SMALL.read_text(), 1)
+    member = spec.members()[0]
+    assert isinstance(member, Member)
+    from workflow.limits import Limits
+    ctx = MemberContext(tmp_path, load(), SMALL.read_text(), spec.keys, Limits())
+
+    class NeverRun:
+        name, ranks = "never", 1
+
+        def run(self, *args):
+            raise AssertionError("LAMMPS started after the stop")
+
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(MemberInterrupted, match="stopped before it started"):
+        run_member(ctx, member, NeverRun(), stop=stop)
+    assert not (tmp_path / member.name / "member.json").exists()

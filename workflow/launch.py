@@ -54,12 +54,16 @@ def find_mpirun():
 
 def mpi_env():
     """The environment for mpirun (root allowed, as in containers and CI;
-    one OpenMP thread per rank)."""
+    one OpenMP thread per rank; Open MPI's ob1 messaging over shared memory,
+    as the project's mpirun runs on this machine only: without it Open MPI
+    first probes for UCX devices, 0.23 s of every start here, 40 % of a
+    small sweep member). A setting in the environment wins."""
     env = dict(os.environ)
     if os.geteuid() == 0:
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+    env.setdefault("OMPI_MCA_pml", "ob1")
     env.setdefault("OMP_NUM_THREADS", "1")
     return env
 

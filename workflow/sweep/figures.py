@@ -69,6 +69,10 @@ def _grid(title, note):
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     fig.suptitle(title + (f"  --  {note}" if note else ""), fontsize=10,
                  color="firebrick" if note else "black")
+    # fixed margins (inches: 0.8 left, 0.2 right, 0.6 bottom, 0.6 top, gaps
+    # 0.9 x 0.9) instead of tight_layout, which draws the figure twice
+    fig.subplots_adjust(left=0.8 / 13, right=1 - 0.2 / 13, bottom=0.6 / 7.5, top=1 - 0.6 / 7.5,
+                        wspace=0.9 / ((13 - 1.0 - 1.8) / 3), hspace=0.9 / ((7.5 - 1.2 - 0.9) / 2))
     return fig, axes.ravel()
 
 
@@ -94,7 +98,6 @@ def _against(points, key, others, title, note, path, log=False):
                    line_label=lab)
     if others:
         axes[0].legend(fontsize=7)
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -115,7 +118,6 @@ def _ensemble(table, points, title, note, path):
         ax.set_xlabel("member")
         ax.set_ylabel(label)
         ax.set_title(f"mean {mean:.4g} +- {se:.2g} (SE)" if math.isfinite(se) else "", fontsize=8)
-    fig.tight_layout()
     _save(fig, path)
 
 

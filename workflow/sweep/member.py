@@ -239,10 +239,11 @@ def _catalog(run_dir):
     return pd.read_csv(Path(run_dir) / "fragments.csv")
 
 
-def run_member(ctx, member, engine):
+def run_member(ctx, member, engine, stop=None):
     """Run ``member`` of the sweep of :class:`MemberContext` ``ctx`` with
     ``engine``; its row (also written as the marker). Raises
-    MemberInterrupted for a stop request."""
+    MemberInterrupted for a stop request: ``stop`` (an event) set before
+    LAMMPS starts, or the STOP file while it runs."""
     from ..rundir import generate, plan as make_plan
     t0 = time.monotonic()
     out = ctx.members_dir / member.name
@@ -263,6 +264,8 @@ def run_member(ctx, member, engine):
                           if not isinstance(exc, SceneError) else str(exc))
         derived = p.derived
         generate(p, out, lock=lock)
+        if stop is not None and stop.is_set():
+            raise MemberInterrupted(f"{member.name}: the sweep stopped before it started")
         try:
             engine.run(out, p, lock)
         except EnvironmentProblem:

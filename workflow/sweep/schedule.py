@@ -66,8 +66,18 @@ def _progress(stream):
 
 
 def _touch_stop(study, names):
+    """STOP into the directories of those of ``names`` whose LAMMPS run has
+    started (run.json ``running``). A member still generating its directory
+    would refuse one holding STOP: it sees the pool's stop event before it
+    starts LAMMPS instead (or, on another rank, runs to its end)."""
     from ..runner import STOP_FILE
+    from ..runstate import read_state
     for n in names:
+        try:
+            if read_state(study.members_dir / n).get("state") != "running":
+                continue
+        except Exception:     # no or an unreadable run.json: not started
+            continue
         try:
             (study.members_dir / n / STOP_FILE).touch()
         except OSError:
@@ -86,10 +96,10 @@ def _end_live(study, names):
                 pass
 
 
-def _outcome(study, member, engine):
+def _outcome(study, member, engine, stop=None):
     """``('row', row)``, ``('interrupted', name)`` or ``('error', name, text, kind)``."""
     try:
-        return ("row", run_member(study, member, engine))
+        return ("row", run_member(study, member, engine, stop=stop))
     except (MemberInterrupted, KeyboardInterrupt):    # no marker: run again next time
         return ("interrupted", member.name)
     except BaseException as exc:    # the machine, the disk or a bug: stop the sweep
@@ -118,6 +128,7 @@ def _pool_init(slots, stop):
     """A worker process of the pool: its own cores (inherited by mpirun)."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the coordinator asks members to stop
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})    # blocked while forked
     cores = slots.get()
     _SLOT.update(cores=cores, stop=stop)
     if cores:
@@ -127,7 +138,7 @@ def _pool_init(slots, stop):
 def _pool_run(ctx, member, ranks):
     if _SLOT["stop"].is_set():      # queued before the sweep was stopped: not started
         return ("interrupted", member.name)
-    return _outcome(ctx, member, ProcessEngine(ranks))
+    return _outcome(ctx, member, ProcessEngine(ranks), stop=_SLOT["stop"])
 
 
 class LocalPool:
@@ -168,13 +179,25 @@ class LocalPool:
         todo = [m for m in members if m.name not in study.rows]
         if not todo:
             return
+        import signal
         pool = self._start()
         ctx = study.context()
-        futures = {pool.submit(_pool_run, ctx, m, self.ranks): m for m in todo}
+        # submit forks the workers; a KeyboardInterrupt raised in an at-fork
+        # handler is printed and dropped ("Exception ignored in
+        # _releaseLock"), so SIGINT waits until the first wait below
+        unmask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            futures = {pool.submit(_pool_run, ctx, m, self.ranks): m for m in todo}
+        except BaseException:
+            signal.pthread_sigmask(signal.SIG_SETMASK, unmask)
+            raise
         pending = set(futures)
         interrupted, error, signals = False, None, 0
         while pending:
             try:
+                if unmask is not None:
+                    mask, unmask = unmask, None
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                 done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             except KeyboardInterrupt:
                 signals += 1
