@@ -188,3 +188,13 @@ def machine_stamp(lammps_version=None, load=None):
     if load:
         stamp["load"] = load
     return stamp
+
+
+def stamp_line(stamp):
+    """One sentence of a record's machine stamp, for the section that renders it."""
+    return (f"Measured {stamp['date']} on {stamp['nproc']} cores of "
+            f"{stamp['cpu']} ({stamp['os']}); LAMMPS {stamp['lammps']}; "
+            f"commit {stamp['commit']}"
+            + (f"; numpy's BLAS {stamp['blas']}" if stamp.get("blas") else "")
+            + (f"; load average (1/5/15 min) {stamp['load']}" if stamp.get("load") else "")
+            + ".")

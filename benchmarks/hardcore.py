@@ -567,7 +567,7 @@ def section(rec, out_dir):
         res["analysis"] = analyse(res)
     png = "hardcore_work_precision.png"
     _plot(results, Path(out_dir) / png)
-    from .render import stamp_line
+    from .common import stamp_line
     L = ["## The hard-core limit and the contact methods (`make bench-hardcore`)", "",
          f"{rec.get('command', 'python -m benchmarks hardcore')} ({rec['total_s'] / 60:.0f} min). "
          + stamp_line(rec["stamp"]), "",

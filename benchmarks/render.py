@@ -20,7 +20,7 @@ import numpy as np
 from workflow.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
-from .common import RECORDS, REPO, read_record
+from .common import RECORDS, REPO, read_record, stamp_line
 from .reproducibility import section as reproducibility_section
 from .scaling import Point
 from .stress import BASE as STRESS_BASE
@@ -40,15 +40,6 @@ LINEAR_TOLERANCE = 0.25       # increments of bytes/element agree within 25 %
 LBAR = STRESS_BASE["materials"]["al"]["lbar_over_l0"]
 DOC_TITLE = ("# Benchmarks\n\nEach section is rendered by `python -m benchmarks render` from the "
              "records in `docs/bench/`, which its `make` target writes; do not edit by hand.\n")
-
-
-def stamp_line(stamp):
-    return (f"Measured {stamp['date']} on {stamp['nproc']} cores of "
-            f"{stamp['cpu']} ({stamp['os']}); LAMMPS {stamp['lammps']}; "
-            f"commit {stamp['commit']}"
-            + (f"; numpy's BLAS {stamp['blas']}" if stamp.get("blas") else "")
-            + (f"; load average (1/5/15 min) {stamp['load']}" if stamp.get("load") else "")
-            + ".")
 
 
 def _ok(flag):

@@ -153,7 +153,7 @@ def _stat(x):
 
 def section(rec, out_dir=None):
     """The section of docs/benchmarks.md rendered from the record."""
-    from .render import stamp_line
+    from .common import stamp_line
     spread = rec["ensemble"]
     lines = [
         "## Reproducibility of a run",

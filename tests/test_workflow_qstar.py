@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from workflow.qstar import QPoint, bootstrap, estimate, isotonic, search, universal_law
+from workflow.laws import universal_law
+from workflow.qstar import QPoint, bootstrap, estimate, isotonic, search
 
 QSTAR = 1000.0      # J/kg, the threshold of the synthetic functions
 

@@ -44,17 +44,11 @@ import numpy as np
 from . import reproducible as exact
 from .errors import ExitStatus, SceneError
 
-__all__ = ["QPoint", "estimate", "search", "bootstrap", "run_qstar", "universal_law",
+__all__ = ["QPoint", "estimate", "search", "bootstrap", "run_qstar",
            "TARGET", "CONFIDENCE"]
 
 TARGET = 0.5
 CONFIDENCE = 0.95
-
-
-def universal_law(q_over_qstar):
-    """Stewart & Leinhardt (2009): ``M_lr / M_tot = -0.5 (Q_R/Q*_RD - 1) + 0.5``
-    (clipped to [0, 1])."""
-    return np.clip(-0.5 * (np.asarray(q_over_qstar, float) - 1.0) + 0.5, 0.0, 1.0)
 
 
 class AxisOutOfRange(Exception):

@@ -146,7 +146,7 @@ def write_qstar_figure(path, result, points, points_r):
     """fig_qstar.png: the largest fraction against Q/Q* (left: of the target
     mass, the search's criterion; right: of the total mass against
     Q_R/Q*_RD, with Stewart & Leinhardt's universal law)."""
-    from ..qstar import universal_law
+    from ..laws import universal_law
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
     note = "" if result.get("final") else "  --  NOT FINAL: " + str(result.get("reason", ""))
     fig.suptitle("Q* search: " + result.get("axis", "") + note, fontsize=10,
