@@ -89,7 +89,7 @@ def _main(argv=None) -> int:
         return int(status)
 
     try:
-        from .io import RunFileError, RunNotFinal
+        from rundir.formats import RunFileError, RunNotFinal
         from .pipeline import run_analysis
     except KeyboardInterrupt:
         print("analysis: error: interrupted while starting; nothing was written", file=sys.stderr)

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
-from .io import atomic_write_bytes
+from rundir.atomic import atomic_write_bytes
 
 __all__ = [
     "new_figure", "save_figure", "fixed_layout",

@@ -27,7 +27,7 @@ import numpy as np
 from matplotlib import colormaps
 
 from .figures import fixed_layout, new_figure, save_figure
-from .io import atomic_write_bytes
+from rundir.atomic import atomic_write_bytes
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions", "write_slices", "slice_panel",
            "impact_plane", "subsample", "MAX_3D"]
@@ -243,7 +243,7 @@ def write_movie(path, traj, positions, labels, sizes_of_label, times, max_frames
 
     At most ``max_frames`` snapshots, evenly spread, all at one scale (that
     of the most spread-out snapshot). The GIF is rendered in a temporary
-    directory (the system's), then written atomically (:func:`workflow.atomic.atomic_write_bytes`),
+    directory (the system's), then written atomically (:func:`rundir.atomic.atomic_write_bytes`),
     so ``path`` is never half written. ``note`` (the mark of a run that is
     not final) starts the title of every frame.
     """

@@ -1,15 +1,15 @@
 """Turn one run directory into the catalog, the summary, figures and pictures.
 
 :func:`run_analysis` is what ``python -m analysis DIR`` and the workflow
-call. It reads (see :mod:`analysis.io`) ``dump.atoms``, ``dump.bonds``,
+call. It reads (see :mod:`rundir.formats`) ``dump.atoms``, ``dump.bonds``,
 ``thermo.txt`` (or, when it is missing, the thermo table of ``log.lammps``),
-``run.json`` (through :func:`workflow.runstate.read_state`) and, when
+``run.json`` (through :func:`rundir.state.read_state`) and, when
 present, ``system.data``, ``breaks.txt`` and ``derived.json``.
 
 Only a final run (state ``complete`` or ``settled``, see
-:mod:`workflow.runstate`) is analysed by default: any other state, a
+:mod:`rundir.state`) is analysed by default: any other state, a
 ``running`` run whose workflow died (reported ``killed``) or a directory
-without ``run.json`` raises :class:`~analysis.io.RunNotFinal`, whose message
+without ``run.json`` raises :class:`~rundir.formats.RunNotFinal`, whose message
 says what the directory holds and what to do. With ``partial=True`` such a
 run is analysed anyway, up to its last snapshot, and every output goes to
 ``DIR/partial/`` marked not final (``"final": false`` in ``summary.json``
@@ -36,12 +36,12 @@ titles). A final analysis writes into the run directory itself, with
     :func:`~analysis.fragments.mass_above_speed`), and the last snapshot
     with each element's fragment (:func:`write_labels`).
 
-Every file is written atomically (:mod:`workflow.atomic`: temporary file,
+Every file is written atomically (:mod:`rundir.atomic`: temporary file,
 ``fsync``, :func:`os.replace`), so a killed or failed analysis leaves each
 output whole, old or new; nothing depends on the clock, so running twice
 gives identical files. Whatever the content of the input files, the errors
-are :class:`FileNotFoundError`, :class:`~analysis.io.RunFileError` (naming
-the file and the problem) and :class:`~analysis.io.RunNotFinal`, plus
+are :class:`FileNotFoundError`, :class:`~rundir.formats.RunFileError` (naming
+the file and the problem) and :class:`~rundir.formats.RunNotFinal`, plus
 :class:`OSError` when an output cannot be written.
 """
 
@@ -57,16 +57,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from workflow.runstate import FINAL_STATES, PARTIAL_DIR, read_state
+from rundir.state import FINAL_STATES, read_state
+from rundir.files import PARTIAL_DIR
 
 from .encounters import bounding_radii, future_contacts
 from .composition import element_info
 from .fragments import (FragmentAnalysis, body_column, fragments_after_breaks, mass_above_speed,
                         shape_medians, size_distribution, weighted_median)
-from .io import (
-    MAX_INT, RunFileError, RunNotFinal, atomic_write_text, read_atom_dump, read_bond_dump, read_breaks,
-    read_data_file, read_json, read_log_thermo, read_thermo,
-)
+from rundir.formats import MAX_INT, RunFileError, RunNotFinal, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json, read_log_thermo, read_thermo
+from rundir.atomic import atomic_write_text
 from .powerlaw import fit_power_law
 from .validation import validate_run
 
@@ -177,7 +176,7 @@ def _count(value):
 
 
 def _read_run_state(run_dir):
-    """``run.json`` through :func:`workflow.runstate.read_state`, its errors
+    """``run.json`` through :func:`rundir.state.read_state`, its errors
     as RunFileError; the fields the analysis uses are checked."""
     path = run_dir / "run.json"
     try:

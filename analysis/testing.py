@@ -99,7 +99,7 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
     breaks : sequence of rows ``(step, time, id1, id2, x, y, z, length)``
     ke, pe : sequence, one per step; default a decaying kinetic energy.
     state : str
-        The ``state`` of ``run.json`` (:mod:`workflow.runstate`); the
+        The ``state`` of ``run.json`` (:mod:`rundir.state`); the
         default ``complete`` is a final run.
     run_steps : int, optional
         ``steps`` of ``run.json`` (where the run got to); default the last

@@ -58,8 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import (RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
-                 read_log, read_log_thermo, read_thermo)
+from rundir.formats import RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json, read_log, read_log_thermo, read_thermo
 
 __all__ = ["validate_run", "UNIT_ROUNDOFF", "FORCE_TERMS", "DUMP_ROUNDING", "momentum_tolerance"]
 

@@ -78,7 +78,7 @@ def with_numerics(data, **kw):
 def run_scene(data, out):
     """Plan, generate and run the scene dict ``data`` in ``out`` on one rank
     (through the workflow); ``(Generated, run.json, LAMMPS loop time)``."""
-    from analysis.io import read_log
+    from rundir.formats import read_log
     from workflow.rundir import generate
     out = Path(out)
     if out.exists():
@@ -96,7 +96,7 @@ def measure_impact(out):
     """Catalog measures of a finished run directory (the analysis's
     fragments of the last snapshot) and its validation."""
     from analysis.fragments import FragmentAnalysis
-    from analysis.io import read_atom_dump, read_bond_dump, read_thermo
+    from rundir.formats import read_atom_dump, read_bond_dump, read_thermo
     from analysis.validation import validate_run
     out = Path(out)
     traj = read_atom_dump(out / "dump.atoms")
@@ -256,7 +256,7 @@ def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 
     period: the largest |E - E0| / E_vib over the run (E_vib = E0 - the
     lattice's zero energy, i.e. the whole initial energy) and the drift
     (E_end - E0) / E0."""
-    from analysis.io import read_thermo
+    from rundir.formats import read_thermo
     rows = []
     for p, eta in cases:
         out = Path(work) / f"drift-{p}-{eta}"
@@ -293,7 +293,7 @@ def wave_speed(work, periods=(10, 20, 50, 100), n=120):
     (counted from the struck end) first reach half the particle speed of the
     front's plateau; speed = distance / time difference, against
     c = l0 sqrt(k/m)."""
-    from analysis.io import read_atom_dump
+    from rundir.formats import read_atom_dump
     rows = []
     for p in periods:
         out = Path(work) / f"bar-{p}"

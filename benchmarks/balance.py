@@ -7,7 +7,7 @@ recursive coordinate bisection (``balance_every``: ``comm_style tiled``,
 ``balance 1.0 rcb`` at the start and ``fix balance`` every ``balance_every``
 steps), interleaved. Each record keeps LAMMPS's loop time, the time in
 communication, CPU use, and the elements per rank at the end of the run
-(``Nlocal`` of the log, :func:`analysis.io.read_log`): the fragments of a
+(``Nlocal`` of the log, :func:`rundir.formats.read_log`): the fragments of a
 shattering target fly apart unevenly, and a fixed decomposition leaves one
 rank with the remnant.
 
@@ -51,7 +51,7 @@ def scene(side, speed, duration, quick=False):
 
 
 def run_one(scene_data, np_, balance_every, workdir, tag):
-    from analysis.io import read_log
+    from rundir.formats import read_log
     from workflow.rundir import generate
     gen = generate(scene_data, workdir / tag, force=True)
     t0 = time.perf_counter()

@@ -8,7 +8,7 @@ workflow (``workflow.rundir.plan``/``generate`` on a scene dict,
 ``workflow.runner.run_lammps``; their outcome is ``run.json``); the decks of
 the comparison with stock styles, which the workflow's deck cannot express,
 run through :func:`workflow.launch.launch`. Timings are LAMMPS's own "Loop
-time" (:func:`analysis.io.read_log`); on a small shared machine every
+time" (:func:`rundir.formats.read_log`); on a small shared machine every
 benchmark runs the cases it compares interleaved (:func:`run_interleaved`)
 and reports ratios.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import platform
 import time
 
-from workflow.atomic import atomic_write_text
+from rundir.atomic import atomic_write_text
 from workflow.errors import EnvironmentProblem
 
 REPO = Path(__file__).resolve().parent.parent
@@ -83,7 +83,7 @@ def run_deck(deck, workdir, np_=1, variables=None, timeout=900, wrap=(), retries
     rank runs under. Returns ``(Launched, LammpsLog)``. A failed run is
     retried ``retries`` times once the driver exists (it may have been
     rebuilt under the run); then :class:`LammpsFailed`."""
-    from analysis.io import read_log
+    from rundir.formats import read_log
     from workflow.launch import driver_args, launch, mpirun_command
     workdir = Path(workdir).resolve()
     log = workdir / "log.lammps"
@@ -106,9 +106,9 @@ def run_generated(gen, np_=1, extra_vars=None):
     """Run ``gen`` (what :func:`workflow.rundir.generate` returned) through
     the workflow (:func:`workflow.runner.run_lammps`: run.json, checkpoints,
     the deck's outcome) without progress lines; returns its ``run.json``
-    (:func:`workflow.runstate.read_state`)."""
+    (:func:`rundir.state.read_state`)."""
     from workflow.runner import run_lammps
-    from workflow.runstate import read_state
+    from rundir.state import read_state
     with open(os.devnull, "w") as devnull:
         run_lammps(gen.out, np_, gen.numerics.nsteps, gen.numerics.dt, progress_every=1e9,
                    stream=devnull, driver=wait_for_driver(), extra_vars=extra_vars)

@@ -78,7 +78,7 @@ def _timed(cmd, cwd):
 
 def _prefix_runs(data, workdir, duration):
     """The impact's first ``duration`` seconds in each of :data:`PREFIX_CASES`."""
-    from analysis.io import read_log
+    from rundir.formats import read_log
     from workflow.ranks import balance_every
     from workflow.rundir import generate
     short = copy.deepcopy(data)
@@ -120,10 +120,10 @@ def add_arguments(ap):
 
 def measure(args, workdir, command):
     """The record of ``python -m benchmarks impact``."""
-    from analysis.io import read_log, read_json
+    from rundir.formats import read_log, read_json
     from workflow.ranks import auto_ranks, parse_ranks
     from workflow.rundir import generate
-    from workflow.runstate import read_state
+    from rundir.state import read_state
     scale, duration, base_n = ((2.0, args.duration / 10, 20) if args.quick
                                else (args.scale, args.duration, BASELINE_N))
     load0 = loadavg()

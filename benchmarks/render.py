@@ -17,7 +17,7 @@ import statistics
 
 import numpy as np
 
-from workflow.atomic import atomic_write_text
+from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
 from .common import RECORDS, REPO, read_record, stamp_line

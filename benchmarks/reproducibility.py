@@ -11,7 +11,6 @@ the first break that differs, and the catalog's statistics beside the
 spread of an ensemble of perturbed members run in the same measurement
 (docs/reproducibility.md renders the record).
 """
-import json
 import os
 from pathlib import Path
 import subprocess
@@ -20,7 +19,7 @@ import time
 
 import numpy as np
 
-from analysis.io import read_atom_dump, read_breaks
+from rundir import RunDir
 
 from .common import PAPER, REPO, loadavg, machine_stamp
 
@@ -46,13 +45,13 @@ def _workflow(*args, env=None):
 
 def _last_frame(run_dir):
     """``(step, positions, velocities)`` of the last snapshot, by atom id
-    (analysis.io.read_atom_dump: the text parsed to doubles exactly)."""
-    traj = read_atom_dump(Path(run_dir) / "dump.atoms")
+    (rundir.formats.read_atom_dump: the text parsed to doubles exactly)."""
+    traj = RunDir(run_dir).atom_dump()
     return (int(traj.steps[-1]),) + tuple(traj.frame(traj.n_frames - 1))
 
 
 def _breaks(run_dir):
-    return read_breaks(Path(run_dir) / "breaks.txt")[["step", "id1", "id2"]].to_numpy().tolist()
+    return RunDir(run_dir).breaks()[["step", "id1", "id2"]].to_numpy().tolist()
 
 
 def _compare(run_dir, base_dir):
@@ -72,7 +71,7 @@ def _compare(run_dir, base_dir):
                                            if first is not None else None))
     if same_end:
         out["max_position_difference_m"] = float(np.max(np.abs(x - base_x)))
-    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    summary = RunDir(run_dir).summary()
     out["statistics"] = {k: summary[k] for k in STATISTICS}
     return out
 
@@ -81,8 +80,8 @@ def _resumed(scene, workdir):
     """A run as if killed after the older of the two checkpoints it keeps
     (the later one and the final restart gone, run.json saying killed),
     resumed from it."""
-    from workflow.atomic import atomic_write_json
-    from workflow.runstate import read_state
+    from rundir.atomic import atomic_write_json
+    from rundir.state import read_state
     out = workdir / "resumed"
     _workflow("run", scene, "--out", out, "--np", 1, "--force", "--no-analysis")
     info = read_state(out)
@@ -96,7 +95,7 @@ def _resumed(scene, workdir):
 
 
 def _lammps_version(run_dir):
-    first = (Path(run_dir) / "log.lammps").read_text().split("\n", 1)[0]
+    first = RunDir(run_dir).log_path.read_text().split("\n", 1)[0]
     return first[first.find("(") + 1:first.find(")")] if "(" in first else None
 
 
@@ -140,7 +139,7 @@ def measure(args, workdir, command):
     df = pd.read_csv(ens / "members.csv")
     spread = {k: dict(mean=float(df[k].mean()), std=float(df[k].std(ddof=1)))
               for k in STATISTICS if k in df}
-    base_summary = json.loads((base / "summary.json").read_text())
+    base_summary = RunDir(base).summary()
     return dict(benchmark=NAME, command=command, quick=bool(args.quick), members=members,
                 stamp=machine_stamp(_lammps_version(base), load=load), wall_s=time.perf_counter() - t0,
                 baseline={k: base_summary[k] for k in STATISTICS}, variants=runs,

@@ -20,9 +20,9 @@ the reference case (``inputs/paper_test_case.toml``, auto-stop off):
   (``placement = 'given'``).
 
 Cost per step per window comes from the thermo table's ``CPU`` column in
-``log.lammps`` (:func:`analysis.io.read_log`); peak memory is the largest
+``log.lammps`` (:func:`rundir.formats.read_log`); peak memory is the largest
 ``VmHWM`` of the processes running the run directory's deck
-(:func:`workflow.runstate.live_processes`), sampled while they run.
+(:func:`rundir.state.live_processes`), sampled while they run.
 """
 import copy
 from pathlib import Path
@@ -73,7 +73,7 @@ def cases(quick=False, repeats=3):
 
 
 def _peak_memory(run_dir, stop, peak):
-    from workflow.runstate import live_processes
+    from rundir.state import live_processes
     while not stop.is_set():
         for pid in live_processes(run_dir):
             try:
@@ -104,7 +104,7 @@ def windows(block, nwin=10):
 
 def measure_one(name, data, sort_every, wall_limit, work):
     """One run through the workflow; what it measured, as a dict."""
-    from analysis.io import read_log
+    from rundir.formats import read_log
     from workflow.rundir import generate
 
     out = Path(work) / name.replace(",", "").replace(" ", "_")

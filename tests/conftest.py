@@ -88,8 +88,8 @@ def atoms_by_id(lmp, name):
 
 def read_breaks(path):
     """Break record as an (n, 8) array: step time id1 id2 x y z length
-    (analysis.io.read_breaks, the one reader of the format)."""
-    from analysis.io import read_breaks as read
+    (rundir.formats.read_breaks, the one reader of the format)."""
+    from rundir.formats import read_breaks as read
     lines = Path(path).read_text().splitlines()
     assert lines[0].startswith("#") and lines[1] == "# step time id1 id2 x y z length"
     return read(path).to_numpy(dtype=float).reshape(-1, 8)

@@ -28,7 +28,7 @@ from analysis import (
 )
 import analysis.figures
 import analysis.pipeline
-from analysis.io import RunNotFinal
+from rundir.formats import RunNotFinal
 from analysis.testing import write_run_dir, write_tiny_run
 
 ALLOWED = (RunFileError, FileNotFoundError)

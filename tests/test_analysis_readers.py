@@ -340,7 +340,7 @@ def test_a_malformed_row_of_a_later_snapshot(run):
 
 
 def test_outcome_file(tmp_path):
-    from analysis.io import read_outcome
+    from rundir.formats import read_outcome
     p = tmp_path / "outcome.txt"
     p.write_text("end stopped limit move step 1200\n")
     assert read_outcome(p) == {"end": "stopped", "limit": "move", "step": 1200}
@@ -357,7 +357,7 @@ def test_outcome_file(tmp_path):
 
 
 def test_log_run_blocks(tmp_path):
-    from analysis.io import read_log
+    from rundir.formats import read_log
     p = tmp_path / "log.lammps"
     p.write_text(LOG + "ERROR: something (x.cpp:1)\n")
     log = read_log(p)

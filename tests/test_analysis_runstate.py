@@ -14,11 +14,11 @@ import pytest
 import analysis.pipeline as pipeline
 from analysis import RunFileError, SUMMARY_KEYS, run_analysis
 from analysis.__main__ import main
-from analysis.io import RunNotFinal
+from rundir.formats import RunNotFinal
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
 from workflow.errors import ExitStatus
-from workflow.runstate import RunLock
+from rundir.state import RunLock
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = ["fragments.csv", "summary.json", "checks.json"] + FIGURES
@@ -202,12 +202,12 @@ def test_cli_invalid_input(tmp_path):
 def test_cli_filesystem_error_names_the_file(tmp_path, monkeypatch, capsys):
     d = tmp_path / "run"
     write_tiny_run(d)
-    import workflow.atomic
+    import rundir.atomic
 
-    def full(path, data):
+    def full(fd):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))    # as a failed write: no file name
 
-    monkeypatch.setattr(workflow.atomic, "atomic_write_bytes", full)
+    monkeypatch.setattr(rundir.atomic.os, "fsync", full)
     assert main([str(d)]) == ExitStatus.FILESYSTEM == 5
     err = capsys.readouterr().err
     assert err.count("\n") == 1

@@ -1,4 +1,4 @@
-"""analysis.io.run_universe: MDAnalysis over a real run directory gives the
+"""analysis.universe.run_universe: MDAnalysis over a real run directory gives the
 positions, velocities, masses, bonds and times the run wrote."""
 import json
 import os
@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import scenes
-from analysis.io import read_atom_dump, read_data_file, read_thermo, run_universe
+from rundir.formats import read_atom_dump, read_data_file, read_thermo
+from analysis.universe import run_universe
 
 
 @pytest.fixture(scope="module")

@@ -156,7 +156,7 @@ def test_impulse_run_settles_and_resumes(tmp_path):
     (cut / "final.restart").unlink()
     for step in kept[1:]:
         (cut / f"checkpoint.{step}.restart").unlink()
-    from workflow.atomic import atomic_write_json
+    from rundir.atomic import atomic_write_json
     atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
     res = workflow("resume", cut, "--no-analysis")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]

@@ -10,7 +10,7 @@ import pytest
 
 import scenes
 from workflow.errors import ExitStatus
-from workflow.runstate import read_state
+from rundir.state import read_state
 
 REPO = scenes.REPO
 SMALL = scenes.SMALL

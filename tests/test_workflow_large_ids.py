@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import scenes
-from analysis.io import read_atom_dump, read_bond_dump, read_breaks
+from rundir.formats import read_atom_dump, read_bond_dump, read_breaks
 from analysis.pipeline import run_analysis
 from workflow.rundir import generate
 from workflow.runner import run_lammps

@@ -18,7 +18,7 @@ import pytest
 
 import scenes
 from workflow.errors import ExitStatus
-from workflow.runstate import live_processes, read_state
+from rundir.state import live_processes, read_state
 
 REPO = scenes.REPO
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
@@ -201,7 +201,7 @@ def test_resumed_catalog_equals_the_unbroken_one(tmp_path):
     kept = sorted(int(n.split(".")[1]) for n in os.listdir(cut) if n.startswith("checkpoint."))
     assert len(kept) == 2 and kept[0] < info["steps"]
     (cut / f"checkpoint.{kept[1]}.restart").unlink()
-    from workflow.atomic import atomic_write_json
+    from rundir.atomic import atomic_write_json
     atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
     res = workflow("resume", cut, "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr

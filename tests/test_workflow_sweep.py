@@ -338,7 +338,7 @@ def test_a_stop_reaches_only_members_whose_lammps_runs(tmp_path):
     """STOP goes only into a member directory whose run has started: one
     still being generated would refuse a directory that holds it."""
     from types import SimpleNamespace
-    from workflow.runstate import RunLock, write_state
+    from rundir.state import RunLock, write_state
     from workflow.sweep.schedule import _touch_stop
     study = SimpleNamespace(members_dir=tmp_path)
     for name, state in [("starting", None), ("running", "running"), ("done", "complete")]:
@@ -371,3 +371,23 @@ def test_a_member_asked_to_stop_before_lammps_starts_does_not_start(tmp_path):
     with pytest.raises(MemberInterrupted, match="stopped before it started"):
         run_member(ctx, member, NeverRun(), stop=stop)
     assert not (tmp_path / member.name / "member.json").exists()
+
+
+@pytest.mark.lammps
+def test_ensemble_compared_with_a_single_run(tmp_path):
+    """--compare sets the ensemble beside one analysed run (make paper's
+    comparison): one row per statistic with the single run's value, and the
+    side-by-side sheet."""
+    _driver_or_skip()
+    from analysis.pipeline import run_analysis
+    from analysis.testing import write_tiny_run
+    single = tmp_path / "single"
+    write_tiny_run(single)
+    run_analysis(single)
+    out = tmp_path / "ens"
+    res = _cli("ensemble", SMALL, "--members", "2", "--out", out, "--compare", single)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    table = pd.read_csv(out / "comparison.csv")
+    row = table.set_index("statistic").loc["n_fragments"]
+    assert row["single"] == 3      # the tiny run's three fragments
+    assert (out / "sheet_ensemble.png").stat().st_size > 1000

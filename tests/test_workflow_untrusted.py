@@ -15,7 +15,7 @@ from workflow import SceneError
 from workflow.errors import ExitStatus
 from workflow.lammps_text import comment
 from workflow.rundir import check_out, generate, settings_text
-from workflow.runstate import RunLock
+from rundir.state import RunLock
 from workflow.scene import parse_scene
 
 REPO = Path(__file__).resolve().parent.parent

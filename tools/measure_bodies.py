@@ -34,7 +34,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from workflow.atomic import atomic_write_text  # noqa: E402
+from rundir.atomic import atomic_write_text  # noqa: E402
 from workflow.scene import scene_toml  # noqa: E402
 
 RECORD = REPO / "docs" / "bodies.json"
@@ -77,7 +77,7 @@ def run(data, out):
                           capture_output=True, text=True, env=ENV, cwd=REPO)
     if proc.returncode != 0:
         raise RuntimeError(f"{out}: {proc.stderr[-1500:]}")
-    from analysis.io import read_log
+    from rundir.formats import read_log
     loop = sum(b.loop_time for b in read_log(out / "log.lammps").finished_runs)
     summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
     return summary, loop
@@ -160,7 +160,7 @@ def wave(work):
     The low threshold follows the leading edge, which lateral release from
     the block's sides cannot reach; the fcc lattice (Poisson's ratio 1/3 along a cube axis)
     is wider so that the axis stays in uniaxial strain longer."""
-    from analysis.io import read_atom_dump
+    from rundir.formats import read_atom_dump
     cases = [("sc", 12, 48), ("fcc", 22, 34)]
     results = parallel([(wave_scene(lat, c, n), Path(work) / f"wave-{lat}") for lat, c, n in cases])
     rows = []
@@ -216,7 +216,7 @@ def energy_scene(lattice, elements, nsteps):
 
 
 def energy(work, nsteps=100_000):
-    from analysis.io import read_thermo
+    from rundir.formats import read_thermo
     cases = [("sc", [10, 10, 10]), ("fcc", [6, 6, 6])]
     results = parallel([(energy_scene(lat, el, nsteps), Path(work) / f"energy-{lat}") for lat, el in cases])
     rows = []

@@ -1343,7 +1343,7 @@ def _signal_case(ctx, sig, group=False, second=False, resume=False, at_checkpoin
         # read_state turns a 'running' run.json without a lock holder into 'killed'
         sys.path.insert(0, str(REPO))
         try:
-            from workflow.runstate import read_state
+            from rundir.state import read_state
             state = read_state(out).get("state")
         except Exception as exc:   # noqa: BLE001 - reported in the table
             state = f"read_state failed: {exc}"

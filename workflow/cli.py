@@ -12,7 +12,7 @@ import threading
 
 from .errors import EnvironmentProblem, ExitStatus, SceneError
 from .limits import DEFAULT_LIMITS, Limits
-from .runstate import FINAL_STATES, RunLocked
+from rundir.state import FINAL_STATES, RunLocked
 
 
 def _analyse(run_dir, pictures=False, stream=sys.stdout, figures=True):
@@ -291,7 +291,7 @@ def _generate_and_run(args):
     if args.command == "generate":
         return ExitStatus.OK
     from .runner import run_lammps
-    from .runstate import read_state
+    from rundir.state import read_state
     try:
         status = run_lammps(gen.out, _resolve_np(args.np, d["atoms"]), num.nsteps, num.dt,
                             seed=gen.scene.numerics.seed, progress_every=args.progress,
@@ -305,7 +305,7 @@ def _resume(args):
     from pathlib import Path
     from .resume import plan_resume
     from .runner import find_driver, find_mpirun, run_lammps
-    from .runstate import RunLock, read_state
+    from rundir.state import RunLock, read_state
     run_dir = Path(args.run_dir).resolve()
     if not (run_dir / "settings.in").is_file():
         raise SceneError(f"{args.run_dir}: not a run directory (no settings.in)")
@@ -315,8 +315,8 @@ def _resume(args):
         extra_vars, nsteps, dt, segment = plan_resume(run_dir, args.extend, driver)
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint']}) to step {nsteps}")
-        from analysis.io import read_json
-        atoms = read_json(run_dir / "derived.json")["system"]["atoms"]
+        from rundir import RunDir
+        atoms = RunDir(run_dir).derived()["system"]["atoms"]
         status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps, dt,
                             seed=read_state(run_dir).get("seed"),
                             progress_every=args.progress, driver=driver, lock=lock,

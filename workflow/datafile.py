@@ -9,7 +9,7 @@ import io
 
 import numpy as np
 
-from .atomic import atomic_write_text
+from rundir.atomic import atomic_write_text
 from .lammps_text import comment, identifier
 from .snapshot import Snapshot
 

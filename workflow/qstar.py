@@ -243,7 +243,7 @@ def _finite(v):
 def run_qstar(args, base, source, limits, scheduler):
     """``python -m workflow qstar``: the search over ensembles, qstar.json,
     fig_qstar.png; every rank but the coordinator serves members."""
-    from .atomic import atomic_write_json
+    from rundir.atomic import atomic_write_json
     from .runner import find_driver, find_mpirun
     from .sweep import Study, execute, run_members
     from .sweep.spec import _expand, parse_key

@@ -25,7 +25,8 @@ import shutil
 from .errors import SceneError
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
-from .runstate import FINAL_STATES, THERMO_FILE, read_state
+from rundir.state import FINAL_STATES, read_state
+from rundir.files import THERMO_FILE
 
 __all__ = ["plan_resume", "cut_outputs"]
 

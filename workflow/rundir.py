@@ -15,11 +15,12 @@ from . import reproducible as exact
 from .assemble import atom_types, bond_types, build_system
 from .datafile import data_text
 from .derive import derive_materials
-from .atomic import atomic_write_text
+from rundir.atomic import atomic_write_text
 from .errors import SceneError
 from .lammps_text import comment, lammps_path
 from .limits import DEFAULT_LIMITS
-from .runstate import GENERATED, PRODUCED, RunLock, run_outputs
+from rundir.files import GENERATED, PRODUCED
+from rundir.state import RunLock, run_outputs
 from .numerics import choose_numerics
 from .scene import Scene, load_scene, parse_scene, scene_toml
 

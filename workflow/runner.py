@@ -7,7 +7,7 @@ ask it to stop at its next check with a checkpoint (the deck watches for
 ``DIR/STOP``), a second signal or a grace period that runs out ends the
 group, and the death of the workflow (even by SIGKILL) sends mpirun
 SIGTERM. ``run.json`` says at every moment what the directory holds
-(:mod:`workflow.runstate`).
+(:mod:`rundir.state`).
 """
 import os
 from pathlib import Path
@@ -24,12 +24,11 @@ from .errors import EnvironmentProblem, ExitStatus
 from .launch import (driver_args, find_driver, find_mpirun, launch, mpi_env,  # noqa: F401
                      mpirun_command)
 from .rundir import REPO
-from .runstate import (OUTCOME_FILE, OVERLAP_ERROR, RUN_JSON, THERMO_FILE, RunLock,
-                       read_state, write_state)
+from rundir.files import OUTCOME_FILE, OVERLAP_ERROR, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO_FILE
+from rundir.state import RunLock, read_state, write_state
 
-STOP_FILE = "STOP"
-#: Space kept free for the last word: deleted if run.json cannot be written.
-RESERVE_FILE = ".reserve"
+#: Space kept free (RESERVE_FILE) for the last word: deleted if run.json
+#: cannot be written.
 RESERVE_BYTES = 256 * 1024
 #: Seconds a stop request may take before the process group is ended.
 STOP_GRACE_S = 60.0
@@ -48,8 +47,8 @@ def lammps_command(run_dir, np_, driver=None, extra_vars=None, mpirun="mpirun"):
 # ---------------------------------------------------------------- progress
 def read_thermo(path):
     """The complete rows of a thermo.txt still being written
-    (:func:`analysis.io.read_thermo` with ``growing``)."""
-    from analysis.io import read_thermo as read
+    (:func:`rundir.formats.read_thermo` with ``growing``)."""
+    from rundir.formats import read_thermo as read
     return read(path, growing=True)
 
 
@@ -110,7 +109,7 @@ def git_commit(short=False):
 
 def lammps_version(log):
     """The LAMMPS version a log names (None if it names none)."""
-    from analysis.io import read_log
+    from rundir.formats import read_log
     try:
         return read_log(log).version
     except (OSError, ValueError):
@@ -127,7 +126,7 @@ def run_end(run_dir, output=()):
     ``output`` of mpirun (another rank's) as the message, except the pair
     style's overlap stop (``limit = 'overlap'``). ``message`` is the deck's
     explanation, its last ``impact.in:`` line in the log."""
-    from analysis.io import read_log, read_outcome
+    from rundir.formats import read_log, read_outcome
     run_dir = Path(run_dir)
     try:
         outcome = read_outcome(run_dir / OUTCOME_FILE)

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..atomic import atomic_write_bytes  # noqa: E402
+from rundir.atomic import atomic_write_bytes  # noqa: E402
 
 __all__ = ["MAIN_STATS", "write_figures"]
 

@@ -37,10 +37,10 @@ import shutil
 import socket
 import time
 
-from ..atomic import atomic_write_json
+from rundir.atomic import atomic_write_json
 from ..errors import EnvironmentProblem, SceneError
-from ..runstate import (FINAL_STATES, LOCK, OUTCOME_FILE, RunLock, read_state,
-                        write_state)
+from rundir.state import FINAL_STATES, RunLock, read_state, write_state
+from rundir.files import LOCK, OUTCOME_FILE
 from .table import MARKER, member_row
 
 __all__ = ["ProcessEngine", "LibraryEngine", "MemberInterrupted", "run_member",
@@ -235,8 +235,8 @@ def _clear(run_dir):
 
 
 def _catalog(run_dir):
-    import pandas as pd
-    return pd.read_csv(Path(run_dir) / "fragments.csv")
+    from rundir import RunDir
+    return RunDir(run_dir).catalog()
 
 
 def run_member(ctx, member, engine, stop=None):

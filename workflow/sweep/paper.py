@@ -15,12 +15,11 @@ Writes into the ensemble's directory:
 import io
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from rundir.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .figures import MAIN_STATS
 from .table import summary_scalars
 
@@ -37,12 +36,13 @@ def _f(v):
 def compare_with_single(study, run_dir):
     """The comparison files of the ensemble ``study`` with the single run
     in ``run_dir`` (its summary.json); returns the table."""
-    run_dir = Path(run_dir)
-    summary_path = run_dir / "summary.json"
-    if not summary_path.is_file():
-        print(f"--compare {run_dir}: no summary.json (the run is not analysed); skipped")
+    from rundir import RunDir
+    run = RunDir(run_dir)
+    try:
+        single = summary_scalars(run.summary())
+    except FileNotFoundError:
+        print(f"--compare {run_dir}: no summary (the run is not analysed); skipped")
         return None
-    single = summary_scalars(json.loads(summary_path.read_text()))
     table = pd.read_csv(study.out / "members.csv")
     points = pd.read_csv(study.out / "points.csv")
     done = table[table["status"] == "done"]
@@ -54,7 +54,7 @@ def compare_with_single(study, run_dir):
         s = single.get(stat)
         if stat == "speed_mass_k":
             from .table import speed_mass_fit
-            cat = pd.read_csv(run_dir / "fragments.csv")
+            cat = run.catalog()
             s = speed_mass_fit(cat["mass_kg"], cat["speed_m_s"])[0]
         std = p[f"{stat}.std"]
         rows.append(dict(statistic=stat, label=label, single=_f(None if s is None else float(s)),
@@ -69,7 +69,7 @@ def compare_with_single(study, run_dir):
     atomic_write_json(study.out / "comparison.json", dict(
         single_run=str(run_dir), ensemble=str(study.out), members=int(len(table)),
         members_done=int(len(done)), rows=json.loads(df.to_json(orient="records"))))
-    _sheet(study.out / "sheet_ensemble.png", run_dir / "sheet.png", done, df, study.spec.title)
+    _sheet(study.out / "sheet_ensemble.png", run.path / "sheet.png", done, df, study.spec.title)
     return df
 
 

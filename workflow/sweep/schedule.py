@@ -33,7 +33,7 @@ import threading
 import time
 
 from ..errors import EnvironmentProblem, SceneError
-from ..runstate import RunLock
+from rundir.state import RunLock
 from .member import LibraryEngine, MemberInterrupted, ProcessEngine, run_library, run_member
 
 __all__ = ["LocalPool", "MPIScheduler", "launched_by_mpi", "make_scheduler", "ENGINES"]
@@ -70,8 +70,8 @@ def _touch_stop(study, names):
     started (run.json ``running``). A member still generating its directory
     would refuse one holding STOP: it sees the pool's stop event before it
     starts LAMMPS instead (or, on another rank, runs to its end)."""
-    from ..runner import STOP_FILE
-    from ..runstate import read_state
+    from rundir.files import STOP_FILE
+    from rundir.state import read_state
     for n in names:
         try:
             if read_state(study.members_dir / n).get("state") != "running":
@@ -87,7 +87,7 @@ def _touch_stop(study, names):
 def _end_live(study, names):
     """SIGTERM to the processes still running these members' decks."""
     import signal
-    from ..runstate import live_processes
+    from rundir.state import live_processes
     for n in names:
         for pid in live_processes(study.members_dir / n):
             try:

@@ -25,11 +25,12 @@ import json
 import shutil
 import time
 
-from ..atomic import atomic_write_json
+from rundir.atomic import atomic_write_json
 from ..errors import SceneError
 from ..limits import DEFAULT_LIMITS
 from ..rundir import check_out
-from ..runstate import GENERATED, PRODUCED, RunLock
+from rundir.files import GENERATED, PRODUCED
+from rundir.state import RunLock
 from .member import MemberContext, read_marker
 from .table import aggregate, member_table, write_tables
 

@@ -24,9 +24,14 @@ def set_default_mode(path):
 
 def atomic_write_bytes(path, data: bytes):
     """Write ``data`` to ``path`` through a temporary file in the same
-    directory, ``fsync`` and :func:`os.replace`."""
+    directory, ``fsync`` and :func:`os.replace`. The :class:`OSError` of a
+    full disk or a read-only directory names ``path`` (a failed ``write``
+    names no file)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _naming(exc, path) from exc
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -34,10 +39,19 @@ def atomic_write_bytes(path, data: bytes):
             os.fsync(fh.fileno())
         set_default_mode(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _naming(exc, path) from exc
         raise
+
+
+def _naming(exc, path):
+    """The error of writing ``path``, named after it (not the temporary file)."""
+    if exc.errno is None:
+        return exc
+    return OSError(exc.errno, exc.strerror or str(exc), str(path))
 
 
 def atomic_write_text(path, text: str):

@@ -26,15 +26,15 @@ Only ``complete`` and ``settled`` runs are final (:data:`FINAL_STATES`).
 """
 import errno
 import fcntl
-import json
 import os
 from pathlib import Path
 import time
 
 from .atomic import atomic_write_json
+from .files import (ANALYSIS, CHECKPOINT_GLOB, GENERATED, LOCK, PARTIAL_DIR, PRODUCED,  # noqa: F401
+                    RESERVE_FILE, RUN_JSON, THERMO_FILE)
 
-__all__ = ["STATES", "FINAL_STATES", "RESUMABLE_STATES", "RUN_JSON", "LOCK",
-           "GENERATED", "PRODUCED", "ANALYSIS", "PARTIAL_DIR", "run_outputs",
+__all__ = ["STATES", "FINAL_STATES", "RESUMABLE_STATES", "run_outputs",
            "RunLock", "RunLocked", "read_state", "write_state", "live_processes",
            "wait_for_orphans"]
 
@@ -42,60 +42,13 @@ STATES = ("running", "complete", "settled", "stopped", "killed", "failed")
 FINAL_STATES = ("complete", "settled")
 RESUMABLE_STATES = ("killed", "failed", "stopped", "running")
 
-RUN_JSON = "run.json"
-LOCK = ".lock"
-#: Written by ``generate``.
-GENERATED = ("scene.toml", "derived.json", "derivation.txt", "system.data",
-             "settings.in", "impact.in")
-#: Written by the run (checkpoints match ``checkpoint.*.restart``).
-PRODUCED = ("log.lammps", "thermo.txt", "dump.atoms", "dump.bonds",
-            "breaks.txt", "final.restart", "outcome.txt", RUN_JSON, "STOP")
-CHECKPOINT_GLOB = "checkpoint.*.restart*"
-#: Written by the analysis (final outputs; partial ones go to PARTIAL_DIR).
-ANALYSIS = ("fragments.csv", "summary.json", "checks.json", "fig_energy.png",
-            "fig_speed.png", "fig_mass.png", "fig_angles.png",
-            "fig_speed_mass.png", "sheet.png", "snapshots.png", "impact.gif",
-            "fig_distributions.png", "size_distribution.csv",
-            "mass_speed.csv", "fragments.dump", "fragment_labels.csv", "slices.png")
-PARTIAL_DIR = "partial"
-
-
-# ---- the formats of the files the deck writes (inputs/impact.in); every
-# reader and writer takes the columns from here
-#: thermo.txt (``fix print``): one line per thermo step, step 0 included.
-THERMO_FILE = "thermo.txt"
-THERMO_COLUMNS = ("step", "time_s", "ke_J", "pe_J", "etotal_J", "bonds_left", "bonds_broken")
-#: breaks.txt (bond_style harmonic/break): one line per broken bond.
-BREAKS_FILE = "breaks.txt"
-BREAK_COLUMNS = ("step", "time", "id1", "id2", "x", "y", "z", "length")
-#: dump.atoms (``dump custom``) and dump.bonds (``dump local`` of
-#: ``compute property/local batom1 batom2 btype``).
-ATOM_DUMP_FILE, ATOM_DUMP_COLUMNS = "dump.atoms", ("id", "type", "mass", "x", "y", "z",
-                                                   "vx", "vy", "vz")
-BOND_DUMP_FILE, BOND_DUMP_COLUMNS = "dump.bonds", ("batom1", "batom2", "btype")
-#: outcome.txt: how the deck ended the run, one line of key-value pairs
-#: ``end E limit L step N``, written by the deck as its last act on each
-#: way out (a run that dies earlier has none).
-OUTCOME_FILE = "outcome.txt"
-OUTCOME_KEYS = ("end", "limit", "step")
-#: ``end``: what the deck saw (``duration``: all planned steps; ``settled``:
-#: auto-stop; ``stopped``: a stability check, ``limit`` says which;
-#: ``interrupted``: a stop request, checkpoint written).
-OUTCOME_ENDS = ("duration", "settled", "stopped", "interrupted")
-OUTCOME_LIMITS = ("none", "nan", "move", "energy")
-#: The one stop the deck cannot report: the pair style ends LAMMPS with an
-#: ERROR on a too deep overlap (inside the force computation); its message
-#: starts with this (lammps_plugin/src/pair_hardcore_inelastic.cpp).
-OVERLAP_ERROR = "pair hardcore/inelastic: overlap of atoms"
-
-
 def run_outputs(run_dir):
     """Every path of ``run_dir`` that a previous run or analysis wrote."""
     run_dir = Path(run_dir)
     paths = [run_dir / f for f in GENERATED + PRODUCED + ANALYSIS]
     paths += sorted(run_dir.glob(CHECKPOINT_GLOB))
     paths += sorted(run_dir.glob(".*.tmp"))    # left by a killed atomic write
-    paths += [run_dir / ".reserve"]
+    paths += [run_dir / RESERVE_FILE]
     paths.append(run_dir / PARTIAL_DIR)
     return [p for p in paths if p.exists() or p.is_symlink()]
 
@@ -209,7 +162,7 @@ def read_state(run_dir):
     a ``running`` run whose lock is free is reported ``killed`` (``detail``
     says so). A directory without ``run.json`` gives ``{'state': None}``;
     an unreadable one raises ValueError naming the file."""
-    from analysis.io import read_json    # the one reader of run.json
+    from .formats import read_json    # the one reader of run.json (pandas: imported when needed)
     path = Path(run_dir) / RUN_JSON
     try:
         info = read_json(path)

@@ -12,8 +12,8 @@ Files read (all text, SI units):
 ``dump.atoms``
     LAMMPS ``dump custom`` with ``id type mass x y z vx vy vz`` (several
     snapshots, shrink-wrapped box), read in double precision one snapshot
-    at a time; see :func:`read_atom_dump` (and :func:`run_universe` for an
-    MDAnalysis ``Universe`` of a run).
+    at a time; see :func:`read_atom_dump` (and :func:`analysis.universe.run_universe`
+    for an MDAnalysis ``Universe`` of a run).
 ``dump.bonds``
     LAMMPS ``dump local`` of the surviving bonds (atom id 1, atom id 2, bond
     type), one snapshot per atom snapshot; see :func:`read_bond_dump`.
@@ -566,8 +566,8 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
 # --------------------------------------------------------------------------
 # column files: break record and thermo history
 
-from workflow.runstate import BREAK_COLUMNS as _BREAK_COLUMNS  # noqa: E402
-from workflow.runstate import THERMO_COLUMNS  # noqa: E402
+from .files import BREAK_COLUMNS as _BREAK_COLUMNS  # noqa: E402
+from .files import THERMO_COLUMNS  # noqa: E402
 
 BREAK_COLUMNS = list(_BREAK_COLUMNS)
 
@@ -1076,71 +1076,16 @@ def read_data_file(path) -> DataFile:
                     atom_ids, atom_types, velocities)
 
 
-def run_universe(run_dir):
-    """An MDAnalysis ``Universe`` of a run directory, read the right way.
-
-    Topology from ``system.data`` (atom ids, atom types = bodies, masses in
-    kg, the bonds at step 0), trajectory from ``dump.atoms`` with
-
-    * positions in metres in the simulation's own frame: MDAnalysis's
-      LAMMPSDUMP reader moves each snapshot so that its box starts at the
-      origin; a transformation adds the box's lower corner back;
-    * ``ts.time`` in seconds (``dt`` from ``run.json``), ``ts.data['step']``
-      the step;
-    * velocities in m/s.
-
-    MDAnalysis keeps no unit for these (``universe.trajectory.units`` is
-    all None): the numbers are SI, not Angstrom and ps. Its coordinates are
-    single precision (float32: 6e-8 of the distance from the origin, 1e-7 m
-    on a metre-sized cloud of fragments); :func:`read_atom_dump` gives double
-    precision. The bonds that survive at a snapshot are those
-    of ``dump.bonds`` (:func:`read_bond_dump`), not the topology's.
-
-    Example::
-
-        from analysis.io import run_universe
-        u = run_universe("results/paper")
-        for ts in u.trajectory:
-            print(ts.time, u.atoms.center_of_mass())
-    """
-    import MDAnalysis as mda
-
-    run_dir = Path(run_dir)
-    data = _require(run_dir / "system.data")
-    traj = read_atom_dump(run_dir / "dump.atoms")
-    dt = read_json(run_dir / "run.json").get("dt")
-    if not isinstance(dt, (int, float)) or not dt > 0:
-        raise RunFileError(run_dir / "run.json", "no positive time step 'dt'")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")    # MDAnalysis guesses nothing it needs here
-        try:
-            universe = mda.Universe(str(data), str(traj.path), topology_format="DATA",
-                                    format="LAMMPSDUMP", atom_style="id resid type x y z",
-                                    dt=float(dt))
-        except Exception as exc:    # MDAnalysis raises assorted types
-            raise RunFileError(run_dir, f"MDAnalysis cannot read it ({type(exc).__name__}: {exc})") from exc
-    if universe.atoms.n_atoms != traj.n_atoms or not np.array_equal(universe.atoms.ids, traj.ids):
-        raise RunFileError(data, "its atoms are not those of dump.atoms")
-    box_lo = traj.box_lo.astype(np.float32)
-
-    def box_origin(ts):
-        ts.positions += box_lo[ts.frame]
-        return ts
-
-    universe.trajectory.add_transformations(box_origin)
-    return universe
-
-
 def read_outcome(path) -> dict:
     """Read ``outcome.txt``, the deck's structured word on how the run
     ended: ``{'end': ..., 'limit': ... or None, 'step': int}``
-    (:data:`workflow.runstate.OUTCOME_KEYS`).
+    (:data:`rundir.files.OUTCOME_KEYS`).
 
     Raises
     ------
     FileNotFoundError, RunFileError
     """
-    from workflow.runstate import OUTCOME_ENDS, OUTCOME_KEYS, OUTCOME_LIMITS
+    from .files import OUTCOME_ENDS, OUTCOME_KEYS, OUTCOME_LIMITS
     path = _require(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -1178,29 +1123,3 @@ def read_json(path) -> dict:
     if not isinstance(obj, dict):
         raise RunFileError(path, f"not a JSON object (a {type(obj).__name__})")
     return obj
-
-
-# --------------------------------------------------------------------------
-# atomic output
-
-
-from workflow import atomic as _atomic  # noqa: E402
-from workflow.atomic import set_default_mode  # noqa: E402,F401
-
-
-def atomic_write_bytes(path, data: bytes) -> None:
-    """:func:`workflow.atomic.atomic_write_bytes` (temporary file, ``fsync``,
-    :func:`os.replace`: ``path`` is never half written), with the target
-    named in the :class:`OSError` of a full disk or a read-only directory
-    (a failed ``write`` names no file)."""
-    try:
-        _atomic.atomic_write_bytes(path, data)
-    except OSError as exc:
-        if exc.errno is None:
-            raise
-        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
-
-
-def atomic_write_text(path, text: str) -> None:
-    """Text version of :func:`atomic_write_bytes` (UTF-8, ``\\n`` line ends)."""
-    atomic_write_bytes(path, text.encode("utf-8"))

@@ -1,0 +1,141 @@
+"""A run directory as one object: a typed reader for each of its files.
+
+>>> run = RunDir("results/paper")
+>>> run.state()["state"], run.thermo()["ke_J"].iloc[-1], len(run.catalog())
+
+Every reader fails as the readers of :mod:`rundir.formats` do: a missing
+file with :class:`FileNotFoundError`, a malformed one with
+:class:`~rundir.formats.RunFileError`, each naming the file.
+"""
+from pathlib import Path
+
+from . import files
+from .formats import (read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
+                      read_log, read_outcome, read_thermo)
+from .state import RunLock, read_state, run_outputs
+
+__all__ = ["RunDir"]
+
+
+class RunDir:
+    """The run directory at ``path`` (nothing is read until asked)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def __repr__(self):
+        return f"RunDir({str(self.path)!r})"
+
+    def __fspath__(self):
+        return str(self.path)
+
+    # ---- where the files are (for the commands that write them)
+    @property
+    def scene_path(self):
+        return self.path / files.SCENE_FILE
+
+    @property
+    def data_path(self):
+        return self.path / files.DATA_FILE
+
+    @property
+    def deck_path(self):
+        return self.path / files.DECK_FILE
+
+    @property
+    def settings_path(self):
+        return self.path / files.SETTINGS_FILE
+
+    @property
+    def log_path(self):
+        return self.path / files.LOG_FILE
+
+    @property
+    def thermo_path(self):
+        return self.path / files.THERMO_FILE
+
+    @property
+    def stop_path(self):
+        return self.path / files.STOP_FILE
+
+    def partial(self):
+        """The directory of a not-final analysis (``DIR/partial``)."""
+        return RunDir(self.path / files.PARTIAL_DIR)
+
+    # ---- state
+    def state(self):
+        """``run.json`` with a trustworthy ``state`` (:func:`rundir.state.read_state`)."""
+        return read_state(self.path)
+
+    def lock(self):
+        """The run lock (:class:`rundir.state.RunLock`), not yet taken."""
+        return RunLock(self.path)
+
+    def is_locked(self):
+        return RunLock.is_held(self.path)
+
+    def outputs(self):
+        """Every path that a run or an analysis wrote here."""
+        return run_outputs(self.path)
+
+    # ---- what generate wrote
+    def derived(self):
+        """``derived.json``: what the scene became (system, numerics, impact)."""
+        return read_json(self.path / files.DERIVED_FILE)
+
+    def data_file(self):
+        """``system.data`` (:class:`rundir.formats.DataFile`)."""
+        return read_data_file(self.data_path)
+
+    # ---- what the run wrote
+    def thermo(self, growing=False):
+        """``thermo.txt`` as a DataFrame of :data:`rundir.files.THERMO_COLUMNS`
+        (``growing``: of a run still writing it, its last line may be cut)."""
+        return read_thermo(self.thermo_path, growing=growing)
+
+    def breaks(self):
+        """``breaks.txt`` as a DataFrame of :data:`rundir.files.BREAK_COLUMNS`."""
+        return read_breaks(self.path / files.BREAKS_FILE)
+
+    def atom_dump(self, type_masses=None):
+        """``dump.atoms`` (:class:`rundir.formats.AtomTrajectory`)."""
+        return read_atom_dump(self.path / files.ATOM_DUMP_FILE, type_masses=type_masses)
+
+    def bond_dump(self, steps=None):
+        """``dump.bonds`` (:class:`rundir.formats.BondSnapshots`)."""
+        return read_bond_dump(self.path / files.BOND_DUMP_FILE, steps=steps)
+
+    def log(self):
+        """``log.lammps`` (:class:`rundir.formats.LammpsLog`)."""
+        return read_log(self.log_path)
+
+    def outcome(self):
+        """``outcome.txt``: ``{'end', 'limit', 'step'}`` of how the deck ended."""
+        return read_outcome(self.path / files.OUTCOME_FILE)
+
+    def checkpoints(self):
+        """The checkpoints kept, ``[(step, path)]`` in step order."""
+        head, tail = files.CHECKPOINT_NAME.split("{step}")
+        found = []
+        for p in self.path.glob(files.CHECKPOINT_NAME.format(step="*")):
+            step = p.name[len(head):len(p.name) - len(tail)]
+            if step.isdigit():
+                found.append((int(step), p))
+        return sorted(found)
+
+    # ---- what the analysis wrote
+    def summary(self):
+        """``summary.json``: the run's summary numbers."""
+        return read_json(self.path / files.SUMMARY_FILE)
+
+    def checks(self):
+        """``checks.json``: the conservation and accounting checks."""
+        return read_json(self.path / files.CHECKS_FILE)
+
+    def catalog(self):
+        """``fragments.csv``: one row per fragment (pandas DataFrame)."""
+        import pandas as pd
+        path = self.path / files.CATALOG_FILE
+        if not path.is_file():
+            raise FileNotFoundError(2, "file is missing", str(path))
+        return pd.read_csv(path)

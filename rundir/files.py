@@ -1,0 +1,67 @@
+"""The names and columns of the files in a run directory, spelled here only.
+
+They are a public contract with the project's users (README, "A run
+directory"): names and columns do not change. The project's readers and
+writers take them from here, through :class:`rundir.RunDir` where they can.
+"""
+
+# ---- written by `generate`
+SCENE_FILE = "scene.toml"
+DERIVED_FILE = "derived.json"
+DERIVATION_FILE = "derivation.txt"
+DATA_FILE = "system.data"
+SETTINGS_FILE = "settings.in"
+DECK_FILE = "impact.in"
+GENERATED = (SCENE_FILE, DERIVED_FILE, DERIVATION_FILE, DATA_FILE, SETTINGS_FILE, DECK_FILE)
+
+# ---- written by the run (the deck and workflow.runner)
+RUN_JSON = "run.json"
+LOCK = ".lock"
+LOG_FILE = "log.lammps"
+FINAL_RESTART = "final.restart"
+STOP_FILE = "STOP"
+#: Space held back for the run's outputs, freed when the run ends.
+RESERVE_FILE = ".reserve"
+#: Checkpoints (and ``.unreadable`` after it when one is set aside).
+CHECKPOINT_NAME = "checkpoint.{step}.restart"
+CHECKPOINT_GLOB = CHECKPOINT_NAME.format(step="*") + "*"
+
+#: thermo.txt (``fix print``): one line per thermo step, step 0 included.
+THERMO_FILE = "thermo.txt"
+THERMO_COLUMNS = ("step", "time_s", "ke_J", "pe_J", "etotal_J", "bonds_left", "bonds_broken")
+#: breaks.txt (bond_style harmonic/break): one line per broken bond.
+BREAKS_FILE = "breaks.txt"
+BREAK_COLUMNS = ("step", "time", "id1", "id2", "x", "y", "z", "length")
+#: dump.atoms (``dump custom``) and dump.bonds (``dump local`` of
+#: ``compute property/local batom1 batom2 btype``).
+ATOM_DUMP_FILE = "dump.atoms"
+ATOM_DUMP_COLUMNS = ("id", "type", "mass", "x", "y", "z", "vx", "vy", "vz")
+BOND_DUMP_FILE = "dump.bonds"
+BOND_DUMP_COLUMNS = ("batom1", "batom2", "btype")
+#: outcome.txt: how the deck ended the run, one line of key-value pairs
+#: ``end E limit L step N``, written by the deck as its last act on each
+#: way out (a run that dies earlier has none).
+OUTCOME_FILE = "outcome.txt"
+OUTCOME_KEYS = ("end", "limit", "step")
+#: ``end``: what the deck saw (``duration``: all planned steps; ``settled``:
+#: auto-stop; ``stopped``: a stability check, ``limit`` says which;
+#: ``interrupted``: a stop request, checkpoint written).
+OUTCOME_ENDS = ("duration", "settled", "stopped", "interrupted")
+OUTCOME_LIMITS = ("none", "nan", "move", "energy")
+#: The one stop the deck cannot report: the pair style ends LAMMPS with an
+#: ERROR on a too deep overlap (inside the force computation); its message
+#: starts with this (lammps_plugin/src/pair_hardcore_inelastic.cpp).
+OVERLAP_ERROR = "pair hardcore/inelastic: overlap of atoms"
+PRODUCED = (LOG_FILE, THERMO_FILE, ATOM_DUMP_FILE, BOND_DUMP_FILE, BREAKS_FILE, FINAL_RESTART,
+            OUTCOME_FILE, RUN_JSON, STOP_FILE)
+
+# ---- written by the analysis (final outputs; partial ones go to PARTIAL_DIR)
+CATALOG_FILE = "fragments.csv"
+SUMMARY_FILE = "summary.json"
+CHECKS_FILE = "checks.json"
+ANALYSIS = (CATALOG_FILE, SUMMARY_FILE, CHECKS_FILE, "fig_energy.png",
+            "fig_speed.png", "fig_mass.png", "fig_angles.png",
+            "fig_speed_mass.png", "sheet.png", "snapshots.png", "impact.gif",
+            "fig_distributions.png", "size_distribution.csv",
+            "mass_speed.csv", "fragments.dump", "fragment_labels.csv", "slices.png")
+PARTIAL_DIR = "partial"

@@ -1,0 +1,74 @@
+"""The run-directory layer: RunDir's readers on the tiny run (whose
+contents are known by construction, analysis.testing.write_tiny_run), and
+the layer imports nothing of the house."""
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.testing import write_tiny_run
+from rundir import RunDir
+from rundir import files
+from rundir.formats import RunFileError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    run = RunDir(tmp_path / "run")
+    return run, write_tiny_run(run.path)
+
+
+def test_readers_give_what_was_written(tiny):
+    run, written = tiny
+    assert run.state()["state"] == "complete"
+    thermo = run.thermo()
+    assert list(thermo.columns) == list(files.THERMO_COLUMNS) and list(thermo["step"]) == [0, 50, 100]
+    breaks = run.breaks()
+    assert list(breaks.columns) == list(files.BREAK_COLUMNS)
+    assert [tuple(r) for r in breaks[["step", "id1", "id2"]].to_numpy()] == [(10, 3, 4), (20, 8, 9)]
+    traj = run.atom_dump()
+    assert traj.n_frames == 3 and list(traj.ids) == list(written["ids"])
+    x, v = traj.frame(2)
+    np.testing.assert_allclose(x, written["positions"][2], rtol=1e-15)
+    bonds = run.bond_dump()
+    assert len(bonds.at(0)) == 8 and len(bonds.at(bonds.steps[-1])) == 6    # two broke
+    data = run.data_file()
+    assert data.n_atoms == 9 and data.n_bonds == 8
+    np.testing.assert_array_equal(data.masses, written["masses"])
+    assert run.derived() == {"m": 1.0}
+
+
+def test_a_missing_file_names_itself(tiny):
+    run, _ = tiny
+    for read, name in [(run.outcome, files.OUTCOME_FILE), (run.summary, files.SUMMARY_FILE),
+                       (run.catalog, files.CATALOG_FILE), (run.log, files.LOG_FILE)]:
+        with pytest.raises(FileNotFoundError, match=name):
+            read()
+    (run.path / files.DERIVED_FILE).write_text("[1, 2]\n")
+    with pytest.raises(RunFileError, match="derived.json: not a JSON object"):
+        run.derived()
+
+
+def test_checkpoints_in_step_order(tiny):
+    run, _ = tiny
+    for step in (1000, 200, 30):
+        (run.path / files.CHECKPOINT_NAME.format(step=step)).write_bytes(b"x")
+    (run.path / "checkpoint.x.restart").write_bytes(b"x")              # not a step: not one
+    (run.path / (files.CHECKPOINT_NAME.format(step=5) + ".unreadable")).write_bytes(b"x")
+    assert [s for s, _ in run.checkpoints()] == [30, 200, 1000]
+
+
+def test_the_layer_imports_nothing_of_the_house():
+    house = {"workflow", "analysis", "benchmarks", "tools", "tests"}
+    for path in (REPO / "rundir").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module]
+            else:
+                continue
+            assert not [n for n in names if n.split(".")[0] in house], (path.name, names)
