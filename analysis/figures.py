@@ -40,7 +40,7 @@ def fixed_layout(fig, rows=1, cols=1, left=0.75, right=0.2, bottom=0.55, top=0.4
     labels, axis labels and a title at the sizes used here), and 0.35 in more
     at the top for a suptitle when ``note``. Instead of ``tight_layout``, which
     draws the figure once more to measure it: 45 % of a run's figure time
-    (docs/model.md 5.2.38)."""
+    (docs/decisions.md 5.2.38)."""
     width, height = fig.get_size_inches()
     top += 0.35 if note else 0.0
     axes_w = (width - left - right - (cols - 1) * wgap) / cols

@@ -60,7 +60,7 @@ def principal_axes(labels, nf, masses, rel, extent):
     the fragment's centre of mass plus each element's own extent, a cube of
     edge ``extent`` (its second moment ``extent^2/12``): a rod of ``n``
     cubic elements of edge ``l0`` has ``a = n l0, b = c = l0``
-    (docs/model.md 5.2.31). ``rel``: positions relative to the fragment's
+    (docs/decisions.md 5.2.31). ``rel``: positions relative to the fragment's
     centre of mass (N, 3)."""
     m = np.asarray(masses, dtype=np.float64)
     outer = m[:, None, None] * rel[:, :, None] * rel[:, None, :]
@@ -77,7 +77,7 @@ def spins(labels, nf, masses, rel, vrel):
     masses about the fragment's centre of mass (``I^+`` the pseudo-inverse:
     a single element has no spin, a straight rod none about its axis). A
     fragment turning as a rigid body, ``v = V + omega x r``, gives its
-    ``omega`` exactly (docs/model.md 5.2.31)."""
+    ``omega`` exactly (docs/decisions.md 5.2.31)."""
     m = np.asarray(masses, dtype=np.float64)
     ang = _per_fragment(labels, nf, m[:, None] * np.cross(rel, vrel))
     r2 = np.einsum("ij,ij->i", rel, rel)

@@ -295,7 +295,7 @@ def _future_contacts(info, traj, fa):
 
 def impact_summary(catalog, derived, min_elements=10):
     """The summary entries of the impact and of the catalog's shapes and
-    composition (docs/model.md 5.2.31, 5.2.32): ``Q_J_kg`` (the
+    composition (docs/decisions.md 5.2.31, 5.2.32): ``Q_J_kg`` (the
     projectile's kinetic energy relative to the target over the target's
     mass), ``projectile_mass_kg``, ``target_mass_kg``,
     ``mass_weighted_median_speed_m_s``, ``median_b_over_a`` and

@@ -28,7 +28,7 @@ def test_two_materials_get_their_own_masses_springs_and_mixed_contacts():
     snap = p.snapshot
     assert np.allclose(snap.masses[snap.types == body["projectile"].index], cu.m)
     assert np.allclose(snap.masses[snap.types == body["target"].index], al.m)
-    # contact of unlike materials: d = r0_i + r0_j, eta the mean (docs/model.md 5.2.8)
+    # contact of unlike materials: d = r0_i + r0_j, eta the mean (docs/decisions.md 5.2.8)
     i, j = sorted((body["target"].index, body["projectile"].index))
     pair = p.numerics.pair[(i, j)]
     assert pair["d"] == pytest.approx(al.r0 + cu.r0)

@@ -66,7 +66,7 @@ def test_volume_converges_to_the_analytic_one(shape, lattice):
     """count x site volume against the shape's volume: the discretisation
     error, averaged over five sizes (it depends on how the surface falls
     between sites), shrinks as the lattice is refined (the table:
-    docs/model.md 5.2.25)."""
+    docs/decisions.md 5.2.25)."""
     errors = []
     for n in (6, 24):            # lattice spacings per unit length
         l0 = 1.0 / n

@@ -380,7 +380,7 @@ def render_doc(record):
     """docs/bodies.md from the record: every number computed here."""
     out = ["# Bodies, lattices and strengths: measurements", "",
            "Written by `tools/measure_bodies.py` from its record `docs/bodies.json`; the decisions they",
-           "support are docs/model.md 5.2.25 to 5.2.33. Every run goes through the workflow on one rank",
+           "support are docs/decisions.md 5.2.25 to 5.2.33. Every run goes through the workflow on one rank",
            "with the spring-dashpot contact of docs/model.md section 2.4.", ""]
     if "volumes" in record:
         e = record["volumes"]

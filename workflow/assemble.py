@@ -5,7 +5,7 @@ Each body is its lattice (:mod:`workflow.lattice`) filling its shape
 the last layer holding it, else the body's. The body's centre of mass is
 put at its ``center`` and the body rotated by its ``orientation``.
 
-Types (docs/model.md 5.2.27): one atom type per (body, material), one bond
+Types (docs/decisions.md 5.2.27): one atom type per (body, material), one bond
 type per (body, material) for the bonds inside a material (``weibull_types``
 of them for a Weibull-strength material, 5.2.29) and one per (body, pair of
 materials) for the bonds across an interface (5.2.28), numbered body by
@@ -359,7 +359,7 @@ class _Types:
 
     def interface(self, body, a, b):
         coeffs = interface_bond(a, b)
-        rule = "interface rule (docs/model.md 5.2.28)"
+        rule = "interface rule (docs/decisions.md 5.2.28)"
         over = self.interfaces.get(tuple(sorted((a.name, b.name))))
         if over:
             if "k" in over:

@@ -178,7 +178,7 @@ def _weibull(spec, mat):
 
 
 def _edge_warnings(spec, mat):
-    """Derived values near the edge of the valid range (docs/model.md 5.2.30)."""
+    """Derived values near the edge of the valid range (docs/decisions.md 5.2.30)."""
     path = f"materials.{spec.name}"
     ratio = mat.r0 / mat.l0
     if ratio > 0.5 * (1 - CORE_EDGE):
@@ -188,12 +188,12 @@ def _edge_warnings(spec, mat):
             f"{path}.{key}: r0/l0 = {ratio:.6g} is within {CORE_EDGE:.0%} of 0.5: the hard cores "
             "of neighbours nearly touch at rest, so the lattice stiffens almost at once under "
             "compression (an impact barely breaks it); the reference case uses r0_over_l0 = 0.45 "
-            "(docs/model.md 5.2.30)")
+            "(docs/decisions.md 5.2.30)")
     runaway = exact.cbrt(mat.l0 / mat.lbar)
     if mat.f < 1 and mat.f < runaway:
         mat.warnings.append(
             f"{path}.f = {mat.f:g}: below (l0/lbar)^(1/3) = {runaway:.6g}: three breaks next to a "
-            "bond break it at rest, a chain reaction through the body (docs/model.md 5.2.5)")
+            "bond break it at rest, a chain reaction through the body (docs/decisions.md 5.2.5)")
 
 
 def derive_material(spec, lattice="sc"):

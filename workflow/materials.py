@@ -181,7 +181,7 @@ CHECKED = {
 PBAR_DEFAULT = 1.0e3 * N_PER_CM2
 
 #: Warnings when a derived value lands near the edge of the valid lattice
-#: (docs/model.md 5.2.30): a hard-core radius within this fraction of
+#: (docs/decisions.md 5.2.30): a hard-core radius within this fraction of
 #: ``l0/2`` (neighbouring cores nearly touch at rest).
 CORE_EDGE = 0.01
 
@@ -207,7 +207,7 @@ def element_mass(rho, l0, lattice="sc"):
 
 def spring_from_modulus(E, l0, lattice="sc"):
     """Spring constant giving the lattice the Young's modulus ``E`` along a
-    cube axis (docs/model.md 5.2.26): sc ``k = E l0`` (C11 = k/l0, C12 =
+    cube axis (docs/decisions.md 5.2.26): sc ``k = E l0`` (C11 = k/l0, C12 =
     0); fcc ``k = 3 a E / 4 = (3 sqrt(2)/4) E l0`` (C11 = 2k/a, C12 = C44 =
     k/a, E[100] = 4k/(3a), a = sqrt(2) l0)."""
     if lattice == "sc":
@@ -230,14 +230,14 @@ def weibull_breakup_strains(scale, modulus, ntypes):
     """The breakup strains ``lbar/l0 - 1`` of ``ntypes`` equally probable
     bond types approximating a Weibull distribution ``P(strain < e) = 1 -
     exp(-(e/scale)^modulus)``: the quantiles at the mid-probabilities
-    ``(q + 1/2)/ntypes`` (docs/model.md 5.2.29)."""
+    ``(q + 1/2)/ntypes`` (docs/decisions.md 5.2.29)."""
     p = (0.5 + np.arange(ntypes)) / ntypes
     return scale * exact.power(-exact.log1p(-p), 1.0 / modulus)
 
 
 def interface_bond(a, b):
     """Coefficients of a bond across an interface between materials ``a``
-    and ``b`` (same ``l0``; docs/model.md 5.2.28): the two half-springs in
+    and ``b`` (same ``l0``; docs/decisions.md 5.2.28): the two half-springs in
     series, ``k = 2 ka kb/(ka + kb)``; it breaks when either half reaches
     its own breakup strain, ``lbar - l0 = min(ea (ka + kb)/(2 kb), eb (ka +
     kb)/(2 ka)) l0`` with ``e = lbar/l0 - 1``; damping rates averaged,

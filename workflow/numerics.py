@@ -14,7 +14,7 @@ of the scene's ``[numerics]`` table):
   perfectly hard cores whose collisions are resolved exactly within a
   step) ``dt <= impulse_move_fraction * d_min / vmax``: a pair approaching
   at ``vmax`` closes by at most that fraction of its contact distance per
-  step (docs/model.md 5.2.34);
+  step (docs/decisions.md 5.2.34);
 * motion: the fastest element moves less than ``max_move_fraction * l0``
   per step;
 * damping: ``dt <= damping_dt_fraction * tau_min`` (the explicit dashpot
@@ -141,7 +141,7 @@ def contact_pairs(placed):
 #: The fcc lattice's fastest mode is 2 omega_pair (omega_pair^2 = 2k/m,
 #: the isolated pair), the sc lattice's sqrt(2) omega_pair: an fcc body's
 #: spring limit is shortened by sqrt(2) so that both lattices resolve their
-#: fastest mode with the same number of steps (docs/model.md 5.2.26).
+#: fastest mode with the same number of steps (docs/decisions.md 5.2.26).
 FASTEST_MODE_FACTOR = {"sc": 1.0, "fcc": math.sqrt(2.0)}
 
 

@@ -9,7 +9,7 @@ voxel, ...)``), so that any shape can be given. A layer or a cavity is a
 shape placed inside its body by a ``center`` and an ``orientation`` (the
 body's frame, before the body's own rotation).
 
-Membership (docs/model.md 5.2.25): a lattice site belongs to a shape when
+Membership (docs/decisions.md 5.2.25): a lattice site belongs to a shape when
 it lies inside it or on its surface, to a relative tolerance of
 :data:`ON_SURFACE` of the shape's size, so that sites exactly on a
 surface (a sphere of radius 2 l0 through six sites) are not decided by
