@@ -52,8 +52,7 @@ BondHarmonicBreak::BondHarmonicBreak(LAMMPS *lmp) :
     weakening_any(0), weakening_live(0), uniform_mass(0),
     record_append(false), record_pending(false), fix_state(nullptr), count_index(-1),
     fresh_index(-1), count(nullptr), fresh(nullptr), fresh_step(-1), restart_time(0.0),
-    restart_step(-1), count_delta(nullptr),
-    nmax_delta(0), nbroken_total(0)
+    restart_step(-1), nbroken_total(0)
 {
   writedata = 1;
 }
@@ -73,7 +72,6 @@ BondHarmonicBreak::~BondHarmonicBreak()
     memory->destroy(damp_coeff);
     memory->destroy(weaken_power);
   }
-  memory->destroy(count_delta);
 }
 
 /* ----------------------------------------------------------------------
@@ -303,6 +301,7 @@ void BondHarmonicBreak::finish_breaks()
 
   nbroken_total += nall_breaks;
   atom->nbonds -= nall_breaks;
+  fix_state->set_bond_state(nbroken_total, max_breakup_length());
   weakening_live = 1;
 
   // the fix gathers and writes the record at its own pace (thermo steps)
@@ -310,16 +309,9 @@ void BondHarmonicBreak::finish_breaks()
 
   if (weakening_any) {
     const int nall = atom->nlocal + atom->nghost;
-    if (atom->nmax > nmax_delta) {
-      nmax_delta = atom->nmax;
-      memory->destroy(count_delta);
-      memory->create(count_delta, nmax_delta, "harmonic/break:count_delta");
-    }
-    std::fill(count_delta, count_delta + nall, 0);
+    int *count_delta = fix_state->zeroed_counts(nall);
     for (std::size_t b = 0; b < break_atoms.size(); b++) count_delta[break_atoms[b]]++;
-
-    fix_state->reverse_values = count_delta;
-    fragment::reverse_comm(comm, fix_state, 1);
+    fix_state->sum_onto_owners(count_delta);
     count = atom->ivector[count_index];
     fresh = atom->ivector[fresh_index];
     if (update->ntimestep != fresh_step) {
@@ -330,9 +322,7 @@ void BondHarmonicBreak::finish_breaks()
       count[i] += count_delta[i];
       fresh[i] += count_delta[i];
     }
-    fix_state->forward_count = count;
-    fix_state->forward_fresh = fresh;
-    fragment::forward_comm(comm, fix_state, 2);
+    fix_state->copy_to_ghosts(count, fresh);
   }
 }
 
@@ -604,6 +594,7 @@ void BondHarmonicBreak::ensure_state_fix()
                           " is reserved for the internal fix of bond_style harmonic/break; the "
                           "fix of style " + modify->fix[ifix]->style +
                           " with this ID needs another ID");
+  fix_state->set_bond_state(nbroken_total, max_breakup_length());
   if (record_pending) {
     record_pending = false;
     fix_state->set_record(record_path, record_append);
@@ -791,7 +782,6 @@ void *BondHarmonicBreak::extract(const char *str, int &dim)
 double BondHarmonicBreak::memory_usage()
 {
   double bytes = Bond::memory_usage();
-  bytes += (double) nmax_delta * sizeof(int);
   bytes += (double) breaks.capacity() * sizeof(double);
   bytes += (double) break_atoms.capacity() * sizeof(int);
   return bytes;

@@ -66,8 +66,6 @@ class BondHarmonicBreak : public Bond {
   bigint fresh_step;    // last step with breaks
   double restart_time;  // simulated time and step of the restart file read,
   bigint restart_step;  //   if any (-1: none), see simulation_time()
-  int *count_delta;     // increments of this step, owned + ghost
-  int nmax_delta;
 
   std::vector<double> breaks;     // this step's breaks recorded here, RECORD_SIZE each
   std::vector<int> break_atoms;   // their two local atom indices

@@ -6,11 +6,12 @@
 #include "fix_harmonic_break.h"
 
 #include "atom.h"
-#include "bond_harmonic_break.h"
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "lammps_compat.h"
+#include "memory.h"
 #include "neighbor.h"
 #include "output.h"
 #include "update.h"
@@ -54,8 +55,8 @@ char *put_general(char *p, char *end, double v)
 /* ---------------------------------------------------------------------- */
 
 FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), forward_count(nullptr), forward_fresh(nullptr), reverse_values(nullptr),
-    record_fp(nullptr), record_expected(false), flush_every(0), ncalls(0.0)
+    Fix(lmp, narg, arg), forward_first(nullptr), forward_second(nullptr), reverse_values(nullptr),
+    counts(nullptr), nmax_counts(0), bonds_broken(0), longest_breakup(0.0), record_fp(nullptr), record_expected(false), flush_every(0), ncalls(0.0)
 {
   if (narg != 3) error->all(FLERR, std::string("Illegal fix HARMONIC/BREAK command: takes no arguments"));
   vector_flag = 1;
@@ -82,6 +83,57 @@ FixHarmonicBreak::~FixHarmonicBreak()
 {
   flush();
   close_record();
+  memory->destroy(counts);
+}
+
+/* ----------------------------------------------------------------------
+   the bond style this fix serves is the one in use (by name: the fix knows
+   the bond style only through what it is told)
+------------------------------------------------------------------------- */
+
+bool FixHarmonicBreak::bond_style_active() const
+{
+  return force->bond && force->bond_style && strcmp(force->bond_style, "harmonic/break") == 0;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::set_bond_state(bigint broken, double longest)
+{
+  bonds_broken = broken;
+  longest_breakup = longest;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int *FixHarmonicBreak::zeroed_counts(int nall)
+{
+  if (nall > nmax_counts) {
+    nmax_counts = atom->nmax > nall ? atom->nmax : nall;
+    memory->destroy(counts);
+    memory->create(counts, nmax_counts, "harmonic/break:counts");
+  }
+  std::fill(counts, counts + nall, 0);
+  return counts;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::sum_onto_owners(int *per_atom)
+{
+  reverse_values = per_atom;
+  fragment::reverse_comm(comm, this, 1);
+  reverse_values = nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixHarmonicBreak::copy_to_ghosts(int *first, int *second)
+{
+  forward_first = first;
+  forward_second = second;
+  fragment::forward_comm(comm, this, 2);
+  forward_first = forward_second = nullptr;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -116,15 +168,14 @@ void FixHarmonicBreak::init()
 
 void FixHarmonicBreak::setup(int /*vflag*/)
 {
-  auto bond = dynamic_cast<BondHarmonicBreak *>(force->bond);
-  if (bond) {
+  if (bond_style_active()) {
     const bool ghosts = comm->nprocs > 1 || domain->xperiodic || domain->yperiodic ||
         domain->zperiodic;
     const double cutghost = neighbor->cutneighmax > comm->cutghostuser ? neighbor->cutneighmax
                                                                         : comm->cutghostuser;
     // a bond is tested for breaking one step after its partner was last
     // placed in the ghost shell: allow a skin's travel beyond lbar
-    const double need = bond->max_breakup_length() + neighbor->skin;
+    const double need = longest_breakup + neighbor->skin;
     if (ghosts && cutghost < need) {
       char buf[256];
       snprintf(buf, sizeof(buf),
@@ -379,9 +430,9 @@ void FixHarmonicBreak::write_record(std::vector<double> &all)
 
 double FixHarmonicBreak::compute_vector(int n)
 {
-  auto bond = dynamic_cast<BondHarmonicBreak *>(force->bond);
-  if (!bond) error->all(FLERR, std::string("Fix HARMONIC/BREAK needs bond_style harmonic/break"));
-  if (n == 0) return (double) bond->bonds_broken();
+  if (!bond_style_active())
+    error->all(FLERR, std::string("Fix HARMONIC/BREAK needs bond_style harmonic/break"));
+  if (n == 0) return (double) bonds_broken;
   return (double) atom->nbonds;
 }
 
@@ -389,7 +440,7 @@ double FixHarmonicBreak::compute_vector(int n)
 
 double FixHarmonicBreak::memory_usage()
 {
-  return (double) pending.capacity() * sizeof(double);
+  return (double) pending.capacity() * sizeof(double) + (double) nmax_counts * sizeof(int);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -399,8 +450,8 @@ int FixHarmonicBreak::pack_forward_comm(int n, int *list, double *buf, int /*pbc
 {
   int m = 0;
   for (int i = 0; i < n; i++) {
-    buf[m++] = forward_count[list[i]];
-    buf[m++] = forward_fresh[list[i]];
+    buf[m++] = forward_first[list[i]];
+    buf[m++] = forward_second[list[i]];
   }
   return m;
 }
@@ -411,8 +462,8 @@ void FixHarmonicBreak::unpack_forward_comm(int n, int first, double *buf)
 {
   int m = 0;
   for (int i = first; i < first + n; i++) {
-    forward_count[i] = static_cast<int>(buf[m++]);
-    forward_fresh[i] = static_cast<int>(buf[m++]);
+    forward_first[i] = static_cast<int>(buf[m++]);
+    forward_second[i] = static_cast<int>(buf[m++]);
   }
 }
 

@@ -12,6 +12,7 @@
 #define FRAGMENT_FIX_HARMONIC_BREAK_H
 
 #include "fix.h"
+#include "lmptype.h"
 
 #include <cstdio>
 #include <string>
@@ -54,11 +55,25 @@ class FixHarmonicBreak : public Fix {
   void add_breaks(const std::vector<double> &breaks);
   void flush();
 
-  // arrays the next communication reads and writes; set by the bond style
-  int *forward_count, *forward_fresh;    // forward: two values per atom
-  int *reverse_values;                   // reverse: one value per atom
+  // what the bond style tells its fix: the bonds broken so far (the fix's
+  // vector) and the longest breakup length (the ghost cut-off checked at set-up)
+  void set_bond_state(bigint broken, double longest_breakup);
+  // one int per atom (owned + ghost), zeroed: this step's break counts
+  int *zeroed_counts(int nall);
+  // the ghosts' values of ``per_atom`` added onto their owners
+  void sum_onto_owners(int *per_atom);
+  // two per-atom arrays of the owners copied to their ghosts
+  void copy_to_ghosts(int *first, int *second);
 
  private:
+  // the arrays the communication in progress reads and writes
+  int *forward_first, *forward_second;    // forward: two values per atom
+  int *reverse_values;                    // reverse: one value per atom
+  int *counts;                            // zeroed_counts(), nmax_counts long
+  int nmax_counts;
+  bigint bonds_broken;
+  double longest_breakup;
+
   std::string record_path;    // empty: no record
   FILE *record_fp;            // rank 0
   bool record_expected;       // read_restart of a run with a record, no file given yet
@@ -68,6 +83,7 @@ class FixHarmonicBreak : public Fix {
   // RECORD_SIZE values, per break
   std::vector<double> pending;
 
+  bool bond_style_active() const;
   void open_record(bool append);
   void close_record();
   void write_record(std::vector<double> &all);
