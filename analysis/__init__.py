@@ -4,7 +4,8 @@ Entry points:
 
 * :func:`run_analysis` (``python -m analysis DIR [--pictures] [--partial]``):
   rebuild all outputs of one run directory (a final run; ``--partial``
-  analyses one that is not, into ``DIR/partial/``).
+  analyses one that is not, into ``DIR/partial/``); :class:`RunAnalysis`,
+  the same in stages (load, catalog, summarise, write, figures, pictures).
 * :class:`FragmentAnalysis`: fragment catalog of one snapshot.
 * :func:`fit_power_law`: maximum-likelihood power-law fit of fragment sizes.
 * :func:`validate_run`: mass, momentum, bond accounting and energy of a run.
@@ -25,7 +26,7 @@ _WHERE = {
     "read_json": "rundir.formats", "read_log_thermo": "rundir.formats",
     "read_thermo": "rundir.formats", "read_log": "rundir.formats", "LammpsLog": "rundir.formats",
     "run_universe": ".universe",
-    "SUMMARY_KEYS": ".pipeline", "run_analysis": ".pipeline",
+    "SUMMARY_KEYS": ".pipeline", "run_analysis": ".pipeline", "RunAnalysis": ".pipeline",
     "PowerLawFit": ".powerlaw", "fit_power_law": ".powerlaw",
     "validate_run": ".validation",
 }
@@ -38,7 +39,7 @@ def __getattr__(name):
 
 
 __all__ = [
-    "run_analysis", "SUMMARY_KEYS", "CATALOG_COLUMNS",
+    "run_analysis", "RunAnalysis", "SUMMARY_KEYS", "CATALOG_COLUMNS",
     "FragmentAnalysis", "find_fragments", "fragments_after_breaks",
     "fit_power_law", "PowerLawFit",
     "RunFileError", "RunNotFinal", "read_atom_dump", "read_bond_dump", "read_breaks", "read_data_file",

@@ -2,7 +2,7 @@
 outputs of one run.
 
 Every error is one line on stderr, ``analysis: error: ...``, and an exit
-status of :class:`workflow.errors.ExitStatus`:
+status of :class:`rundir.exits.ExitStatus`:
 
 ``INVALID_INPUT`` (2)
     a file of the run directory is missing or malformed, or a bad option;
@@ -25,7 +25,7 @@ import argparse
 import signal
 import sys
 
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 
 
 class _Terminated(KeyboardInterrupt):
@@ -50,7 +50,7 @@ def _fraction(text):
 
 
 def main(argv=None) -> int:
-    """``python -m analysis``: returns the exit status (workflow.errors.ExitStatus)."""
+    """``python -m analysis``: returns the exit status (rundir.exits.ExitStatus)."""
     previous = signal.getsignal(signal.SIGTERM)
     try:
         return _main(argv)

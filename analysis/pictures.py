@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colormaps
 
-from .figures import fixed_layout, new_figure, save_figure
 from rundir.atomic import atomic_write_bytes
+
+from .figures import fixed_layout, new_figure, save_figure
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions", "write_slices", "slice_panel",
            "impact_plane", "subsample", "MAX_3D"]

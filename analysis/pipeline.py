@@ -53,23 +53,26 @@ import math
 import shutil
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
 from rundir.state import FINAL_STATES, read_state
 from rundir.files import PARTIAL_DIR
+from rundir.formats import (MAX_INT, RunFileError, RunNotFinal, read_atom_dump, read_bond_dump,
+                            read_breaks, read_data_file, read_json, read_log_thermo, read_thermo)
+from rundir.atomic import atomic_write_text
+from rundir import files
 
 from .encounters import bounding_radii, future_contacts
 from .composition import element_info
 from .fragments import (FragmentAnalysis, body_column, fragments_after_breaks, mass_above_speed,
                         shape_medians, size_distribution, weighted_median)
-from rundir.formats import MAX_INT, RunFileError, RunNotFinal, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json, read_log_thermo, read_thermo
-from rundir.atomic import atomic_write_text
 from .powerlaw import fit_power_law
 from .validation import validate_run
 
-__all__ = ["run_analysis", "SUMMARY_KEYS", "power_law_summary", "RunNotFinal"]
+__all__ = ["run_analysis", "RunAnalysis", "SUMMARY_KEYS", "power_law_summary", "RunNotFinal"]
 
 #: Keys of ``summary.json``, in order.
 SUMMARY_KEYS = [
@@ -178,7 +181,7 @@ def _count(value):
 def _read_run_state(run_dir):
     """``run.json`` through :func:`rundir.state.read_state`, its errors
     as RunFileError; the fields the analysis uses are checked."""
-    path = run_dir / "run.json"
+    path = run_dir / files.RUN_JSON
     try:
         info = read_state(run_dir)
     except (ValueError, TypeError, RecursionError) as exc:    # read_state names the file
@@ -228,9 +231,9 @@ def _not_final_problem(run_dir, info):
     what to do about it."""
     d = str(run_dir)
     state = info.get("state")
-    last = _last_snapshot_step(run_dir / "dump.atoms")
+    last = _last_snapshot_step(run_dir / files.ATOM_DUMP_FILE)
     snap = (f" (last snapshot at step {last})" if last is not None
-            else " (no snapshot in dump.atoms)" if (run_dir / "dump.atoms").exists() else " (no dump.atoms)")
+            else " (no snapshot in dump.atoms)" if (run_dir / files.ATOM_DUMP_FILE).exists() else " (no dump.atoms)")
     anyway = f"Analyse it anyway with --partial (outputs go to {d}/{PARTIAL_DIR}/, marked not final)"
     if state is None:
         return (f"no run.json: the run was not started by the workflow or did not get far{snap}; "
@@ -264,7 +267,7 @@ def _element_info(run_dir, types):
     """:class:`analysis.composition.ElementInfo` of the elements (atom
     ``types``, in the dump's order) from ``derived.json``, and its content;
     ``(None, {})`` without it or when it does not describe the bodies."""
-    path = run_dir / "derived.json"
+    path = run_dir / files.DERIVED_FILE
     if not path.exists():
         return None, {}
     derived = read_json(path)
@@ -347,10 +350,10 @@ def write_labels(out, ids, types, masses, bodies, x, v, labels, step):
 
 def _load_thermo(run_dir):
     """The thermo history and the file it came from."""
-    if (run_dir / "thermo.txt").exists():
-        return read_thermo(run_dir / "thermo.txt"), run_dir / "thermo.txt"
-    if (run_dir / "log.lammps").exists():
-        return read_log_thermo(run_dir / "log.lammps"), run_dir / "log.lammps"
+    if (run_dir / files.THERMO_FILE).exists():
+        return read_thermo(run_dir / files.THERMO_FILE), run_dir / files.THERMO_FILE
+    if (run_dir / files.LOG_FILE).exists():
+        return read_log_thermo(run_dir / files.LOG_FILE), run_dir / files.LOG_FILE
     raise FileNotFoundError(f"{run_dir / 'thermo.txt'}: file is missing (and no log.lammps to fall back on)")
 
 
@@ -362,7 +365,7 @@ def _check_bond_ids(path, bonds, ids, what):
     known = np.isin(bonds, ids)
     if not known.all():
         raise RunFileError(path, f"{what}: bond refers to atom id {int(bonds[~known][0])}, which is not in "
-                                 "dump.atoms")
+                                 f"{files.ATOM_DUMP_FILE}")
 
 
 def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False, figures=True):
@@ -407,171 +410,241 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False, fig
     OSError
         An output cannot be written (full disk, read-only directory).
     """
-    run_dir = Path(run_dir)
-    if run_dir.exists() and not run_dir.is_dir():
-        raise RunFileError(run_dir, "not a directory: give the run directory")
-    if not run_dir.is_dir():
-        raise FileNotFoundError(f"{run_dir}: run directory is missing")
-    run_info = _read_run_state(run_dir)
-    state = run_info.get("state")
-    final = state in FINAL_STATES
-    if not final and not partial:
-        raise RunNotFinal(run_dir, _not_final_problem(run_dir, run_info), state, run_info)
+    return RunAnalysis(run_dir, small_fraction=small_fraction, partial=partial).run(
+        figures=figures, pictures=pictures).results.summary
 
-    data = read_data_file(run_dir / "system.data") if (run_dir / "system.data").exists() else None
-    traj = read_atom_dump(run_dir / "dump.atoms", type_masses=data.type_masses if data else None)
-    thermo, thermo_path = _load_thermo(run_dir)
-    breaks = read_breaks(run_dir / "breaks.txt") if (run_dir / "breaks.txt").exists() else None
 
-    last_step = int(traj.steps[-1])
-    bonds = read_bond_dump(run_dir / "dump.bonds", steps={int(traj.steps[0]), last_step})
-    run_steps = _count(run_info.get("steps"))
-    if final and run_steps is not None and run_steps != last_step:
-        raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
-                                      f"has {run_info['steps']} steps (dump truncated?)")
-    # a run that is not final got at least as far as its last snapshot
-    # (the run.json of a workflow that died says where it was before)
-    steps = (run_steps if run_steps is not None else last_step) if final else max(run_steps or 0, last_step)
-    try:
-        final_bonds = bonds.at(last_step)
-    except KeyError:
-        raise RunFileError(bonds.path, f"no snapshot at step {last_step}, the last step of dump.atoms") from None
-    _check_bond_ids(bonds.path, final_bonds, traj.ids, f"snapshot at step {last_step}")
-    if data is not None:
-        _check_bond_ids(run_dir / "system.data", data.bonds, traj.ids, "Bonds section")
+class RunAnalysis:
+    """The analysis of one run directory, in the stages of MDAnalysis's
+    ``AnalysisBase``: :meth:`run` loads the run (:meth:`load`), finds its
+    fragments (:meth:`catalog`), sums them up (:meth:`summarise`), writes the
+    tables (:meth:`write`) and, when asked, the figures and pictures. What
+    each stage finds is in :attr:`results` (``run_info``, ``traj``, ``thermo``,
+    ``catalog``, ``summary``, ``checks``, ``out`` ...). See :func:`run_analysis`
+    for the parameters and what is raised."""
 
-    x, v = traj.frame(traj.n_frames - 1)
-    info, derived = _element_info(run_dir, traj.types)
-    with np.errstate(all="ignore"):    # overflow is caught below
-        fa = FragmentAnalysis(traj.ids, traj.masses, x, v, final_bonds,
-                              volumes=None if info is None else info.volume,
-                              materials=None if info is None else info.materials,
-                              bodies=None if info is None else info.bodies).run()
-    res = fa.results
-    cat = res.catalog
-    total = res.total_mass
-    # diameters are NaN without site volumes, a fragment that does not turn has an infinite period
-    finite = cat.drop(columns=["diameter_m", "spin_period_s"])
-    if (not np.all(np.isfinite(finite.to_numpy(dtype=np.float64))) or not math.isfinite(total)
-            or np.isinf(cat["diameter_m"].to_numpy(dtype=np.float64)).any()
-            or np.isnan(cat["spin_period_s"].to_numpy(dtype=np.float64)).any()):
-        raise RunFileError(traj.path, f"snapshot at step {last_step}: masses, positions or velocities too "
-                                      "large, the fragment catalog overflows (inf)")
+    def __init__(self, run_dir, small_fraction=0.1, partial=False):
+        self.run_dir = Path(run_dir)
+        self.small_fraction = small_fraction
+        self.partial = partial
+        self.results = SimpleNamespace()
 
-    row0 = thermo[thermo["step"] == 0]
-    first = row0.iloc[0] if len(row0) else thermo.iloc[0]
-    e0 = float(first["ke_J"] + first["pe_J"])
-    ke_ratio = float(thermo["ke_J"].iloc[-1] / e0) if e0 != 0 else None
-    if not math.isfinite(e0) or (ke_ratio is not None and not math.isfinite(ke_ratio)):
-        raise RunFileError(thermo_path, f"the energies overflow: E0 = ke + pe at the first row = {e0!r}, "
-                                        f"final ke / E0 = {ke_ratio!r}")
+    def run(self, figures=True, pictures=False):
+        self.load()
+        self.catalog()
+        self.summarise()
+        self.write()
+        if figures:
+            self.draw_figures()
+        else:
+            for name in FIGURES:
+                (self.results.out / name).unlink(missing_ok=True)
+        if pictures:
+            self.draw_pictures()
+        if self.results.final:
+            _remove_stale_partial(self.run_dir)
+        return self
 
-    if data is not None:
-        bonds_initial = data.n_bonds
-    else:  # no data file: the bonds of the first snapshot
+    def load(self):
+        """run.json's state (refusing a run that is not final unless
+        ``partial``), then the data file, the dumps, thermo and the break
+        record, checked against each other."""
+        run_dir, r = self.run_dir, self.results
+        if run_dir.exists() and not run_dir.is_dir():
+            raise RunFileError(run_dir, "not a directory: give the run directory")
+        if not run_dir.is_dir():
+            raise FileNotFoundError(f"{run_dir}: run directory is missing")
+        run_info = r.run_info = _read_run_state(run_dir)
+        state = r.state = run_info.get("state")
+        final = r.final = state in FINAL_STATES
+        if not final and not self.partial:
+            raise RunNotFinal(run_dir, _not_final_problem(run_dir, run_info), state, run_info)
+
+        data = r.data = read_data_file(run_dir / files.DATA_FILE) if (run_dir / files.DATA_FILE).exists() else None
+        traj = r.traj = read_atom_dump(run_dir / files.ATOM_DUMP_FILE,
+                                       type_masses=data.type_masses if data else None)
+        r.thermo, r.thermo_path = _load_thermo(run_dir)
+        r.breaks = read_breaks(run_dir / files.BREAKS_FILE) if (run_dir / files.BREAKS_FILE).exists() else None
+
+        last_step = r.last_step = int(traj.steps[-1])
+        bonds = r.bonds = read_bond_dump(run_dir / files.BOND_DUMP_FILE, steps={int(traj.steps[0]), last_step})
+        run_steps = _count(run_info.get("steps"))
+        if final and run_steps is not None and run_steps != last_step:
+            raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
+                                          f"has {run_info['steps']} steps (dump truncated?)")
+        # a run that is not final got at least as far as its last snapshot
+        # (the run.json of a workflow that died says where it was before)
+        r.steps = (run_steps if run_steps is not None else last_step) if final else max(run_steps or 0, last_step)
         try:
-            bonds_initial = int(len(bonds.at(int(traj.steps[0]))))
+            r.final_bonds = bonds.at(last_step)
         except KeyError:
-            raise RunFileError(bonds.path, f"no snapshot at step {traj.steps[0]}, the first step of dump.atoms, "
-                                           "and no system.data to count the initial bonds") from None
-    fit, pl_entry = power_law_summary(cat, total, small_fraction)
-    sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
-    frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)
-    speed = cat["speed_m_s"].to_numpy()
-    summary = {
-        "n_elements": int(traj.n_atoms),
-        "n_fragments": int(res.n_fragments),
-        "largest_fraction": float(frac[0]),
-        "second_fraction": float(frac[1]) if len(frac) > 1 else 0.0,
-        "n_by_size": {str(int(s)): int(c) for s, c in zip(sizes, counts)},
-        "median_speed_m_s": float(np.median(speed)),
-        "speed_p90_m_s": float(np.percentile(speed, 90)),
-        "kinetic_energy_ratio_final": ke_ratio,
-        "bonds_initial": int(bonds_initial),
-        "bonds_broken": int(bonds_initial - len(final_bonds)),
-        "mass_power_law": pl_entry,
-        "wall_time_s": float(run_info["wall_time_s"]) if run_info.get("wall_time_s") is not None else None,
-        "steps": int(steps),
-        **impact_summary(cat, derived),
-        "future_contacts": _future_contacts(info, traj, fa),
-        "validation": validate_run(run_dir),
-        "run_state": state,
-        "final": bool(final),
-    }
-    assert list(summary) == SUMMARY_KEYS
-    if not summary["validation"]["ok"]:
-        warnings.warn(f"{run_dir}: " + "; ".join(summary["validation"]["failures"]), stacklevel=2)
+            raise RunFileError(bonds.path, f"no snapshot at step {last_step}, the last step of dump.atoms") from None
+        _check_bond_ids(bonds.path, r.final_bonds, traj.ids, f"snapshot at step {last_step}")
+        if data is not None:
+            _check_bond_ids(run_dir / files.DATA_FILE, data.bonds, traj.ids, "Bonds section")
+        return self
 
-    p = res.momentum
-    with np.errstate(all="ignore"):    # overflow is caught by the finiteness check
-        p_scale = float(np.sum(traj.masses * np.linalg.norm(v - res.com_velocity, axis=1)))
-    checks = {
-        "catalog_mass_kg": float(cat["mass_kg"].sum()),
-        "input_mass_kg": float(traj.masses.sum()),
-        # sum of M_F V_F over the catalog (centre-of-mass frame): zero up to round-off
-        "catalog_momentum_kg_m_s": [float(c) for c in p],
-        # sum of m_i |v_i| (centre-of-mass frame): the scale to compare it with
-        "momentum_scale_kg_m_s": p_scale,
-        # centre-of-mass velocity of the whole system in the dump's frame:
-        # zero when the run started in the centre-of-mass frame and conserved momentum
-        "dump_com_velocity_m_s": [float(c) for c in res.com_velocity],
-        "final_step": last_step,
-        "bonds_final": int(len(final_bonds)),
-        "breaks_recorded": int(len(breaks)) if breaks is not None else None,
-        "fragments_implied_by_breaks": (
-            int(fragments_after_breaks(traj.ids, data.bonds, breaks[["id1", "id2"]].to_numpy()))
-            if (breaks is not None and data is not None) else None),
-        "run_state": state,
-        "final": bool(final),
-    }
-    implied = checks["fragments_implied_by_breaks"]
-    if implied is not None and implied != summary["n_fragments"]:
-        warnings.warn(f"{run_dir}: the break record implies {implied} fragments, "
-                      f"the surviving bonds give {summary['n_fragments']}", stacklevel=2)
-    summary_text = _json_text(summary, run_dir, "summary.json")
-    checks_text = _json_text(checks, run_dir, "checks.json")
+    def catalog(self):
+        """The fragments of the last snapshot (:class:`FragmentAnalysis`)
+        and the energies, each checked to be finite."""
+        r = self.results
+        traj = r.traj
+        r.x, r.v = traj.frame(traj.n_frames - 1)
+        r.info, r.derived = _element_info(self.run_dir, traj.types)
+        info = r.info
+        with np.errstate(all="ignore"):    # overflow is caught below
+            r.fragments = FragmentAnalysis(traj.ids, traj.masses, r.x, r.v, r.final_bonds,
+                                           volumes=None if info is None else info.volume,
+                                           materials=None if info is None else info.materials,
+                                           bodies=None if info is None else info.bodies).run()
+        res = r.fragments.results
+        cat = r.catalog = res.catalog
+        total = res.total_mass
+        # diameters are NaN without site volumes, a fragment that does not turn has an infinite period
+        finite = cat.drop(columns=["diameter_m", "spin_period_s"])
+        if (not np.all(np.isfinite(finite.to_numpy(dtype=np.float64))) or not math.isfinite(total)
+                or np.isinf(cat["diameter_m"].to_numpy(dtype=np.float64)).any()
+                or np.isnan(cat["spin_period_s"].to_numpy(dtype=np.float64)).any()):
+            raise RunFileError(traj.path, f"snapshot at step {r.last_step}: masses, positions or velocities too "
+                                          "large, the fragment catalog overflows (inf)")
 
-    out = run_dir if final else run_dir / PARTIAL_DIR
-    note = None if final else f"NOT FINAL ({state or 'no run.json'} at step {steps})"
-    if not final:
-        if out.is_symlink() or (out.exists() and not out.is_dir()):
-            out.unlink()    # outputs stay inside the run directory
-        out.mkdir(exist_ok=True)
-    atomic_write_text(out / "fragments.csv",
-                      cat.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+        thermo = r.thermo
+        row0 = thermo[thermo["step"] == 0]
+        first = row0.iloc[0] if len(row0) else thermo.iloc[0]
+        e0 = r.e0 = float(first["ke_J"] + first["pe_J"])
+        ke_ratio = r.ke_ratio = float(thermo["ke_J"].iloc[-1] / e0) if e0 != 0 else None
+        if not math.isfinite(e0) or (ke_ratio is not None and not math.isfinite(ke_ratio)):
+            raise RunFileError(r.thermo_path, f"the energies overflow: E0 = ke + pe at the first row = {e0!r}, "
+                                              f"final ke / E0 = {ke_ratio!r}")
+        return self
 
-    atomic_write_text(out / "summary.json", summary_text)
-    atomic_write_text(out / "checks.json", checks_text)
-    sizes_table, speed_table = size_distribution(cat), mass_above_speed(cat)
-    atomic_write_text(out / "size_distribution.csv",
-                      sizes_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
-    atomic_write_text(out / "mass_speed.csv",
-                      speed_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
-    order = np.argsort(traj.ids)
-    body_index = None
-    if info is not None:    # molecule id = the body's index (1-based, derived.json's order)
-        body_index = info.bodies[0][order] + 1
-    write_labels(out, traj.ids[order], traj.types[order], traj.masses[order], body_index,
-                 x[order], v[order], res.labels, last_step)
+    def summarise(self):
+        """summary.json's and checks.json's contents (the run validated)."""
+        run_dir, r = self.run_dir, self.results
+        traj, data, bonds, cat, res = r.traj, r.data, r.bonds, r.catalog, r.fragments.results
+        total = res.total_mass
+        if data is not None:
+            bonds_initial = data.n_bonds
+        else:  # no data file: the bonds of the first snapshot
+            try:
+                bonds_initial = int(len(bonds.at(int(traj.steps[0]))))
+            except KeyError:
+                raise RunFileError(bonds.path, f"no snapshot at step {traj.steps[0]}, the first step of "
+                                               "dump.atoms, and no system.data to count the initial bonds") from None
+        r.fit, pl_entry = power_law_summary(cat, total, self.small_fraction)
+        sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
+        frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)
+        speed = cat["speed_m_s"].to_numpy()
+        summary = r.summary = {
+            "n_elements": int(traj.n_atoms),
+            "n_fragments": int(res.n_fragments),
+            "largest_fraction": float(frac[0]),
+            "second_fraction": float(frac[1]) if len(frac) > 1 else 0.0,
+            "n_by_size": {str(int(s)): int(c) for s, c in zip(sizes, counts)},
+            "median_speed_m_s": float(np.median(speed)),
+            "speed_p90_m_s": float(np.percentile(speed, 90)),
+            "kinetic_energy_ratio_final": r.ke_ratio,
+            "bonds_initial": int(bonds_initial),
+            "bonds_broken": int(bonds_initial - len(r.final_bonds)),
+            "mass_power_law": pl_entry,
+            "wall_time_s": (float(r.run_info["wall_time_s"]) if r.run_info.get("wall_time_s") is not None
+                            else None),
+            "steps": int(r.steps),
+            **impact_summary(cat, r.derived),
+            "future_contacts": _future_contacts(r.info, traj, r.fragments),
+            "validation": validate_run(run_dir),
+            "run_state": r.state,
+            "final": bool(r.final),
+        }
+        assert list(summary) == SUMMARY_KEYS
+        if not summary["validation"]["ok"]:
+            warnings.warn(f"{run_dir}: " + "; ".join(summary["validation"]["failures"]), stacklevel=4)    # the caller of run_analysis
 
-    element_mass = float(np.mean(traj.masses))
-    title = f"run {run_dir.resolve().name}: fragments at step {last_step}"
-    with warnings.catch_warnings():
-        # odd but finite data (an energy E0 of 0, all fragments at rest)
-        # makes numpy and matplotlib warn; the figures are drawn all the same
-        warnings.simplefilter("ignore", RuntimeWarning)
-        with np.errstate(all="ignore"):
-            if figures:
-                from .figures import write_figures, write_sheet   # matplotlib: only when drawn
-                write_figures(out, thermo, e0, cat, fit, element_mass, note=note)
-                write_sheet(out / "sheet.png", title, summary, thermo, e0, cat, fit, element_mass,
-                            note=note)
-    if not figures:
-        for name in FIGURES:
-            (out / name).unlink(missing_ok=True)
+        p = res.momentum
+        with np.errstate(all="ignore"):    # overflow is caught by the finiteness check
+            p_scale = float(np.sum(traj.masses * np.linalg.norm(r.v - res.com_velocity, axis=1)))
+        breaks = r.breaks
+        r.checks = {
+            "catalog_mass_kg": float(cat["mass_kg"].sum()),
+            "input_mass_kg": float(traj.masses.sum()),
+            # sum of M_F V_F over the catalog (centre-of-mass frame): zero up to round-off
+            "catalog_momentum_kg_m_s": [float(c) for c in p],
+            # sum of m_i |v_i| (centre-of-mass frame): the scale to compare it with
+            "momentum_scale_kg_m_s": p_scale,
+            # centre-of-mass velocity of the whole system in the dump's frame:
+            # zero when the run started in the centre-of-mass frame and conserved momentum
+            "dump_com_velocity_m_s": [float(c) for c in res.com_velocity],
+            "final_step": r.last_step,
+            "bonds_final": int(len(r.final_bonds)),
+            "breaks_recorded": int(len(breaks)) if breaks is not None else None,
+            "fragments_implied_by_breaks": (
+                int(fragments_after_breaks(traj.ids, data.bonds, breaks[["id1", "id2"]].to_numpy()))
+                if (breaks is not None and data is not None) else None),
+            "run_state": r.state,
+            "final": bool(r.final),
+        }
+        implied = r.checks["fragments_implied_by_breaks"]
+        if implied is not None and implied != summary["n_fragments"]:
+            warnings.warn(f"{run_dir}: the break record implies {implied} fragments, "
+                          f"the surviving bonds give {summary['n_fragments']}", stacklevel=4)    # the caller of run_analysis
+        return self
 
-    if pictures:
-        from .pictures import frame_positions, impact_plane, subsample, write_movie, write_slices, write_snapshots
+    def write(self):
+        """The tables: fragments.csv, summary.json, checks.json, the
+        distributions and the labelled last snapshot (into ``DIR/partial/``,
+        marked, for a run that is not final)."""
+        run_dir, r = self.run_dir, self.results
+        summary_text = _json_text(r.summary, run_dir, files.SUMMARY_FILE)
+        checks_text = _json_text(r.checks, run_dir, files.CHECKS_FILE)
+        out = r.out = run_dir if r.final else run_dir / PARTIAL_DIR
+        r.note = None if r.final else f"NOT FINAL ({r.state or 'no run.json'} at step {r.steps})"
+        if not r.final:
+            if out.is_symlink() or (out.exists() and not out.is_dir()):
+                out.unlink()    # outputs stay inside the run directory
+            out.mkdir(exist_ok=True)
+        cat, traj = r.catalog, r.traj
+        atomic_write_text(out / files.CATALOG_FILE,
+                          cat.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+        atomic_write_text(out / files.SUMMARY_FILE, summary_text)
+        atomic_write_text(out / files.CHECKS_FILE, checks_text)
+        sizes_table, speed_table = size_distribution(cat), mass_above_speed(cat)
+        atomic_write_text(out / "size_distribution.csv",
+                          sizes_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+        atomic_write_text(out / "mass_speed.csv",
+                          speed_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+        order = np.argsort(traj.ids)
+        body_index = None
+        if r.info is not None:    # molecule id = the body's index (1-based, derived.json's order)
+            body_index = r.info.bodies[0][order] + 1
+        write_labels(out, traj.ids[order], traj.types[order], traj.masses[order], body_index,
+                     r.x[order], r.v[order], r.fragments.results.labels, r.last_step)
+        return self
+
+    def draw_figures(self):
+        """fig_*.png and sheet.png (matplotlib, imported only here)."""
+        r = self.results
+        element_mass = float(np.mean(r.traj.masses))
+        title = f"run {self.run_dir.resolve().name}: fragments at step {r.last_step}"
+        with warnings.catch_warnings():
+            # odd but finite data (an energy E0 of 0, all fragments at rest)
+            # makes numpy and matplotlib warn; the figures are drawn all the same
+            warnings.simplefilter("ignore", RuntimeWarning)
+            with np.errstate(all="ignore"):
+                from .figures import write_figures, write_sheet
+                write_figures(r.out, r.thermo, r.e0, r.catalog, r.fit, element_mass, note=r.note)
+                write_sheet(r.out / "sheet.png", title, r.summary, r.thermo, r.e0, r.catalog, r.fit,
+                            element_mass, note=r.note)
+        return self
+
+    def draw_pictures(self):
+        """slices.png, snapshots.png and impact.gif."""
+        r = self.results
+        traj, thermo, run_info, info, x, out, note = (r.traj, r.thermo, r.run_info, r.info, r.x, r.out,
+                                                      r.note)
+        cat, derived = r.catalog, r.derived
+        res = r.fragments.results
+        from .pictures import (frame_positions, impact_plane, subsample, write_movie, write_slices,
+                               write_snapshots)
 
         times = dict(zip(thermo["step"].astype(int).tolist(), thermo["time_s"].astype(float).tolist()))
         if run_info.get("dt") is not None:
@@ -594,6 +667,4 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False, fig
         write_snapshots(out / "snapshots.png", traj, pos, labels[keep], sizes_of_label[keep], times, note=note,
                         total=traj.n_atoms)
         write_movie(out / "impact.gif", traj, pos, labels[keep], sizes_of_label[keep], times, note=note)
-    if final:
-        _remove_stale_partial(run_dir)
-    return summary
+        return self

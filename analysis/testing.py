@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rundir import files
+
 __all__ = ["write_atom_dump", "write_bond_dump", "write_breaks", "write_thermo", "write_data_file",
            "write_run_dir"]
 
@@ -118,19 +120,19 @@ def write_run_dir(run_dir, ids, types, type_masses, positions, velocities, initi
     if pe is None:
         pe = [0.0] * len(steps)
     nb0, nb1 = len(initial_bonds), len(final_bonds)
-    write_data_file(run_dir / "system.data", ids, types, type_masses, positions[0], velocities[0], initial_bonds)
-    write_atom_dump(run_dir / "dump.atoms", steps, ids, types, masses, positions, velocities)
-    write_bond_dump(run_dir / "dump.bonds", steps, [initial_bonds] + [final_bonds] * (len(steps) - 1), positions)
-    write_breaks(run_dir / "breaks.txt", breaks)
-    write_thermo(run_dir / "thermo.txt", steps, dt, ke, pe,
+    write_data_file(run_dir / files.DATA_FILE, ids, types, type_masses, positions[0], velocities[0], initial_bonds)
+    write_atom_dump(run_dir / files.ATOM_DUMP_FILE, steps, ids, types, masses, positions, velocities)
+    write_bond_dump(run_dir / files.BOND_DUMP_FILE, steps, [initial_bonds] + [final_bonds] * (len(steps) - 1), positions)
+    write_breaks(run_dir / files.BREAKS_FILE, breaks)
+    write_thermo(run_dir / files.THERMO_FILE, steps, dt, ke, pe,
                  [nb0] + [nb1] * (len(steps) - 1), [0] + [nb0 - nb1] * (len(steps) - 1))
     run_steps = steps[-1] if run_steps is None else run_steps
     info = {"state": state, "wall_time_s": wall_time_s, "steps": run_steps, "nsteps_planned": run_steps,
             "np": 1, "dt": dt}
     info.update(run_fields)
-    (run_dir / "run.json").write_text(json.dumps(info, indent=2) + "\n")
-    (run_dir / "derived.json").write_text(json.dumps({"m": float(masses[0])}) + "\n")
-    (run_dir / "scene.toml").write_text("# test scene\n")
+    (run_dir / files.RUN_JSON).write_text(json.dumps(info, indent=2) + "\n")
+    (run_dir / files.DERIVED_FILE).write_text(json.dumps({"m": float(masses[0])}) + "\n")
+    (run_dir / files.SCENE_FILE).write_text("# test scene\n")
     return run_dir
 
 

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from rundir.formats import RunFileError, _require, read_atom_dump, read_json
+from rundir import files
 
 __all__ = ["run_universe"]
 
@@ -39,11 +40,11 @@ def run_universe(run_dir):
     import MDAnalysis as mda
 
     run_dir = Path(run_dir)
-    data = _require(run_dir / "system.data")
-    traj = read_atom_dump(run_dir / "dump.atoms")
-    dt = read_json(run_dir / "run.json").get("dt")
+    data = _require(run_dir / files.DATA_FILE)
+    traj = read_atom_dump(run_dir / files.ATOM_DUMP_FILE)
+    dt = read_json(run_dir / files.RUN_JSON).get("dt")
     if not isinstance(dt, (int, float)) or not dt > 0:
-        raise RunFileError(run_dir / "run.json", "no positive time step 'dt'")
+        raise RunFileError(run_dir / files.RUN_JSON, "no positive time step 'dt'")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")    # MDAnalysis guesses nothing it needs here
         try:

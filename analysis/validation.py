@@ -20,7 +20,7 @@ directory lacks what the check needs) and the numbers it compared:
     each (``u m |v|``, ``u = 2^-53``), and the force on an element is a sum
     of at most :data:`FORCE_TERMS` terms whose rounding, over one step,
     is at most ``(w0 dt) m |v|`` per term with ``w0 dt`` at most
-    :data:`workflow.numerics.W0_DT_MAX` (a spring or contact force changes
+    :data:`rundir.styles.W0_DT_MAX` (a spring or contact force changes
     an element's momentum by at most its ``w0 dt`` times its momentum
     scale in one step). With ``Sigma m |v| <= sqrt(2 M E)`` (Cauchy-Schwarz;
     the kinetic energy is at most the total energy ``E``, the potential
@@ -58,7 +58,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rundir.formats import RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json, read_log, read_log_thermo, read_thermo
+from rundir.styles import ENERGY_TOLERANCE, W0_DT_MAX
+from rundir.formats import (RunFileError, read_atom_dump, read_bond_dump, read_breaks,
+                            read_data_file, read_json, read_log, read_log_thermo, read_thermo)
+from rundir import files
 
 __all__ = ["validate_run", "UNIT_ROUNDOFF", "FORCE_TERMS", "DUMP_ROUNDING", "momentum_tolerance"]
 
@@ -74,7 +77,6 @@ _MOMENTUM_COLUMNS = ("v_px", "v_py", "v_pz")
 
 def momentum_tolerance(n_steps, n_atoms, from_dumps):
     """Allowed ``|p_end - p_0| / S`` (see the module notes)."""
-    from workflow.numerics import W0_DT_MAX
     tol = (2 * (1 + FORCE_TERMS * W0_DT_MAX) * n_steps + 2 * n_atoms) * UNIT_ROUNDOFF
     return tol + (4 * DUMP_ROUNDING if from_dumps else 0.0)
 
@@ -95,7 +97,7 @@ def _logs(run_dir):
         middle = p.name[len("log."):-len(".lammps")]
         if middle.isdigit():
             kept.append((int(middle), p))
-    return [p for _, p in sorted(kept)] + [run_dir / "log.lammps"]
+    return [p for _, p in sorted(kept)] + [run_dir / files.LOG_FILE]
 
 
 def _log_momentum(run_dir):
@@ -150,7 +152,7 @@ def _momentum(run_dir, traj, frames, energy_max):
     else:
         s0, s1 = int(traj.steps[0]), int(traj.steps[-1])
         p0, p1 = m @ v0, m @ v1
-        source = "dump.atoms"
+        source = files.ATOM_DUMP_FILE
     energy_scale = math.sqrt(2 * float(m.sum()) * energy_max) if energy_max and energy_max > 0 else 0.0
     scale = max(energy_scale, scale_dumps)
     dp = float(np.linalg.norm(p1 - p0))
@@ -261,10 +263,9 @@ def _bonds(data, bonds, breaks, thermo, traj, x1, derived, last):
 
 
 def _energy(thermo, derived):
-    from workflow.scene import numerics_defaults
     numerics = derived.get("numerics") if isinstance(derived.get("numerics"), dict) else {}
     tol = _num(numerics.get("energy_tolerance"))
-    tol = numerics_defaults()["energy_tolerance"] if tol is None else tol
+    tol = ENERGY_TOLERANCE if tol is None else tol
     floor = _num(numerics.get("energy_floor")) or 0.0
     e = (thermo["ke_J"] + thermo["pe_J"]).to_numpy(dtype=np.float64)
     row0 = np.flatnonzero(thermo["step"].to_numpy() == 0)
@@ -299,16 +300,16 @@ def validate_run(run_dir):
         log) is missing or malformed.
     """
     run_dir = Path(run_dir)
-    data = read_data_file(run_dir / "system.data") if (run_dir / "system.data").exists() else None
-    traj = read_atom_dump(run_dir / "dump.atoms", type_masses=data.type_masses if data else None)
-    if (run_dir / "thermo.txt").exists():
-        thermo = read_thermo(run_dir / "thermo.txt")
+    data = read_data_file(run_dir / files.DATA_FILE) if (run_dir / files.DATA_FILE).exists() else None
+    traj = read_atom_dump(run_dir / files.ATOM_DUMP_FILE, type_masses=data.type_masses if data else None)
+    if (run_dir / files.THERMO_FILE).exists():
+        thermo = read_thermo(run_dir / files.THERMO_FILE)
     else:
-        thermo = read_log_thermo(run_dir / "log.lammps")
-    breaks = read_breaks(run_dir / "breaks.txt") if (run_dir / "breaks.txt").exists() else None
+        thermo = read_log_thermo(run_dir / files.LOG_FILE)
+    breaks = read_breaks(run_dir / files.BREAKS_FILE) if (run_dir / files.BREAKS_FILE).exists() else None
     first, last = int(traj.steps[0]), int(traj.steps[-1])
-    bonds = read_bond_dump(run_dir / "dump.bonds", steps={first, last})
-    derived = read_json(run_dir / "derived.json") if (run_dir / "derived.json").exists() else {}
+    bonds = read_bond_dump(run_dir / files.BOND_DUMP_FILE, steps={first, last})
+    derived = read_json(run_dir / files.DERIVED_FILE) if (run_dir / files.DERIVED_FILE).exists() else {}
     frames = traj.frame(0), traj.frame(traj.n_frames - 1)
     energy = _energy(thermo, derived)
     e_max = energy["max_J"] if energy["max_J"] is not None else 0.0

@@ -39,6 +39,8 @@ import tomllib
 
 import numpy as np
 
+from rundir import files
+
 from .common import PAPER, machine_stamp, read_record, run_deck, run_generated, write_record
 
 NAME = "accuracy"
@@ -88,7 +90,7 @@ def run_scene(data, out):
     info = run_generated(gen, 1)
     if info["state"] not in ("complete", "settled"):
         raise RuntimeError(f"{out}: the run ended {info['state']}: {info.get('detail') or info.get('error')}")
-    loop = sum(b.loop_time for b in read_log(out / "log.lammps").finished_runs)
+    loop = sum(b.loop_time for b in read_log(out / files.LOG_FILE).finished_runs)
     return gen, info, loop
 
 
@@ -99,12 +101,12 @@ def measure_impact(out):
     from rundir.formats import read_atom_dump, read_bond_dump, read_thermo
     from analysis.validation import validate_run
     out = Path(out)
-    traj = read_atom_dump(out / "dump.atoms")
+    traj = read_atom_dump(out / files.ATOM_DUMP_FILE)
     last = int(traj.steps[-1])
     x, v = traj.frame(traj.n_frames - 1)
-    bonds = read_bond_dump(out / "dump.bonds", steps={last}).at(last)
+    bonds = read_bond_dump(out / files.BOND_DUMP_FILE, steps={last}).at(last)
     cat = FragmentAnalysis(traj.ids, traj.masses, x, v, bonds).run().results.catalog
-    thermo = read_thermo(out / "thermo.txt")
+    thermo = read_thermo(out / files.THERMO_FILE)
     valid = validate_run(out)
     e0 = float(thermo["ke_J"].iloc[0] + thermo["pe_J"].iloc[0])
     return dict(largest_fraction=float(cat["mass_kg"].max() / cat["mass_kg"].sum()),
@@ -261,7 +263,7 @@ def energy_drift(work, cases=((20, 1.0), (35, 1.0), (50, 1.0), (100, 1.0), (50, 
     for p, eta in cases:
         out = Path(work) / f"drift-{p}-{eta}"
         gen, info, loop = run_scene(block_scene(p, nsteps, eta), out)
-        th = read_thermo(out / "thermo.txt")
+        th = read_thermo(out / files.THERMO_FILE)
         if int(th["step"].iloc[-1]) != gen.numerics.nsteps:
             raise RuntimeError(f"{out}: ended at step {th['step'].iloc[-1]} of {gen.numerics.nsteps}")
         e = (th["ke_J"] + th["pe_J"]).to_numpy()
@@ -298,7 +300,7 @@ def wave_speed(work, periods=(10, 20, 50, 100), n=120):
     for p in periods:
         out = Path(work) / f"bar-{p}"
         gen, _, _ = run_scene(bar_scene(p, n), out)
-        traj = read_atom_dump(out / "dump.atoms")
+        traj = read_atom_dump(out / files.ATOM_DUMP_FILE)
         mat = gen.placed[0].material
         c = mat.l0 * math.sqrt(mat.k / mat.m)
         vx = np.array([traj.frame(i)[1][:, 0] for i in range(traj.n_frames)])

@@ -21,6 +21,8 @@ import copy
 import time
 import tomllib
 
+from rundir import files
+
 from .common import PAPER, loadavg, machine_stamp, run_generated, run_interleaved
 
 NAME = "balance"
@@ -59,7 +61,7 @@ def run_one(scene_data, np_, balance_every, workdir, tag):
     wall = time.perf_counter() - t0
     if info["state"] != "complete":
         raise RuntimeError(f"{gen.out}: ended {info['state']}: {info.get('detail')}")
-    blk = read_log(gen.out / "log.lammps").finished_runs[0]
+    blk = read_log(gen.out / files.LOG_FILE).finished_runs[0]
     return dict(elements=gen.derived["system"]["atoms"], nsteps=blk.nsteps, np=np_,
                 balance_every=balance_every, loop_time=blk.loop_time, wall_s=wall,
                 comm_s=blk.sections.get("Comm"), cpu_percent=blk.cpu_percent,

@@ -20,6 +20,7 @@ import platform
 import time
 
 from rundir.atomic import atomic_write_text
+from rundir import files
 from workflow.errors import EnvironmentProblem
 
 REPO = Path(__file__).resolve().parent.parent
@@ -86,7 +87,7 @@ def run_deck(deck, workdir, np_=1, variables=None, timeout=900, wrap=(), retries
     from rundir.formats import read_log
     from workflow.launch import driver_args, launch, mpirun_command
     workdir = Path(workdir).resolve()
-    log = workdir / "log.lammps"
+    log = workdir / files.LOG_FILE
     for attempt in range(retries + 1):
         args = driver_args(Path(deck).resolve(), log, variables, screen=False)
         cmd = mpirun_command(np_, args, driver=wait_for_driver(), direct=True, wrap=wrap)

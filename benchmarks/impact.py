@@ -33,6 +33,8 @@ import sys
 import time
 import tomllib
 
+from rundir import files
+
 from .common import PAPER, QUICK, RECORDS, loadavg, machine_stamp, run_generated
 from .styles import TIME, Block, Case, measure_cases
 
@@ -92,7 +94,7 @@ def _prefix_runs(data, workdir, duration):
         info = run_generated(gen, np_, extra_vars={"balance_every": every})
         if info["state"] != "complete":
             raise RuntimeError(f"{gen.out}: ended {info['state']}: {info.get('detail')}")
-        blk = read_log(gen.out / "log.lammps").finished_runs[0]
+        blk = read_log(gen.out / files.LOG_FILE).finished_runs[0]
         out.append(dict(case=name, np=np_, balance_every=every, nsteps=blk.nsteps, duration=duration,
                         loop_time=blk.loop_time, sections=blk.sections, cpu_percent=blk.cpu_percent,
                         atoms_per_rank=list(blk.atoms_per_rank or [])))
@@ -139,7 +141,7 @@ def measure(args, workdir, command):
 
     if args.reuse_run:
         kept = Path(args.reuse_run)
-        if read_json(kept / "derived.json") != read_json(run_dir / "derived.json"):
+        if read_json(kept / files.DERIVED_FILE) != read_json(run_dir / files.DERIVED_FILE):
             raise RuntimeError(f"{kept}: not a run of this scene (its derived.json differs)")
         shutil.rmtree(run_dir)
         run_dir = kept
@@ -153,12 +155,12 @@ def measure(args, workdir, command):
     if info["state"] != "complete":
         raise RuntimeError(f"{run_dir}: ended {info['state']}: {info.get('detail')}")
     seg = info["segments"][-1]
-    blk = read_log(run_dir / "log.lammps").finished_runs[0]
+    blk = read_log(run_dir / files.LOG_FILE).finished_runs[0]
     print(f"impact: LAMMPS loop {blk.loop_time:.0f} s, run {run_s:.0f} s", flush=True)
 
     analysis_s, analysis_rss, _ = _timed([sys.executable, "-m", "analysis", str(run_dir), "--pictures"],
                                          cwd=Path(__file__).resolve().parents[1])
-    summary = read_json(run_dir / "summary.json")
+    summary = read_json(run_dir / files.SUMMARY_FILE)
     # the cut through the impact plane, beside the record's section (256
     # colours: a million points compress poorly in full colour)
     from PIL import Image

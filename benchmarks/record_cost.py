@@ -16,6 +16,8 @@ from pathlib import Path
 import subprocess
 import time
 
+from rundir import files
+
 from .common import REPO, loadavg, machine_stamp, run_deck
 
 NAME = "record-cost"
@@ -65,7 +67,7 @@ def measure(args, workdir, command):
                     os.environ["FRAGMENT_BUILD_DIR"] = str(build)
                     done, log = run_deck(work / "in.lammps", work, np_)
                     blk = max(log.finished_runs, key=lambda b: b.nsteps)
-                    breaks = sum(1 for ln in open(work / "breaks.txt") if ln[:1].isdigit())
+                    breaks = sum(1 for ln in open(work / files.BREAKS_FILE) if ln[:1].isdigit())
                     runs.append(dict(build=name, np=np_, repeat=r, loop_time=blk.loop_time,
                                      nsteps=blk.nsteps, natoms=blk.natoms, sections=blk.sections,
                                      cpu_percent=blk.cpu_percent, breaks=breaks))

@@ -1214,7 +1214,7 @@ def _readme_scaling(rec):
 
 
 def _readme_stress(rec):
-    from workflow.numerics import W0_DT_MAX
+    from rundir.styles import W0_DT_MAX
     cases = rec["cases"]
     ok = [r for r in cases if r["outcome"] == "ok"]
     counts = {k: sum(r["outcome"] == k for r in cases) for k in ("ok", "detected", "FAILED")}

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from rundir import RunDir
+from rundir import files
 
 from .common import PAPER, REPO, loadavg, machine_stamp
 
@@ -86,10 +87,10 @@ def _resumed(scene, workdir):
     _workflow("run", scene, "--out", out, "--np", 1, "--force", "--no-analysis")
     info = read_state(out)
     kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
-    (out / "final.restart").unlink(missing_ok=True)
+    (out / files.FINAL_RESTART).unlink(missing_ok=True)
     for step in kept[1:]:
         (out / f"checkpoint.{step}.restart").unlink()
-    atomic_write_json(out / "run.json", dict(info, state="killed", detail="killed by the benchmark"))
+    atomic_write_json(out / files.RUN_JSON, dict(info, state="killed", detail="killed by the benchmark"))
     _workflow("resume", out, "--np", 1, "--no-figures")
     return out, kept[0]
 

@@ -31,6 +31,8 @@ import threading
 import time
 import tomllib
 
+from rundir import files
+
 from .common import PAPER, loadavg, machine_stamp, run_generated
 
 NAME = "sorting"
@@ -119,7 +121,7 @@ def measure_one(name, data, sort_every, wall_limit, work):
 
     def wall_limit_reached():
         limited.set()
-        (out / "STOP").touch()     # the workflow's stop request: ends at the next check
+        (out / files.STOP_FILE).touch()     # the workflow's stop request: ends at the next check
 
     t0 = time.perf_counter()
     timer = threading.Timer(wall_limit, wall_limit_reached)
@@ -131,7 +133,7 @@ def measure_one(name, data, sort_every, wall_limit, work):
         stop.set()
         watcher.join()
     wall = time.perf_counter() - t0
-    log = read_log(out / "log.lammps")
+    log = read_log(out / files.LOG_FILE)
     block = log.finished_runs[0] if log.finished_runs else None
     return dict(name=name, sort_every=sort_every, elements=gen.derived["system"]["atoms"],
                 lammps=info.get("lammps_version"), nsteps=num.nsteps, steps=info.get("steps"),

@@ -14,7 +14,7 @@ stable region. Every case ends in one of three ways:
   run gets (:func:`analysis.validation.validate_run`: mass, momentum, bond
   accounting with weakened breakup lengths, energy);
 * ``detected``: refused by the generator because the time step is beyond
-  the contact's stability limit (``workflow.numerics.W0_DT_MAX``), or
+  the contact's stability limit (``rundir.styles.W0_DT_MAX``), or
   stopped by a stability check (``run.json`` state ``stopped``, its
   ``limit`` naming it);
 * ``FAILED``: anything else, including a complete run that fails validation.
@@ -31,6 +31,8 @@ import time
 import tomllib
 
 import numpy as np
+
+from rundir import files
 
 from .common import PAPER, machine_stamp, run_generated
 
@@ -73,7 +75,7 @@ def make_case(name, group, speed=3162.0, angle=0.0, eta=0.2, tau=20.0, f=1.0,
 def _limit_factor():
     """Time step / the rule's just inside the contact's stability limit,
     where the contact sets the rule's step (w0 dt = contact_w0_dt)."""
-    from workflow.numerics import W0_DT_MAX
+    from rundir.styles import W0_DT_MAX
     from workflow.scene import numerics_defaults
     return 0.99 * (W0_DT_MAX / numerics_defaults()["contact_w0_dt"])
 
@@ -132,7 +134,7 @@ def run_case(case, workdir):
     """Plan, generate and run one case in ``workdir/name``; its record."""
     from analysis.validation import validate_run
     from workflow.errors import SceneError
-    from workflow.numerics import W0_DT_MAX
+    from rundir.styles import W0_DT_MAX
     from workflow.rundir import generate, plan
 
     out = Path(workdir) / case["name"]
@@ -209,8 +211,8 @@ def with_and_without_autostop(data, workdir, prefix, np_):
         if info["state"] not in ("complete", "settled"):
             raise RuntimeError(f"{run}: ended {info['state']}: {info.get('detail')}")
         summ = run_analysis(run)
-        loop = sum(b.loop_time for b in read_log(run / "log.lammps").finished_runs)
-        done[auto] = (gen, info, summ, loop, pd.read_csv(run / "fragments.csv"))
+        loop = sum(b.loop_time for b in read_log(run / files.LOG_FILE).finished_runs)
+        done[auto] = (gen, info, summ, loop, pd.read_csv(run / files.CATALOG_FILE))
     return done
 
 
@@ -230,13 +232,13 @@ def autostop_measurement(workdir, np_=2):
                          future_contacts=summ["future_contacts"], validation_ok=summ["validation"]["ok"])
     # other criteria, replayed on the thermo log of the full run
     run = Path(workdir) / "paper_auto_False"
-    blk = read_log(run / "log.lammps").finished_runs[0]
+    blk = read_log(run / files.LOG_FILE).finished_runs[0]
     rows, h = np.array(blk.thermo_rows), blk.thermo_header
     t, nb = rows[:, h.index("Time")], rows[:, h.index("v_bonds_broken")]
     # the settle criterion's energy: the largest energy of one pair within
     # contact range (its overlap's elastic energy plus its approach energy)
     epair, ep = rows[:, h.index("c_epair")], rows[:, h.index("c_epair[4]")]
-    breaks = read_breaks(run / "breaks.txt")["time"].to_numpy()
+    breaks = read_breaks(run / files.BREAKS_FILE)["time"].to_numpy()
     e_break = out[True]["settle_epair"] / gen.scene.numerics.settle_contact_energy
     dth = t[1] - t[0]
     replay = []
@@ -288,11 +290,11 @@ def remnant_autostop_measurement(workdir, np_=1):
                          largest_elements=int(cat["n_elements"].max()),
                          validation_ok=summ["validation"]["ok"])
     run = Path(workdir) / "remnant_auto_False"
-    blk = read_log(run / "log.lammps").finished_runs[0]
+    blk = read_log(run / files.LOG_FILE).finished_runs[0]
     rows, h = np.array(blk.thermo_rows), blk.thermo_header
     t = rows[:, h.index("Time")]
     summed, largest = rows[:, h.index("c_epair[2]")], rows[:, h.index("c_epair[4]")]
-    breaks = read_breaks(run / "breaks.txt")["time"].to_numpy()
+    breaks = read_breaks(run / files.BREAKS_FILE)["time"].to_numpy()
     last = float(breaks.max()) if len(breaks) else 0.0
     quiet = t >= last
     return dict(runs={"auto": out[True], "full": out[False]}, np=np_, scene=REMNANT,

@@ -48,10 +48,6 @@ OUTCOME_KEYS = ("end", "limit", "step")
 #: ``interrupted``: a stop request, checkpoint written).
 OUTCOME_ENDS = ("duration", "settled", "stopped", "interrupted")
 OUTCOME_LIMITS = ("none", "nan", "move", "energy")
-#: The one stop the deck cannot report: the pair style ends LAMMPS with an
-#: ERROR on a too deep overlap (inside the force computation); its message
-#: starts with this (lammps_plugin/src/pair_hardcore_inelastic.cpp).
-OVERLAP_ERROR = "pair hardcore/inelastic: overlap of atoms"
 PRODUCED = (LOG_FILE, THERMO_FILE, ATOM_DUMP_FILE, BOND_DUMP_FILE, BREAKS_FILE, FINAL_RESTART,
             OUTCOME_FILE, RUN_JSON, STOP_FILE)
 

@@ -13,7 +13,7 @@ import pytest
 from analysis import CATALOG_COLUMNS, SUMMARY_KEYS, RunFileError, run_analysis
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 
 ISSUE_COLUMNS = ["fragment_id", "n_elements", "mass_kg", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
                  "speed_m_s", "azimuth_deg", "elevation_deg"]
@@ -175,3 +175,18 @@ def test_thermo_from_log_when_thermo_txt_is_missing(run):
 def test_missing_run_directory(tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere: run directory is missing"):
         run_analysis(tmp_path / "nowhere", figures=False)
+
+
+def test_stages_write_nothing_before_write(tmp_path):
+    """RunAnalysis in stages: loading and cataloguing read the run and write
+    nothing; the summary is the one run_analysis writes."""
+    from analysis.pipeline import RunAnalysis
+    d = tmp_path / "run"
+    write_tiny_run(d)
+    before = sorted(p.name for p in d.iterdir())
+    stages = RunAnalysis(d).load().catalog()
+    assert list(stages.results.catalog["n_elements"]) == [5, 3, 1]
+    assert stages.results.last_step == 100 and stages.results.final
+    summary = stages.summarise().results.summary
+    assert sorted(p.name for p in d.iterdir()) == before
+    assert summary == run_analysis(d, figures=False)

@@ -17,7 +17,7 @@ from analysis.__main__ import main
 from rundir.formats import RunNotFinal
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 from rundir.state import RunLock
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -121,7 +121,7 @@ def test_auto_stop_same_catalog(workdir):
 
 
 def test_time_step_beyond_the_contact_limit_is_refused(tmp_path):
-    from workflow.numerics import W0_DT_MAX
+    from rundir.styles import W0_DT_MAX
     rec = stress.run_case(stress.make_case("beyond", "t", dt_factor=1.2 * stress.LIMIT_FACTOR), tmp_path)
     assert rec["outcome"] == "detected" and rec["state"] == "refused", rec
     assert rec["reason"].startswith("refused: numerics.dt = ")

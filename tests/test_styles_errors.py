@@ -425,9 +425,9 @@ def test_read_restart_then_bond_style_again_needs_coeffs(tmp_path):
 @pytest.mark.lammps
 @pytest.mark.parametrize("factor, ok", [(0.98, True), (1.02, False)])
 def test_the_pair_style_limit_is_the_workflow_limit(tmp_path, factor, ok):
-    """hardcore/inelastic refuses omega0 dt above workflow.numerics.W0_DT_MAX,
+    """hardcore/inelastic refuses omega0 dt above rundir.styles.W0_DT_MAX,
     the limit the workflow's time-step rule checks: one limit, two readers."""
-    from workflow.numerics import W0_DT_MAX
+    from rundir.styles import W0_DT_MAX
     w0 = 1000.0 / (0.1 * 0.018)
     deck = (HEADER + "region box block -1 1 -1 1 -1 1\ncreate_box 1 box bond/types 1 "
             "extra/bond/per/atom 2\nmass 1 0.0216\ncreate_atoms 1 single 0 0 0\n"

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import scenes
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 from rundir.state import read_state
 
 REPO = scenes.REPO

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import scenes
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 from rundir.state import live_processes, read_state
 
 REPO = scenes.REPO

@@ -12,7 +12,7 @@ import pytest
 
 from scenes import toml_text
 from workflow import SceneError
-from workflow.errors import ExitStatus
+from rundir.exits import ExitStatus
 from workflow.lammps_text import comment
 from workflow.rundir import check_out, generate, settings_text
 from rundir.state import RunLock

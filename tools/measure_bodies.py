@@ -35,6 +35,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rundir.atomic import atomic_write_text  # noqa: E402
+from rundir import files
 from workflow.scene import scene_toml  # noqa: E402
 
 RECORD = REPO / "docs" / "bodies.json"
@@ -78,8 +79,8 @@ def run(data, out):
     if proc.returncode != 0:
         raise RuntimeError(f"{out}: {proc.stderr[-1500:]}")
     from rundir.formats import read_log
-    loop = sum(b.loop_time for b in read_log(out / "log.lammps").finished_runs)
-    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else None
+    loop = sum(b.loop_time for b in read_log(out / files.LOG_FILE).finished_runs)
+    summary = json.loads((out / files.SUMMARY_FILE).read_text()) if (out / files.SUMMARY_FILE).exists() else None
     return summary, loop
 
 
@@ -166,10 +167,10 @@ def wave(work):
     rows = []
     for (lat, cells, length), (summary, loop) in zip(cases, results):
         out = Path(work) / f"wave-{lat}"
-        derived = json.loads((out / "derived.json").read_text())
+        derived = json.loads((out / files.DERIVED_FILE).read_text())
         mat = derived["materials"]["al"]
         c_model = mat["l0"] * math.sqrt(mat["k"] / mat["m"])
-        traj = read_atom_dump(out / "dump.atoms")
+        traj = read_atom_dump(out / files.ATOM_DUMP_FILE)
         nbar = derived["bodies"]["bar"]["count"]
         x0, v0 = (a[:nbar] for a in traj.frame(0))
         axis = np.hypot(x0[:, 1] - np.median(x0[:, 1]), x0[:, 2] - np.median(x0[:, 2]))
@@ -222,7 +223,7 @@ def energy(work, nsteps=100_000):
     rows = []
     for (lat, el), (summary, loop) in zip(cases, results):
         out = Path(work) / f"energy-{lat}"
-        th = read_thermo(out / "thermo.txt")
+        th = read_thermo(out / files.THERMO_FILE)
         e = (th["ke_J"] + th["pe_J"]).to_numpy()
         rows.append(dict(lattice=lat, elements=summary["n_elements"], steps=int(th["step"].iloc[-1]),
                          energy_end_over_start=float(e[-1] / e[0]), min_over_start=float(e.min() / e[0]),
@@ -259,7 +260,7 @@ def weibull(work, nsteps=600, repeats=5):
             loads.append(os.getloadavg()[0])
             _, loop = run(data, Path(work) / f"weibull-{k}-{r}")
             loops[k].append(loop)
-            cpus[k].append(cpu_seconds(Path(work) / f"weibull-{k}-{r}" / "log.lammps"))
+            cpus[k].append(cpu_seconds(Path(work) / f"weibull-{k}-{r}" / files.LOG_FILE))
             shutil.rmtree(Path(work) / f"weibull-{k}-{r}", ignore_errors=True)
     return [dict(bond_types=k, elements=46 ** 3, steps=nsteps, loop_times=v, cpu_times=cpus[k],
                  load_average=loads) for k, v in loops.items()]

@@ -1,7 +1,7 @@
 """Command line: ``python -m workflow generate|run|resume|sweep|ensemble|qstar``.
 
 Every error ends in one line on stderr and an exit status of
-:class:`~workflow.errors.ExitStatus` (``--debug`` shows the traceback).
+:class:`~rundir.exits.ExitStatus` (``--debug`` shows the traceback).
 """
 import argparse
 import importlib
@@ -10,9 +10,12 @@ import signal
 import sys
 import threading
 
-from .errors import EnvironmentProblem, ExitStatus, SceneError
-from .limits import DEFAULT_LIMITS, Limits
+from rundir.exits import ExitStatus
 from rundir.state import FINAL_STATES, RunLocked
+from rundir import files
+
+from .errors import EnvironmentProblem, SceneError
+from .limits import DEFAULT_LIMITS, Limits
 
 
 def _analyse(run_dir, pictures=False, stream=sys.stdout, figures=True):
@@ -307,7 +310,7 @@ def _resume(args):
     from .runner import find_driver, find_mpirun, run_lammps
     from rundir.state import RunLock, read_state
     run_dir = Path(args.run_dir).resolve()
-    if not (run_dir / "settings.in").is_file():
+    if not (run_dir / files.SETTINGS_FILE).is_file():
         raise SceneError(f"{args.run_dir}: not a run directory (no settings.in)")
     driver = find_driver()
     find_mpirun()

@@ -71,11 +71,12 @@ import numpy as np
 
 from scipy.spatial import cKDTree
 
+from rundir.styles import W0_DT_MAX
+
 from . import reproducible as exact
 from .errors import SceneError, bad
 from .limits import DEFAULT_LIMITS
 
-W0_DT_MAX = 0.5   # hardcore/inelastic stops with an error above this
 
 
 @dataclass

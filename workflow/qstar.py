@@ -41,8 +41,11 @@ import math
 
 import numpy as np
 
+from rundir.exits import ExitStatus
+
 from . import reproducible as exact
-from .errors import ExitStatus, SceneError
+
+from .errors import SceneError
 
 __all__ = ["QPoint", "estimate", "search", "bootstrap", "run_qstar",
            "TARGET", "CONFIDENCE"]

@@ -22,11 +22,13 @@ import os
 from pathlib import Path
 import shutil
 
+from rundir.state import FINAL_STATES, read_state
+from rundir.files import THERMO_FILE
+from rundir import files
+
 from .errors import SceneError
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
-from rundir.state import FINAL_STATES, read_state
-from rundir.files import THERMO_FILE
 
 __all__ = ["plan_resume", "cut_outputs"]
 
@@ -79,8 +81,8 @@ def cut_outputs(run_dir, step, keep_snapshot=False):
     settled run wrote at its last step."""
     run_dir = Path(run_dir)
     _cut_lines(run_dir / THERMO_FILE, lambda f: _int(f[0]) < step)
-    _cut_lines(run_dir / "breaks.txt", lambda f: _int(f[0]) <= step)
-    for name in ("dump.atoms", "dump.bonds"):
+    _cut_lines(run_dir / files.BREAKS_FILE, lambda f: _int(f[0]) <= step)
+    for name in (files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE):
         _cut_dump(run_dir / name, step + 1 if keep_snapshot else step)
 
 
@@ -92,7 +94,7 @@ def _int(text):
 
 
 def _keep_log(run_dir):
-    log = Path(run_dir) / "log.lammps"
+    log = Path(run_dir) / files.LOG_FILE
     if log.exists():
         n = 1
         while (Path(run_dir) / f"log.{n}.lammps").exists():
@@ -119,7 +121,7 @@ def plan_resume(run_dir, extend=None, driver=None):
         if state not in FINAL_STATES:
             raise SceneError(f"--extend: the run is {state}, not finished; resume "
                              "it first (without --extend)")
-        final = run_dir / "final.restart"
+        final = run_dir / files.FINAL_RESTART
         if not final.is_file() or final.stat().st_size == 0:
             raise SceneError(f"--extend: {final} is missing or empty")
         step = int(info["steps"])
@@ -168,7 +170,7 @@ def plan_resume(run_dir, extend=None, driver=None):
 def _settings_ints(run_dir, *names):
     """Integer index variables of ``settings.in``."""
     values = {}
-    with open(Path(run_dir) / "settings.in", encoding="utf-8") as fh:
+    with open(Path(run_dir) / files.SETTINGS_FILE, encoding="utf-8") as fh:
         for line in fh:
             words = line.split()
             if len(words) >= 4 and words[0] == "variable" and words[2] == "index":

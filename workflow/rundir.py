@@ -11,21 +11,23 @@ import shutil
 
 import numpy as np
 
+from rundir.atomic import atomic_write_text
+from rundir import files as names
+from rundir.files import GENERATED, PRODUCED
+from rundir.state import RunLock, run_outputs
+
 from . import reproducible as exact
 from .assemble import atom_types, bond_types, build_system
 from .datafile import data_text
 from .derive import derive_materials
-from rundir.atomic import atomic_write_text
 from .errors import SceneError
 from .lammps_text import comment, lammps_path
 from .limits import DEFAULT_LIMITS
-from rundir.files import GENERATED, PRODUCED
-from rundir.state import RunLock, run_outputs
 from .numerics import choose_numerics
 from .scene import Scene, load_scene, parse_scene, scene_toml
 
 REPO = Path(__file__).resolve().parent.parent
-DECK = REPO / "inputs" / "impact.in"
+DECK = REPO / "inputs" / names.DECK_FILE    # the deck every run directory copies
 #: Inside the source tree only results/ (git-ignored) may hold runs.
 RESULTS = REPO / "results"
 RUN_FILES = GENERATED + PRODUCED
@@ -280,16 +282,16 @@ def plan(scene, limits=DEFAULT_LIMITS):
     bond_coeffs = {t.index: t.coeffs for t in bond_types(placed)}
     pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
     files = {
-        "scene.toml": scene.source,
-        "system.data": data_text(snap, title=scene.title, bond_coeffs=bond_coeffs,
+        names.SCENE_FILE: scene.source,
+        names.DATA_FILE: data_text(snap, title=scene.title, bond_coeffs=bond_coeffs,
                                  pair_coeffs=pair_coeffs,
                                  type_names={t.index: t.body for t in atom_types(placed)},
                                  margin=max(m.l0 for m in materials.values()),
                                  pair_style=PAIR_STYLES[num.contact_method]),
-        "settings.in": settings_text(scene, num),
-        "impact.in": DECK.read_text(),
-        "derivation.txt": _derivation_text(scene, materials, placed, derived, num),
-        "derived.json": json.dumps(derived, indent=2, default=float) + "\n",
+        names.SETTINGS_FILE: settings_text(scene, num),
+        names.DECK_FILE: DECK.read_text(),
+        names.DERIVATION_FILE: _derivation_text(scene, materials, placed, derived, num),
+        names.DERIVED_FILE: json.dumps(derived, indent=2, default=float) + "\n",
     }
     return Plan(scene, materials, placed, snap, num, derived, files)
 

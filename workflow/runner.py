@@ -20,12 +20,16 @@ import tempfile
 import threading
 import time
 
-from .errors import EnvironmentProblem, ExitStatus
+from rundir.exits import ExitStatus
+from rundir.files import OUTCOME_FILE, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO_FILE
+from rundir.state import RunLock, read_state, write_state
+from rundir.styles import OVERLAP_ERROR
+from rundir import files
+
+from .errors import EnvironmentProblem
 from .launch import (driver_args, find_driver, find_mpirun, launch, mpi_env,  # noqa: F401
                      mpirun_command)
 from .rundir import REPO
-from rundir.files import OUTCOME_FILE, OVERLAP_ERROR, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO_FILE
-from rundir.state import RunLock, read_state, write_state
 
 #: Space kept free (RESERVE_FILE) for the last word: deleted if run.json
 #: cannot be written.
@@ -39,7 +43,7 @@ KEEP_CHECKPOINTS = 2
 def lammps_command(run_dir, np_, driver=None, extra_vars=None, mpirun="mpirun"):
     """The mpirun command line that runs ``run_dir/impact.in``."""
     run_dir = Path(run_dir).resolve()
-    args = driver_args(run_dir / "impact.in", run_dir / "log.lammps",
+    args = driver_args(run_dir / files.DECK_FILE, run_dir / files.LOG_FILE,
                        dict({"run_dir": run_dir}, **(extra_vars or {})))
     return mpirun_command(np_, args, driver=driver, mpirun=mpirun)
 
@@ -133,7 +137,7 @@ def run_end(run_dir, output=()):
     except (OSError, ValueError):
         outcome = None
     try:
-        log = run_dir / "log.lammps"
+        log = run_dir / files.LOG_FILE
         words = [ln.strip() for ln in open(log, errors="replace") if ln.startswith("impact.in: ")]
         errors = read_log(log).errors
     except (OSError, ValueError):
@@ -251,7 +255,7 @@ def end_state(run_dir, end, message, limit, status, signame=None):
     (0 through the Python module) and the signal the workflow received, if
     any. The one rule for :func:`run_lammps` and the sweep's library engine."""
     if end in ("duration", "settled"):
-        final = Path(run_dir) / "final.restart"
+        final = Path(run_dir) / files.FINAL_RESTART
         if not final.is_file() or final.stat().st_size == 0:
             end, message = "failed", (f"{final.name} is missing or empty"
                                       + (" (disk full)" if _disk_full(run_dir) else ""))
@@ -277,7 +281,7 @@ def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
                stream=sys.stdout, driver=None, lock=None, extra_vars=None,
                segment=None):
     """Run LAMMPS on ``run_dir`` under ``mpirun -np np_``; keep ``run.json``
-    truthful throughout. Returns an :class:`~workflow.errors.ExitStatus`.
+    truthful throughout. Returns an :class:`~rundir.exits.ExitStatus`.
 
     ``lock``: the directory's :class:`RunLock` if the caller holds it;
     ``extra_vars``: more ``-var`` settings (a resume's); ``segment``: what
@@ -361,7 +365,7 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
                max_rss_bytes=done.max_rss_bytes, cpu_s=done.cpu_s)   # the largest rank's peak
     info.update(wall_time_s=sum(s.get("wall_time_s", 0.0) for s in segments),
                 steps=steps, end=end, end_message=message,
-                exit_status=status, lammps_version=lammps_version(run_dir / "log.lammps"),
+                exit_status=status, lammps_version=lammps_version(run_dir / files.LOG_FILE),
                 checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
 
     state, code, fields, message = end_state(run_dir, end, message, limit, status, signame)

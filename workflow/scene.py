@@ -12,6 +12,8 @@ import os
 import stat
 import tomllib
 
+from rundir.styles import ENERGY_TOLERANCE
+
 from . import reproducible as exact
 from .errors import SceneError, bad
 from .lammps_text import identifier, title
@@ -124,7 +126,7 @@ class NumericsSpec:
     nsq_max_atoms: int = 2000    # docs/benchmarks.md (accuracy)
     damping_dt_fraction: float = 0.05
     halt_move_fraction: float = 0.1
-    energy_tolerance: float = 0.02
+    energy_tolerance: float = ENERGY_TOLERANCE
     auto_stop: bool = True
     settle_time: float | None = None
     settle_transits: float = 4.0

@@ -38,9 +38,11 @@ import socket
 import time
 
 from rundir.atomic import atomic_write_json
-from ..errors import EnvironmentProblem, SceneError
 from rundir.state import FINAL_STATES, RunLock, read_state, write_state
 from rundir.files import LOCK, OUTCOME_FILE
+from rundir import files
+
+from ..errors import EnvironmentProblem, SceneError
 from .table import MARKER, member_row
 
 __all__ = ["ProcessEngine", "LibraryEngine", "MemberInterrupted", "run_member",
@@ -165,12 +167,12 @@ def run_library(run_dir, comm, plan=None):
     run_dir = Path(run_dir)
     leader = comm.Get_rank() == 0
     # the deck's early ends jump to its last line: 'quit' would end the process
-    args = ["-log", run_dir / "log.lammps", "-screen", "none", "-nocite",
+    args = ["-log", run_dir / files.LOG_FILE, "-screen", "none", "-nocite",
             "-var", "run_dir", run_dir, "-var", "stop_checked", "jump SELF deck_end",
             "-var", "stop_interrupted", "jump SELF deck_end"]
     if leader:
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
-        command = ["lammps.lammps(comm)", "file", str(run_dir / "impact.in")] + [str(a) for a in args]
+        command = ["lammps.lammps(comm)", "file", str(run_dir / files.DECK_FILE)] + [str(a) for a in args]
         seg = dict(kind="run", command=command, np=comm.Get_size(), started=started)
         info = dict(command=command, np=comm.Get_size(), seed=plan.scene.numerics.seed,
                     nsteps_planned=plan.numerics.nsteps, dt=plan.numerics.dt,
@@ -184,7 +186,7 @@ def run_library(run_dir, comm, plan=None):
     lmp = open_lammps(comm, args)
     try:
         load_styles(lmp)
-        lmp.file(str(run_dir / "impact.in"))    # the deck does 'shell cd DIR'
+        lmp.file(str(run_dir / files.DECK_FILE))    # the deck does 'shell cd DIR'
     finally:
         os.chdir(cwd)
         lmp.close()
@@ -194,14 +196,14 @@ def run_library(run_dir, comm, plan=None):
         return None
     promote_checkpoints(run_dir, ended=True)
     try:
-        steps = int(read_thermo(run_dir / "thermo.txt")["step"].iloc[-1])
+        steps = int(read_thermo(run_dir / files.THERMO_FILE)["step"].iloc[-1])
     except (ValueError, IndexError, OSError):
         steps = 0
     end, message, limit = run_end(run_dir)
     state, _, fields, message = end_state(run_dir, end, message, limit, 0)
     seg.update(wall_time_s=wall, exit_status=0, end=end)
     info.update(wall_time_s=wall, steps=steps, end=end, end_message=message, exit_status=0,
-                lammps_version=lammps_version(run_dir / "log.lammps"),
+                lammps_version=lammps_version(run_dir / files.LOG_FILE),
                 checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
     write_state(run_dir, info, state, detail=message, **fields)
     return info

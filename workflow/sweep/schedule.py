@@ -32,8 +32,9 @@ import sys
 import threading
 import time
 
-from ..errors import EnvironmentProblem, SceneError
 from rundir.state import RunLock
+
+from ..errors import EnvironmentProblem, SceneError
 from .member import LibraryEngine, MemberInterrupted, ProcessEngine, run_library, run_member
 
 __all__ = ["LocalPool", "MPIScheduler", "launched_by_mpi", "make_scheduler", "ENGINES"]

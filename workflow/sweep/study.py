@@ -26,11 +26,12 @@ import shutil
 import time
 
 from rundir.atomic import atomic_write_json
+from rundir.files import GENERATED, PRODUCED
+from rundir.state import RunLock
+
 from ..errors import SceneError
 from ..limits import DEFAULT_LIMITS
 from ..rundir import check_out
-from rundir.files import GENERATED, PRODUCED
-from rundir.state import RunLock
 from .member import MemberContext, read_marker
 from .table import aggregate, member_table, write_tables
 

@@ -33,8 +33,9 @@ import math
 import numpy as np
 import pandas as pd
 
-from .. import reproducible as exact
 from rundir.atomic import atomic_write_bytes, atomic_write_text
+
+from .. import reproducible as exact
 
 __all__ = ["MARKER", "ID_COLUMNS", "DERIVED_COLUMNS", "DISTRIBUTION_COLUMNS",
            "STATUS_COLUMNS", "STATUSES", "STAT_SUFFIXES", "summary_scalars",
