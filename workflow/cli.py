@@ -147,6 +147,7 @@ def _parser():
             p.add_argument("run_dir", help="run directory of an earlier run")
             p.add_argument("--extend", type=_seconds, metavar="DURATION",
                            help="run a finished run DURATION seconds (simulated) longer")
+            _limit_options(p)    # the run's files are generated again from its scene.toml
         else:
             p.add_argument("scene", help="scene file (TOML), see inputs/README.md")
             p.add_argument("--out", required=True, help="run directory")
@@ -314,14 +315,14 @@ def _resume(args):
         raise SceneError(f"{args.run_dir}: not a run directory (no settings.in)")
     driver = find_driver()
     find_mpirun()
+    limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
     with RunLock(run_dir) as lock:
-        extra_vars, nsteps, dt, segment = plan_resume(run_dir, args.extend, driver)
+        extra_vars, nsteps, dt, segment, generated = plan_resume(run_dir, args.extend, driver, limits)
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint']}) to step {nsteps}")
-        from rundir import RunDir
-        atoms = RunDir(run_dir).derived()["system"]["atoms"]
+        atoms = generated.derived["system"]["atoms"]
         status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps, dt,
-                            seed=read_state(run_dir).get("seed"),
+                            seed=generated.scene.numerics.seed,
                             progress_every=args.progress, driver=driver, lock=lock,
                             extra_vars=extra_vars, segment=segment)
         return _finish(args, run_dir, status, read_state(run_dir)["state"])

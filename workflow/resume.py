@@ -16,6 +16,14 @@ run continues them without a duplicated or a missing line:
 The simulated time, the step count, the bonds broken so far and the
 per-bond state come from the checkpoint; the energy at step 0 (for the
 energy check) from ``thermo.txt``.
+
+A run directory is untrusted input (it may come from anyone): before
+anything is cut, :func:`regenerate` generates the directory's files again
+from its own ``scene.toml`` through the validated path of ``generate``, and
+refuses the directory when a deck, settings or data file differs from what
+that scene gives, or when a file the resumed run would write is a symbolic
+link. The time step and the planned steps come from that regeneration, not
+from ``run.json``.
 """
 import math
 import os
@@ -30,7 +38,54 @@ from .errors import SceneError
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
 
-__all__ = ["plan_resume", "cut_outputs"]
+__all__ = ["plan_resume", "cut_outputs", "regenerate"]
+
+#: LAMMPS counts a run's steps in a C int.
+MAX_RUN_STEPS = 2**31 - 1
+
+
+def regenerate(run_dir, limits):
+    """The :class:`~workflow.rundir.Plan` of ``run_dir/scene.toml``, checked
+    against the directory: every generated file must be a regular file (no
+    link) that holds exactly what the scene generates, and no output that a
+    resumed run writes, truncates or appends to may be a link. SceneError
+    naming the file otherwise."""
+    from .rundir import plan
+    run_dir = Path(run_dir)
+    scene_path = run_dir / files.SCENE_FILE
+    for name in files.GENERATED + files.PRODUCED:
+        path = run_dir / name
+        if path.is_symlink():
+            raise SceneError(f"{path}: a symbolic link; a run directory holds its own files "
+                             "(resume writes through none)")
+    for path in sorted(run_dir.glob(files.CHECKPOINT_GLOB)) + sorted(run_dir.glob("log.*.lammps")):
+        if path.is_symlink():
+            raise SceneError(f"{path}: a symbolic link; a run directory holds its own files "
+                             "(resume writes through none)")
+    if not scene_path.is_file():
+        raise SceneError(f"{scene_path}: missing; resume regenerates the run's files from it")
+    generated = plan(scene_path, limits)
+    for name, text in generated.files.items():
+        path = run_dir / name
+        try:
+            same = path.read_bytes() == text.encode("utf-8")
+        except FileNotFoundError:
+            raise SceneError(f"{path}: missing; `python -m workflow run {scene_path} --out NEW_DIR` "
+                             "runs the scene again") from None
+        if not same:
+            raise SceneError(
+                f"{path}: not what {files.SCENE_FILE} generates (edited, or written by another "
+                "version of this tool); resume runs only what it generates itself: "
+                f"`python -m workflow run {scene_path} --out NEW_DIR` runs the scene again")
+    return generated
+
+
+def _run_int(info, key, lo, hi):
+    """``run.json``'s integer ``key`` in [lo, hi], or SceneError naming it."""
+    value = info.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise SceneError(f"run.json: {key} = {str(value)[:40]}: must be an integer in [{lo}, {hi}]")
+    return value
 
 
 def _cut_lines(path, keep):
@@ -102,21 +157,27 @@ def _keep_log(run_dir):
         shutil.move(log, Path(run_dir) / f"log.{n}.lammps")
 
 
-def plan_resume(run_dir, extend=None, driver=None):
-    """Choose the checkpoint, cut the outputs back and return
-    ``(extra_vars, nsteps, dt, segment)`` for :func:`workflow.runner.run_lammps`.
-    The caller holds the directory's lock."""
+def plan_resume(run_dir, extend=None, driver=None, limits=None):
+    """Check the directory (:func:`regenerate`), choose the checkpoint, cut
+    the outputs back and return ``(extra_vars, nsteps, dt, segment, plan)``
+    for :func:`workflow.runner.run_lammps`. The caller holds the directory's
+    lock. Nothing is cut or renamed before every check has passed."""
+    from .limits import DEFAULT_LIMITS
+    limits = limits or DEFAULT_LIMITS
     run_dir = Path(run_dir).resolve()
-    info = read_state(run_dir)
+    try:
+        info = read_state(run_dir)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
     state = info.get("state")
     if state == "running":    # the caller holds the lock: its workflow died
         state = "killed"
     if state is None:
         raise SceneError(f"{run_dir}: no run.json, so no run to resume (run it "
                          "with `python -m workflow run`)")
-    dt = float(info["dt"])
-    nsteps = int(info["nsteps_planned"])
-    snapshot_every, = _settings_ints(run_dir, "snapshot_every")
+    generated = regenerate(run_dir, limits)
+    num = generated.numerics
+    dt, nsteps, snapshot_every = num.dt, num.nsteps, num.snapshot_every
     if extend is not None:
         if state not in FINAL_STATES:
             raise SceneError(f"--extend: the run is {state}, not finished; resume "
@@ -124,7 +185,13 @@ def plan_resume(run_dir, extend=None, driver=None):
         final = run_dir / files.FINAL_RESTART
         if not final.is_file() or final.stat().st_size == 0:
             raise SceneError(f"--extend: {final} is missing or empty")
-        step = int(info["steps"])
+        step = _run_int(info, "steps", 0, MAX_RUN_STEPS)
+        room = min(limits.max_steps, MAX_RUN_STEPS) - step
+        longest = room // snapshot_every * snapshot_every * dt
+        if not (math.isfinite(extend) and 0 < extend <= longest):
+            raise SceneError(f"--extend {extend:g}: must be in (0, {longest:.4g}] s (the run is at "
+                             f"step {step} of dt = {dt:.4g} s; at most "
+                             f"{min(limits.max_steps, MAX_RUN_STEPS):,} steps)")
         extra = math.ceil(extend / (dt * snapshot_every) * (1 - 1e-12)) * snapshot_every
         nsteps = step + extra    # from where it ended (a settled run ended early)
         source = final
@@ -164,18 +231,4 @@ def plan_resume(run_dir, extend=None, driver=None):
                       met_before=met_before, first_step=step, nsteps=nsteps)
     segment = dict(kind="extend" if extend is not None else "resume",
                    from_step=step, checkpoint=source.name, previous_state=state)
-    return extra_vars, nsteps, dt, segment
-
-
-def _settings_ints(run_dir, *names):
-    """Integer index variables of ``settings.in``."""
-    values = {}
-    with open(Path(run_dir) / files.SETTINGS_FILE, encoding="utf-8") as fh:
-        for line in fh:
-            words = line.split()
-            if len(words) >= 4 and words[0] == "variable" and words[2] == "index":
-                values[words[1]] = words[3]
-    try:
-        return tuple(int(values[n]) for n in names)
-    except (KeyError, ValueError):
-        raise SceneError(f"{run_dir / 'settings.in'}: lacks {', '.join(names)}") from None
+    return extra_vars, nsteps, dt, segment, generated

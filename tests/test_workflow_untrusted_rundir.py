@@ -1,0 +1,125 @@
+"""A run directory is untrusted input, as a scene is: resume runs only what
+the tool generates from the directory's own scene.toml, writes through no
+symbolic link, takes no number from run.json on trust, and refuses a bad
+--extend before anything is cut (issue 21)."""
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+import scenes
+from rundir import RunDir
+from rundir.exits import ExitStatus
+
+REPO = scenes.REPO
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+
+pytestmark = [pytest.mark.lammps]
+
+
+def workflow(*args):
+    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300, env=ENV)
+
+
+def contents(d):
+    """Every file of ``d`` with its bytes (links as their targets' names),
+    but the lock, which names the last process that held it."""
+    out = {}
+    for p in sorted(Path(d).rglob("*")):
+        if p.name == ".lock":
+            continue
+        if p.is_symlink():
+            out[p.name] = ("link", os.readlink(p))
+        elif p.is_file():
+            out[p.name] = p.read_bytes()
+    return out
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished run of the small scene, without auto-stop."""
+    top = tmp_path_factory.mktemp("finished")
+    scene = scenes.write(top / "s.toml", scenes.edited(scenes.load(), **{"numerics.auto_stop": False}))
+    out = top / "run"
+    res = workflow("run", scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+@pytest.fixture
+def run(finished, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(finished, copy, symlinks=True)
+    return copy
+
+
+@pytest.mark.parametrize("name", ["impact.in", "settings.in"])
+def test_a_shell_line_added_to_the_deck_never_runs(run, tmp_path, name):
+    marker = tmp_path / "pwned"
+    with open(run / name, "a") as fh:
+        fh.write(f"shell touch {marker}\n")
+    before = contents(run)
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
+    assert res.stderr.count("\n") == 1 and f"{run / name}: not what scene.toml generates" in res.stderr
+    assert not marker.exists()
+    assert contents(run) == before       # nothing cut, renamed or written
+
+
+def test_an_edited_scene_is_generated_again_and_then_differs(run):
+    text = (run / "scene.toml").read_text()
+    (run / "scene.toml").write_text(text.replace("speed = ", "speed = 1", 1))
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT
+    assert "not what scene.toml generates" in res.stderr
+
+
+@pytest.mark.parametrize("name", ["thermo.txt", "breaks.txt", "dump.atoms", "log.lammps"])
+def test_no_write_through_a_symbolic_link(run, tmp_path, name):
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep me\n")
+    (run / name).unlink()
+    (run / name).symlink_to(outside)
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT
+    assert f"{run / name}: a symbolic link" in res.stderr
+    assert outside.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("extend", ["40", "1e300"])
+def test_an_extend_beyond_the_limits_is_refused_before_anything_is_cut(run, extend):
+    before = contents(run)
+    res = workflow("resume", run, "--extend", extend, "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
+    assert res.stderr.startswith(f"error: --extend {float(extend):g}: must be in (0, ")
+    assert contents(run) == before
+    assert RunDir(run).state()["state"] == "complete"
+
+
+@pytest.mark.parametrize("field, value", [("steps", "many"), ("steps", -5), ("steps", [1]),
+                                          ("state", "done")])
+def test_an_odd_run_json_field_is_named(run, field, value):
+    info = json.loads((run / "run.json").read_text())
+    info[field] = value
+    (run / "run.json").write_text(json.dumps(info))
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
+    assert res.stderr.count("\n") == 1 and "run.json" in res.stderr and field in res.stderr
+    assert "internal error" not in res.stderr
+
+
+def test_the_time_step_comes_from_the_scene_not_from_run_json(run):
+    derived_dt = RunDir(run).derived()["numerics"]["dt"]
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, dt=1e-3, nsteps_planned=7)))
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    after = RunDir(run).state()
+    assert after["state"] == "complete" and after["dt"] == derived_dt
+    thermo = RunDir(run).thermo()
+    assert thermo["time_s"].iloc[-1] == pytest.approx(thermo["step"].iloc[-1] * derived_dt, rel=1e-12)
