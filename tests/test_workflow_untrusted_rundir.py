@@ -123,3 +123,52 @@ def test_the_time_step_comes_from_the_scene_not_from_run_json(run):
     assert after["state"] == "complete" and after["dt"] == derived_dt
     thermo = RunDir(run).thermo()
     assert thermo["time_s"].iloc[-1] == pytest.approx(thermo["step"].iloc[-1] * derived_dt, rel=1e-12)
+
+
+def test_a_run_moved_to_a_path_with_a_space_keeps_its_checkpoints(finished, tmp_path):
+    """Killed, then moved under a directory whose name LAMMPS cannot read
+    back: resume refuses it in one line, and every checkpoint keeps its name
+    (they were once renamed '.unreadable')."""
+    moved = tmp_path / "my runs" / "run"
+    shutil.copytree(finished, moved, symlinks=True)
+    info = json.loads((moved / "run.json").read_text())
+    (moved / "run.json").write_text(json.dumps(dict(info, state="killed", detail="test")))
+    (moved / "final.restart").unlink()
+    before = contents(moved)
+    assert RunDir(moved).checkpoints()
+    res = workflow("resume", moved, "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
+    assert res.stderr.count("\n") == 1 and "LAMMPS cannot use this path" in res.stderr
+    assert contents(moved) == before
+
+
+def test_a_checkpoint_under_an_odd_path_reads(finished, tmp_path):
+    from workflow.runner import restart_readable
+    odd = tmp_path / "a b 'c' $d"
+    odd.mkdir()
+    step, path = RunDir(finished).checkpoints()[-1]
+    shutil.copy(path, odd / path.name)
+    assert restart_readable(odd / path.name)
+
+
+def test_a_run_killed_before_its_first_checkpoint_runs_again_from_step_0(finished, tmp_path):
+    """Nothing to resume from: the run starts again in its directory and
+    ends with the outputs of the uninterrupted run (same data, seed and
+    binary: the same steps and breaks)."""
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, symlinks=True)
+    for _, path in RunDir(run).checkpoints():
+        path.unlink()
+    (run / "final.restart").unlink()
+    thermo = (run / "thermo.txt").read_text().splitlines()
+    (run / "thermo.txt").write_text("\n".join(thermo[:len(thermo) // 3]) + "\n")    # killed early
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, state="killed", detail="test", checkpoints=[])))
+    res = workflow("resume", run, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert "no checkpoint: from the start" in res.stdout
+    after = RunDir(run).state()
+    assert after["state"] == "complete" and after["segments"][-1]["kind"] == "restart"
+    for name in ("thermo.txt", "breaks.txt"):
+        assert (run / name).read_bytes() == (finished / name).read_bytes(), name
+    assert (run / "log.1.lammps").exists()

@@ -319,7 +319,7 @@ def _resume(args):
     with RunLock(run_dir) as lock:
         extra_vars, nsteps, dt, segment, generated = plan_resume(run_dir, args.extend, driver, limits)
         print(f"resuming {run_dir} from step {segment['from_step']} "
-              f"({segment['checkpoint']}) to step {nsteps}")
+              f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
         atoms = generated.derived["system"]["atoms"]
         status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps, dt,
                             seed=generated.scene.numerics.seed,

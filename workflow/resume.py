@@ -2,7 +2,8 @@
 
 A stopped, killed or failed run continues from the newest checkpoint that
 LAMMPS reads to its end (``checkpoint.STEP.restart``, or an unrenamed
-``.part`` that passes the same test); ``--extend DURATION`` lengthens a
+``.part`` that passes the same test; a run killed or failed before its
+first checkpoint runs again from step 0); ``--extend DURATION`` lengthens a
 finished run from its ``final.restart``. Before LAMMPS starts, every output
 is cut back to what it held when the checkpoint was written, so the resumed
 run continues them without a duplicated or a missing line:
@@ -35,6 +36,7 @@ from rundir.files import THERMO_FILE
 from rundir import files
 
 from .errors import SceneError
+from .lammps_text import lammps_path
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
 
@@ -78,6 +80,19 @@ def regenerate(run_dir, limits):
                 "version of this tool); resume runs only what it generates itself: "
                 f"`python -m workflow run {scene_path} --out NEW_DIR` runs the scene again")
     return generated
+
+
+def _from_the_start(run_dir, state, nsteps, dt, generated):
+    """A run killed or failed before its first checkpoint runs again from
+    step 0 in its directory: the same data file, seed and binary give the
+    same outputs again, so the partial ones are cut away (the log is kept as
+    log.N.lammps)."""
+    for name in (files.THERMO_FILE, files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE, files.BREAKS_FILE,
+                 files.OUTCOME_FILE, files.STOP_FILE):
+        (run_dir / name).unlink(missing_ok=True)
+    _keep_log(run_dir)
+    segment = dict(kind="restart", from_step=0, checkpoint=None, previous_state=state)
+    return {}, nsteps, dt, segment, generated
 
 
 def _run_int(info, key, lo, hi):
@@ -175,6 +190,9 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
     if state is None:
         raise SceneError(f"{run_dir}: no run.json, so no run to resume (run it "
                          "with `python -m workflow run`)")
+    # a directory moved to a path LAMMPS cannot read back (a space, a quote):
+    # refused before anything is renamed or cut
+    lammps_path("run directory", run_dir)
     generated = regenerate(run_dir, limits)
     num = generated.numerics
     dt, nsteps, snapshot_every = num.dt, num.nsteps, num.snapshot_every
@@ -211,9 +229,11 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
             # truncated (killed while writing, or disk full): kept, not used
             path.rename(path.with_name(path.name + ".unreadable"))
         if source is None:
-            raise SceneError(f"{run_dir}: the run is {state} and has no readable "
-                             "checkpoint; start it again with `python -m workflow run "
-                             "--force`")
+            if state == "stopped":
+                raise SceneError(f"{run_dir}: the run stopped (a stability check) before its "
+                                 "first checkpoint; from step 0 it would stop again: change "
+                                 "the scene and run it anew")
+            return _from_the_start(run_dir, state, nsteps, dt, generated)
         step = int(source.name.split(".")[1])
     try:
         rows = read_thermo(run_dir / THERMO_FILE)

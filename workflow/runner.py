@@ -27,6 +27,7 @@ from rundir.styles import OVERLAP_ERROR
 from rundir import files
 
 from .errors import EnvironmentProblem
+from .lammps_text import lammps_path
 from .launch import (driver_args, find_driver, find_mpirun, launch, mpi_env,  # noqa: F401
                      mpirun_command)
 from .rundir import REPO
@@ -187,14 +188,19 @@ def promote_checkpoints(run_dir, ended=False):
 
 
 def restart_readable(path, driver=None):
-    """True if LAMMPS reads the restart file ``path`` to its end."""
+    """True if LAMMPS reads the restart file ``path`` to its end. LAMMPS runs
+    in the file's directory and is given its name only (a checkpoint's name,
+    ``checkpoint.STEP.restart``): what the directory's path holds (a space,
+    a quote, ``$``) never reaches LAMMPS's parser, so it never makes a good
+    checkpoint look unreadable."""
     driver = driver or find_driver()
+    path = Path(path)
     with tempfile.TemporaryDirectory() as tmp:
         deck = Path(tmp) / "check.in"
-        deck.write_text(f"read_restart {path}\n")
+        deck.write_text(f"read_restart {lammps_path('checkpoint', path.name)}\n")
         try:
             proc = subprocess.run([str(driver), "-in", str(deck), "-log", "none",
-                                   "-screen", "none", "-nocite"], cwd=tmp,
+                                   "-screen", "none", "-nocite"], cwd=path.parent,
                                   capture_output=True, timeout=600, env=mpi_env())
         except (OSError, subprocess.TimeoutExpired):
             return False
