@@ -391,3 +391,31 @@ def test_ensemble_compared_with_a_single_run(tmp_path):
     row = table.set_index("statistic").loc["n_fragments"]
     assert row["single"] == 3      # the tiny run's three fragments
     assert (out / "sheet_ensemble.png").stat().st_size > 1000
+
+
+def test_force_removes_nothing_of_a_directory_that_never_held_a_study(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    for name in ("fig_mine.png", "status.json", "qstar.json"):
+        (out / name).write_text("the user's\n")
+    (out / "members").mkdir()
+    (out / "members" / "notes.txt").write_text("the user's\n")
+    res = _cli("ensemble", SMALL, "--members", "2", "--out", out, "--force")
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert res.stderr.count("\n") == 1 and "but no sweep.json" in res.stderr
+    for name in ("fig_mine.png", "status.json", "qstar.json", "members/notes.txt"):
+        assert (out / name).read_text() == "the user's\n", name
+
+
+@pytest.mark.lammps
+def test_fewer_members_keep_the_finished_ones_on_record(tmp_path):
+    _driver_or_skip()
+    out = tmp_path / "ens"
+    res = _cli("ensemble", SMALL, "--members", "3", "--out", out)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    table = (out / "members.csv").read_bytes()
+    res = _cli("ensemble", SMALL, "--members", "2", "--out", out)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "holds 1 finished member(s) that this ensemble does not have (ensemble_m002)" in res.stderr
+    assert "--members 3 or more" in res.stderr
+    assert (out / "members.csv").read_bytes() == table

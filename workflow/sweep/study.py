@@ -87,7 +87,20 @@ class Study:
             if held:
                 raise SceneError(f"--out {self.out}: holds a run ({', '.join(held[:4])}); "
                                  "a sweep needs a directory of its own")
-            if force:
+            ours = self._holds_a_study()
+            if not ours:
+                # without sweep.json, the mark of a study this tool made, a file
+                # of a study's name is the user's: not removed, not overwritten
+                foreign = [n for n in OUTPUTS if (self.out / n).exists()]
+                foreign += sorted(p.name for p in self.out.glob(FIGURE_GLOB))
+                if self.members_dir.exists() and any(self.members_dir.iterdir()):
+                    foreign.append("members/")
+                if foreign:
+                    raise SceneError(f"--out {self.out}: holds {', '.join(foreign[:4])}"
+                                     f"{' ...' if len(foreign) > 4 else ''} but no sweep.json: not "
+                                     "a directory of a sweep, ensemble or Q* search of this tool "
+                                     "(even --force removes nothing in it); use another --out")
+            if force and ours:
                 if self.members_dir.exists():
                     shutil.rmtree(self.members_dir)
                 for name in OUTPUTS:
@@ -131,6 +144,14 @@ class Study:
             self.lock.release()
             self.lock = None
 
+    def _holds_a_study(self):
+        """True if ``out`` holds the sweep.json of a study of this tool."""
+        try:
+            kind = json.loads((self.out / "sweep.json").read_text()).get("kind")
+        except (OSError, ValueError, AttributeError):
+            return False
+        return kind in ("sweep", "ensemble", "qstar")
+
     def _check_record(self):
         path = self.out / "sweep.json"
         if not path.exists():
@@ -158,6 +179,17 @@ class Study:
         if why:
             raise SceneError(f"--out {self.out}: holds another sweep ({why}); give the same "
                              "command to continue it, another --out, or --force to start again")
+        if self.kind != "qstar":     # a Q* search adds its members as it goes
+            mine = {m.name for m in self.spec.members()}
+            dropped = [n for n in self._old if n not in mine
+                       and read_marker(self.members_dir / n) is not None]
+            if dropped:
+                more = (f"--members {len(self._old)} or more" if self.kind == "ensemble"
+                        else "a sweep file that has them")
+                raise SceneError(f"--out {self.out}: holds {len(dropped)} finished member(s) that "
+                                 f"this {self.kind} does not have ({', '.join(dropped[:3])}"
+                                 f"{' ...' if len(dropped) > 3 else ''}); they stay on record: give "
+                                 f"{more}, another --out, or --force to start again")
 
     def record(self, members):
         """sweep.json with ``members`` (a Q* search adds members as it goes;
