@@ -123,6 +123,9 @@ def test_the_time_step_comes_from_the_scene_not_from_run_json(run):
     assert after["state"] == "complete" and after["dt"] == derived_dt
     thermo = RunDir(run).thermo()
     assert thermo["time_s"].iloc[-1] == pytest.approx(thermo["step"].iloc[-1] * derived_dt, rel=1e-12)
+    # one header: LAMMPS writes its title again on appending, the runner keeps the first
+    assert [ln for ln in (run / "thermo.txt").read_text().splitlines() if ln.startswith("#")] == [
+        "# step time_s ke_J pe_J etotal_J bonds_left bonds_broken"]
 
 
 def test_a_run_moved_to_a_path_with_a_space_keeps_its_checkpoints(finished, tmp_path):

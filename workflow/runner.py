@@ -20,6 +20,7 @@ import tempfile
 import threading
 import time
 
+from rundir.atomic import atomic_write_bytes
 from rundir.exits import ExitStatus
 from rundir.files import OUTCOME_FILE, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO_FILE
 from rundir.state import RunLock, read_state, write_state
@@ -185,6 +186,24 @@ def promote_checkpoints(run_dir, ended=False):
     for step, path, ok in checkpoints(run_dir):    # parts older than a complete one
         if not ok and done and step <= done[-1][0]:
             path.unlink(missing_ok=True)
+
+
+def _one_header(path):
+    """thermo.txt with its first header line only: LAMMPS's ``fix print``
+    writes its title again when a resumed run appends to the file. Left as it
+    is when it cannot be rewritten (a full disk): its readers skip comments."""
+    try:
+        lines = Path(path).read_bytes().split(b"\n")
+    except OSError:
+        return
+    headers = [i for i, line in enumerate(lines) if line.startswith(b"#")]
+    if len(headers) < 2:
+        return
+    drop = set(headers[1:])
+    try:
+        atomic_write_bytes(path, b"\n".join(line for i, line in enumerate(lines) if i not in drop))
+    except OSError:
+        pass
 
 
 def restart_readable(path, driver=None):
@@ -361,6 +380,8 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
         signame = sigs.received
     status, tail, wall = done.returncode, done.output, done.wall_s
     prog.poll(force=True)
+    if seg["kind"] in ("resume", "extend"):
+        _one_header(run_dir / THERMO_FILE)
     promote_checkpoints(run_dir, ended=status in (0, 9))
     try:
         steps = int(read_thermo(run_dir / THERMO_FILE)["step"].iloc[-1])
