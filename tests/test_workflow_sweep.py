@@ -229,9 +229,12 @@ def test_killed_and_resumed(tmp_path):
     assert (table["status"] == "done").all() and table["n_fragments"].notna().all()
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "complete" and status["final"] and status["members_run"] == 4 - len(finished)
-    # a third start has nothing left to do
+    # a third start has nothing left to do: not even the figures are drawn again
+    drawn = {p.name: p.stat().st_mtime_ns for p in out.glob("fig_*.png")}
+    assert drawn and sorted(drawn) == sorted(status["figures"])
     res = _cli("sweep", sweep, "--out", out)
     assert res.returncode == 0 and "4 finished before" in res.stdout
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("fig_*.png")} == drawn
     # another sweep into the same directory is refused
     other = _write_sweep(tmp_path / "o.toml", '[axes]\n"impact.speed" = [1000.0]')
     res = _cli("sweep", other, "--out", out)

@@ -65,6 +65,7 @@ class Study:
         self.mode = None
         self.extra_status = {}
         self._old = {}        # sweep.json's members when the directory was opened
+        self._previous = {}   # status.json then
 
     # ---- members
     def context(self):
@@ -100,6 +101,12 @@ class Study:
                                      f"{' ...' if len(foreign) > 4 else ''} but no sweep.json: not "
                                      "a directory of a sweep, ensemble or Q* search of this tool "
                                      "(even --force removes nothing in it); use another --out")
+            if ours and not force:
+                try:
+                    prev = json.loads((self.out / "status.json").read_text())
+                    self._previous = prev if isinstance(prev, dict) else {}
+                except (OSError, ValueError):
+                    self._previous = {}
             if force and ours:
                 if self.members_dir.exists():
                     shutil.rmtree(self.members_dir)
@@ -234,8 +241,24 @@ class Study:
                       **self.extra_status)
         atomic_write_json(self.out / "status.json", status)
         if figures:
-            from .figures import write_figures
-            write_figures(self.out, self.spec, table, points,
-                          note=None if c["pending"] == 0 else
-                          f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
+            if self._figures_current(state, c):
+                status["figures"] = self._previous["figures"]
+            else:
+                from .figures import write_figures
+                status["figures"] = write_figures(
+                    self.out, self.spec, table, points,
+                    note=None if c["pending"] == 0 else
+                    f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
+            atomic_write_json(self.out / "status.json", status)    # with the figures it drew
         return table, points, status
+
+    def _figures_current(self, state, counts):
+        """True if the figures drawn by an earlier call show these tables
+        already: this call ran no member, and that call ended complete with
+        the same counts and drew figures that are all still there."""
+        prev = self._previous
+        names = prev.get("figures")
+        return (not self.ran and state == "complete" and prev.get("state") == "complete"
+                and all(prev.get(k) == counts[k] for k in ("done", "failed", "stopped", "pending"))
+                and isinstance(names, list) and bool(names)
+                and all(isinstance(n, str) and "/" not in n and (self.out / n).is_file() for n in names))
