@@ -220,19 +220,21 @@ def _scene_arg(args, limits):
         return args.scene
     from .overrides import parse_overrides, scene_data, scene_with_overrides
     overrides = parse_overrides(args.overrides)
-    data, text, _ = scene_data(args.scene, limits)
-    return scene_with_overrides(data, overrides, source=text, limits=limits)
+    data, text, scene = scene_data(args.scene, limits)
+    return scene_with_overrides(data, overrides, source=text, limits=limits, base_dir=scene.base_dir)
 
 
 def _base_scene(path, args, limits):
-    """``(dict, source text)`` of a base scene file with the --set overrides."""
+    """``(dict, source text, directory)`` of a base scene file with the --set
+    overrides (the directory: where its mask files are)."""
     from .overrides import apply_overrides, parse_overrides, scene_data, scene_with_overrides
-    data, text, _ = scene_data(path, limits)
+    data, text, scene = scene_data(path, limits)
     overrides = parse_overrides(args.overrides)
     if overrides:
-        scene = scene_with_overrides(data, overrides, source=text, limits=limits)
-        return apply_overrides(data, overrides), scene.source
-    return data, text
+        scene = scene_with_overrides(data, overrides, source=text, limits=limits,
+                                     base_dir=scene.base_dir)
+        return apply_overrides(data, overrides), scene.source, scene.base_dir
+    return data, text, scene.base_dir
 
 
 def _study(args):
@@ -242,24 +244,26 @@ def _study(args):
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
     if args.command == "sweep":
         from .overrides import apply_overrides, parse_overrides
+        import os
         data, _ = sw.read_toml(args.sweep, "sweep file", limits)
         base = source = None
+        base_dir = os.path.dirname(os.path.abspath(args.sweep))    # of a [scene] table's masks
         if args.scene:
-            base, source = _base_scene(args.scene, args, limits)
+            base, source, base_dir = _base_scene(args.scene, args, limits)
         elif args.overrides:
             scene = data.get("scene")
             if isinstance(scene, dict):
                 data = dict(data, scene=apply_overrides(scene, parse_overrides(args.overrides)))
-        spec = sw.parse_sweep(data, base=base, base_source=source, limits=limits)
+        spec = sw.parse_sweep(data, base=base, base_source=source, limits=limits, base_dir=base_dir)
         kind = "sweep"
     else:
-        base, source = _base_scene(args.scene, args, limits)
+        base, source, base_dir = _base_scene(args.scene, args, limits)
         if args.command == "ensemble":
             if args.perturbation is not None and not 0 < args.perturbation <= 0.01:
                 raise SceneError(f"--perturbation {args.perturbation}: must be in (0, 0.01]")
             spec = sw.ensemble_spec(base, source, args.members,
                                     args.perturbation or sw.spec.DEFAULT_PERTURBATION,
-                                    limits=limits)
+                                    limits=limits, base_dir=base_dir)
         kind = args.command
     if args.command != "qstar":
         from .runner import find_driver, find_mpirun
@@ -268,7 +272,7 @@ def _study(args):
     sched = make_scheduler(args.mode, args.ranks_per_member, args.jobs, args.engine)
     if args.command == "qstar":
         from .qstar import run_qstar
-        return run_qstar(args, base, source, limits, sched)
+        return run_qstar(args, base, source, limits, sched, base_dir=base_dir)
     study = sw.Study(args.out, spec, kind, limits, member_figures=args.figures)
     status = sw.execute(study, sched, force=args.force)
     if status is not None and args.command == "ensemble" and args.compare:

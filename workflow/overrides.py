@@ -132,12 +132,15 @@ def scene_data(path, limits=DEFAULT_LIMITS):
     return tomllib.loads(scene.source), scene.source, scene
 
 
-def scene_with_overrides(data, overrides, source=None, limits=DEFAULT_LIMITS, where=None):
+def scene_with_overrides(data, overrides, source=None, limits=DEFAULT_LIMITS, where=None,
+                         base_dir=None):
     """The validated :class:`~workflow.scene.Scene` of the dict ``data`` with
     ``overrides`` applied. Its ``source`` (the run directory's scene.toml)
     is ``source`` when there are no overrides, else the TOML of the
     overridden dict with the overrides in a first comment line.
-    ``where`` prefixes a validation error (e.g. the sweep point)."""
+    ``where`` prefixes a validation error (e.g. the sweep point);
+    ``base_dir``: the directory of the file the scene came from, against
+    which its mask files are read (None: a scene without a file)."""
     if overrides:
         data = apply_overrides(data, overrides)
         header = "# with overrides: " + json.dumps(
@@ -146,7 +149,7 @@ def scene_with_overrides(data, overrides, source=None, limits=DEFAULT_LIMITS, wh
     elif source is None:
         source = scene_toml(data)
     try:
-        return parse_scene(data, source=source, limits=limits)
+        return parse_scene(data, source=source, limits=limits, base_dir=base_dir)
     except SceneError as exc:
         if where:
             raise SceneError(f"{where}: {exc}") from None

@@ -243,7 +243,7 @@ def _finite(v):
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-def run_qstar(args, base, source, limits, scheduler):
+def run_qstar(args, base, source, limits, scheduler, base_dir=None):
     """``python -m workflow qstar``: the search over ensembles, qstar.json,
     fig_qstar.png; every rank but the coordinator serves members."""
     from rundir.atomic import atomic_write_json
@@ -255,7 +255,7 @@ def run_qstar(args, base, source, limits, scheduler):
     x0 = _axis_value(base, args.axis)
     find_driver()
     find_mpirun()
-    spec0 = _expand("Q* search", base, source, [], 1e-6, limits, False)
+    spec0 = _expand("Q* search", base, source, [], 1e-6, limits, False, base_dir)
     study = Study(args.out, spec0, "qstar", limits, member_figures=args.figures)
     raw = []     # (name, {axis: x}, members)
     result = {}
@@ -266,7 +266,8 @@ def run_qstar(args, base, source, limits, scheduler):
             name = f"q{len(raw):02d}"
             try:
                 spec = _expand(study.spec.title, base, source,
-                               raw + [(name, {args.axis: x}, args.members)], 1e-6, limits, False)
+                               raw + [(name, {args.axis: x}, args.members)], 1e-6, limits, False,
+                               base_dir)
             except SceneError as exc:
                 limit_hit.append(str(exc))
                 raise AxisOutOfRange(str(exc)) from None

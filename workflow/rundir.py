@@ -11,7 +11,7 @@ import shutil
 
 import numpy as np
 
-from rundir.atomic import atomic_write_text
+from rundir.atomic import atomic_write_bytes, atomic_write_text
 from rundir import files as names
 from rundir.files import GENERATED, PRODUCED
 from rundir.state import RunLock, run_outputs
@@ -242,7 +242,9 @@ def settings_text(scene, num, data_title=""):
 class Plan:
     """Everything a run directory will hold, validated, nothing written:
     the scene, its derivations and the text of every generated file
-    (``files``: name -> text, in the order they are written)."""
+    (``files``: name -> text, in the order they are written) and the mask
+    files the scene reads (``masks``: path relative to the directory ->
+    bytes), copied so that the directory holds all it needs."""
     scene: object
     materials: dict
     placed: list
@@ -250,6 +252,7 @@ class Plan:
     numerics: object
     derived: dict
     files: dict
+    masks: dict = None
 
     def __iter__(self):    # (materials, placed, snapshot, numerics, derived)
         return iter((self.materials, self.placed, self.snapshot, self.numerics,
@@ -293,7 +296,35 @@ def plan(scene, limits=DEFAULT_LIMITS):
         names.DERIVATION_FILE: _derivation_text(scene, materials, placed, derived, num),
         names.DERIVED_FILE: json.dumps(derived, indent=2, default=float) + "\n",
     }
-    return Plan(scene, materials, placed, snap, num, derived, files)
+    return Plan(scene, materials, placed, snap, num, derived, files, _mask_files(scene))
+
+
+def _mask_files(scene):
+    """``{relative path: bytes}`` of every mask the scene's bodies, layers and
+    cavities read (the paths load_mask accepted: relative, inside the
+    scene's directory)."""
+    masks = {}
+    for body in scene.bodies.values():
+        regions = list(body.layers) + list(body.cavities)    # layers carry a shape, cavities are one
+        for shape in [body.shape] + [getattr(r, "shape", r) for r in regions]:
+            if shape.mask_bytes is not None:
+                masks[shape.mask_info["file"]] = shape.mask_bytes
+    return masks
+
+
+def _inside(out, rel):
+    """``out / rel`` when it stays inside ``out`` through no symbolic link,
+    else a SceneError (a mask copy is never written elsewhere)."""
+    path = out / rel
+    node = out
+    for part in Path(rel).parts[:-1]:
+        node = node / part
+        if node.is_symlink():
+            raise SceneError(f"{node}: a symbolic link inside the run directory; the copy of "
+                             f"the mask {rel} is not written through it")
+    if path.is_symlink() or not path.resolve().is_relative_to(out.resolve()):
+        raise SceneError(f"{path}: the copy of the mask {rel} must stay inside the run directory")
+    return path
 
 
 def generate(scene, out, force=False, limits=DEFAULT_LIMITS, lock=None,
@@ -314,6 +345,11 @@ def generate(scene, out, force=False, limits=DEFAULT_LIMITS, lock=None,
         for name, text in p.files.items():
             atomic_write_text(out / name, text)
             written.append(out / name)
+        for rel, raw in (p.masks or {}).items():
+            path = _inside(out, rel)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, raw)
+            written.append(path)
     except BaseException:
         for f in written:
             f.unlink(missing_ok=True)

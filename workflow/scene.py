@@ -517,13 +517,13 @@ def _shape_of(path, v, kind, base_dir, limits, own):
     need = [k for k in SHAPE_KEYS[kind] if k != "size" and k not in v]
     if need:
         raise SceneError(f"{path}: shape = {kind!r} needs {', '.join(need)}")
-    mask = info = None
+    mask = info = raw = None
     if kind == "mask":
-        mask, info = load_mask(f"{path}.mask", v["mask"], base_dir,
-                               MASK_VOXELS_PER_ELEMENT * limits.max_elements)
+        mask, info, raw = load_mask(f"{path}.mask", v["mask"], base_dir,
+                                    MASK_VOXELS_PER_ELEMENT * limits.max_elements)
     return Shape(kind=kind, size=v.get("size"), radius=v.get("radius"),
                  height=v.get("height"), semi_axes=v.get("semi_axes"), mask=mask,
-                 voxel=v.get("voxel"), mask_info=info,
+                 voxel=v.get("voxel"), mask_info=info, mask_bytes=raw,
                  center=v.get("center", (0.0, 0.0, 0.0)),
                  orientation=v.get("orientation", (0.0, 0.0, 0.0)))
 

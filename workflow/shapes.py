@@ -51,7 +51,8 @@ class Shape:
     ``elements`` (resolved with the lattice by :meth:`resolved`);
     ``center`` and ``orientation`` place a layer or cavity in its body's
     frame (zero for a body's own shape). ``mask`` is the boolean array,
-    ``mask_info`` its file name, shape and SHA-256.
+    ``mask_info`` its file name, shape and SHA-256, ``mask_bytes`` the file
+    as read (copied into the run directory, which then holds all it needs).
     """
     kind: str
     size: tuple | None = None
@@ -61,6 +62,7 @@ class Shape:
     mask: np.ndarray | None = field(default=None, compare=False, repr=False)
     voxel: float | None = None
     mask_info: dict | None = field(default=None, compare=False)
+    mask_bytes: bytes | None = field(default=None, compare=False, repr=False)
     center: tuple = (0.0, 0.0, 0.0)
     orientation: tuple = (0.0, 0.0, 0.0)
 
@@ -229,4 +231,4 @@ def load_mask(key, value, base_dir, max_voxels):
         raise bad(key, value, "has no true voxel: the body would be empty")
     info = dict(file=value, shape=list(arr.shape), true_voxels=int(np.count_nonzero(arr)),
                 sha256=hashlib.sha256(raw).hexdigest())
-    return arr, info
+    return arr, info, raw

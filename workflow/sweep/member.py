@@ -59,11 +59,13 @@ class MemberContext:
     keys: tuple
     limits: object
     figures: bool = False     # each member's fig_*.png and sheet.png
+    base_dir: str | None = None    # where the base scene's mask files are
 
     def member_scene(self, member):
         from ..overrides import scene_with_overrides
         return scene_with_overrides(self.base, member.overrides, source=self.base_source,
-                                    limits=self.limits, where=f"sweep member {member.name}")
+                                    limits=self.limits, where=f"sweep member {member.name}",
+                                    base_dir=self.base_dir)
 
 
 class MemberInterrupted(Exception):

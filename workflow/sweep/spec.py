@@ -101,6 +101,7 @@ class SweepSpec:
     points: tuple
     perturbation: float = DEFAULT_PERTURBATION
     members_list: tuple = field(default=(), repr=False)
+    base_dir: str | None = None     # where the base scene's mask files are
 
     def members(self):
         return list(self.members_list)
@@ -216,7 +217,8 @@ def _points_from_list(points, default_members):
     return raw
 
 
-def _expand(title, base, base_source, raw_points, perturbation, limits, varied_members):
+def _expand(title, base, base_source, raw_points, perturbation, limits, varied_members,
+            base_dir=None):
     """Validate every point and member; the SweepSpec."""
     keys = []
     for _, values, _ in raw_points:
@@ -237,7 +239,7 @@ def _expand(title, base, base_source, raw_points, perturbation, limits, varied_m
         overrides = tuple((tuple(k.split(".")), v) for k, v in values.items())
         shown = ", ".join(f"{k} = {v!r}" for k, v in values.items()) or "base scene"
         scene = scene_with_overrides(base, overrides, limits=limits,
-                                     where=f"sweep point {name} ({shown})")
+                                     where=f"sweep point {name} ({shown})", base_dir=base_dir)
         point_params = tuple(values.items()) + (((MEMBERS_KEY, nmem),) if varied_members else ())
         points.append(Point(name, point_params, nmem))
         mwidth = max(3, len(str(nmem - 1)))
@@ -258,13 +260,13 @@ def _expand(title, base, base_source, raw_points, perturbation, limits, varied_m
             ov = tuple((p, v) for p, v in overrides if p not in dict(extra)) + extra
             if extra:    # the seed may leave its range
                 scene_with_overrides(base, ov, limits=limits,
-                                     where=f"sweep member {mname} ({shown})")
+                                     where=f"sweep member {mname} ({shown})", base_dir=base_dir)
             members.append(Member(mname, name, j, point_params, ov, int(seed), float(pert)))
     return SweepSpec(title, base, base_source, tuple(keys), tuple(points), perturbation,
-                     tuple(members))
+                     tuple(members), base_dir)
 
 
-def parse_sweep(data, base=None, base_source=None, limits=DEFAULT_LIMITS):
+def parse_sweep(data, base=None, base_source=None, limits=DEFAULT_LIMITS, base_dir=None):
     """Validate the sweep dict ``data`` (as ``tomllib`` reads a sweep file).
     ``base``: the base scene dict given apart (``--scene``), else the file's
     ``[scene]`` table."""
@@ -309,12 +311,12 @@ def parse_sweep(data, base=None, base_source=None, limits=DEFAULT_LIMITS):
         varied = any(MEMBERS_KEY in p for p in data["points"] if isinstance(p, dict))
     else:
         raw = [(None, {}, members)]
-    return _expand(title, base, base_source, raw, perturbation, limits, varied)
+    return _expand(title, base, base_source, raw, perturbation, limits, varied, base_dir)
 
 
 def ensemble_spec(base, base_source, members, perturbation=DEFAULT_PERTURBATION,
-                  limits=DEFAULT_LIMITS, title=""):
+                  limits=DEFAULT_LIMITS, title="", base_dir=None):
     """The sweep of ``python -m workflow ensemble``: one point of ``members``."""
     _count("--members", members)
     return _expand(title, base, base_source, [("ensemble", {}, members)], perturbation,
-                   limits, False)
+                   limits, False, base_dir)

@@ -71,7 +71,8 @@ class Study:
     def context(self):
         """What a worker needs to run this study's members."""
         return MemberContext(self.members_dir, self.spec.base, self.spec.base_source,
-                             tuple(self.spec.keys), self.limits, self.member_figures)
+                             tuple(self.spec.keys), self.limits, self.member_figures,
+                             self.spec.base_dir)
 
     def finished(self, member):
         row = read_marker(self.members_dir / member.name)
