@@ -24,6 +24,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
 set(STYLE_SOURCES
   src/bond_harmonic_break.cpp
+  src/pair_hardcore_base.cpp
   src/pair_hardcore_inelastic.cpp
   src/fix_harmonic_break.cpp
   src/pair_hardcore_impulse.cpp

@@ -41,28 +41,11 @@ const char *const PairHardcoreImpulse::FIX_ID = "HARDCORE_IMPULSE";
 /* ---------------------------------------------------------------------- */
 
 PairHardcoreImpulse::PairHardcoreImpulse(LAMMPS *lmp) :
-    Pair(lmp), maxsweeps(DEFAULT_MAXSWEEPS), maxoverlap(DEFAULT_MAXOVERLAP),
-    contact_skin_user(-1.0), contact_skin(0.0), d(nullptr), eta(nullptr), fix_collide(nullptr)
+    PairHardcoreBase(lmp, "hardcore/impulse"), maxsweeps(DEFAULT_MAXSWEEPS), fix_collide(nullptr)
 {
-  writedata = 1;
-  single_enable = 1;
-  nextra = NEXTRA;
-  pvector = new double[nextra];
-  for (int m = 0; m < nextra; m++) pvector[m] = 0.0;
+  maxoverlap = DEFAULT_MAXOVERLAP;
 }
 
-/* ---------------------------------------------------------------------- */
-
-PairHardcoreImpulse::~PairHardcoreImpulse()
-{
-  delete[] pvector;
-  if (allocated) {
-    memory->destroy(setflag);
-    memory->destroy(cutsq);
-    memory->destroy(d);
-    memory->destroy(eta);
-  }
-}
 
 /* ----------------------------------------------------------------------
    no forces; on energy steps the approach diagnostics
@@ -138,19 +121,6 @@ void PairHardcoreImpulse::approach_diagnostics()
   pvector[MAX_PAIR_ENERGY] = global / comm->nprocs;
 }
 
-/* ---------------------------------------------------------------------- */
-
-void PairHardcoreImpulse::allocate()
-{
-  allocated = 1;
-  const int np1 = atom->ntypes + 1;
-  memory->create(setflag, np1, np1, "pair:setflag");
-  for (int i = 1; i < np1; i++)
-    for (int j = i; j < np1; j++) setflag[i][j] = 0;
-  memory->create(cutsq, np1, np1, "pair:cutsq");
-  memory->create(d, np1, np1, "pair:d");
-  memory->create(eta, np1, np1, "pair:eta");
-}
 
 /* ----------------------------------------------------------------------
    pair_style hardcore/impulse [maxsweeps N] [maxoverlap L] [contactskin S]
@@ -197,43 +167,6 @@ void PairHardcoreImpulse::settings(int narg, char **arg)
   }
 }
 
-/* ----------------------------------------------------------------------
-   pair_coeff I J d eta
-------------------------------------------------------------------------- */
-
-void PairHardcoreImpulse::coeff(int narg, char **arg)
-{
-  if (narg != 4)
-    error->all(FLERR, std::string("pair_coeff for hardcore/impulse needs I J d eta"));
-  if (!allocated) allocate();
-
-  int ilo, ihi, jlo, jhi;
-  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
-  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
-
-  const double d_one = utils::numeric(FLERR, arg[2], false, lmp);
-  const double eta_one = utils::numeric(FLERR, arg[3], false, lmp);
-  if (!std::isfinite(d_one))
-    error->all(FLERR, std::string("pair_coeff hardcore/impulse: d = ") + arg[2] +
-                          " is not a finite number");
-  if (!(d_one > 0.0))
-    error->all(FLERR, "pair_coeff hardcore/impulse: d = " + num(d_one) + " must be > 0");
-  if (!(eta_one >= 0.0 && eta_one <= 1.0))
-    error->all(FLERR,
-               "pair_coeff hardcore/impulse: eta = " + num(eta_one) + " must be in [0, 1]");
-
-  int count = 0;
-  for (int i = ilo; i <= ihi; i++) {
-    for (int j = (jlo > i ? jlo : i); j <= jhi; j++) {
-      d[i][j] = d_one;
-      eta[i][j] = eta_one;
-      setflag[i][j] = 1;
-      count++;
-    }
-  }
-  if (count == 0) error->all(FLERR, std::string("Incorrect args for pair coefficients"));
-  ensure_fix();
-}
 
 /* ----------------------------------------------------------------------
    checks of the set-up, the contact skin, the internal fix
@@ -241,13 +174,7 @@ void PairHardcoreImpulse::coeff(int narg, char **arg)
 
 void PairHardcoreImpulse::init_style()
 {
-  if (force->special_lj[1] != 1.0 || force->special_lj[2] != 1.0 || force->special_lj[3] != 1.0)
-    error->all(FLERR, std::string("pair_style hardcore/impulse: hard cores act between bonded "
-                                  "elements too; use 'special_bonds lj/coul 1.0 1.0 1.0'"));
-  if (!comm->ghost_velocity)
-    error->all(FLERR, std::string("pair_style hardcore/impulse resolves collisions from relative "
-                                  "velocities and needs ghost velocities: add 'comm_modify vel "
-                                  "yes'"));
+  check_setup("resolves collisions from relative velocities");
   if (utils::strmatch(update->integrate_style, "^respa"))
     error->all(FLERR, std::string("pair_style hardcore/impulse does not support run_style respa"));
   // no neighbour list from LAMMPS: the internal fix finds its pairs with a
@@ -299,19 +226,6 @@ void PairHardcoreImpulse::ensure_fix()
                           "fix of style " + modify->fix[ifix]->style + " with this ID needs another ID");
 }
 
-/* ----------------------------------------------------------------------
-   whether the bond style can be asked for rest lengths now (see
-   pair_style hardcore/inelastic)
-------------------------------------------------------------------------- */
-
-bool PairHardcoreImpulse::bond_rest_lengths_known() const
-{
-  const Bond *bond = force->bond;
-  if (!bond || atom->nbondtypes <= 0 || !bond->allocated || !bond->setflag) return false;
-  for (int b = 1; b <= atom->nbondtypes; b++)
-    if (!bond->setflag[b]) return false;
-  return true;
-}
 
 /* ---------------------------------------------------------------------- */
 
@@ -327,44 +241,7 @@ double PairHardcoreImpulse::init_one(int i, int j)
   return d[i][j];
 }
 
-/* ---------------------------------------------------------------------- */
 
-void PairHardcoreImpulse::write_restart(FILE *fp)
-{
-  write_restart_settings(fp);
-  const int unset = 0;
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      fwrite(allocated ? &setflag[i][j] : &unset, sizeof(int), 1, fp);
-      if (allocated && setflag[i][j]) {
-        fwrite(&d[i][j], sizeof(double), 1, fp);
-        fwrite(&eta[i][j], sizeof(double), 1, fp);
-      }
-    }
-}
-
-/* ---------------------------------------------------------------------- */
-
-void PairHardcoreImpulse::read_restart(FILE *fp)
-{
-  read_restart_settings(fp);
-  allocate();
-  const int me = comm->me;
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      if (me == 0) utils::sfread(FLERR, &setflag[i][j], sizeof(int), 1, fp, nullptr, error);
-      MPI_Bcast(&setflag[i][j], 1, MPI_INT, 0, world);
-      if (setflag[i][j]) {
-        if (me == 0) {
-          utils::sfread(FLERR, &d[i][j], sizeof(double), 1, fp, nullptr, error);
-          utils::sfread(FLERR, &eta[i][j], sizeof(double), 1, fp, nullptr, error);
-        }
-        MPI_Bcast(&d[i][j], 1, MPI_DOUBLE, 0, world);
-        MPI_Bcast(&eta[i][j], 1, MPI_DOUBLE, 0, world);
-      }
-    }
-  ensure_fix();
-}
 
 /* ---------------------------------------------------------------------- */
 
@@ -389,41 +266,8 @@ void PairHardcoreImpulse::read_restart_settings(FILE *fp)
   MPI_Bcast(&contact_skin_user, 1, MPI_DOUBLE, 0, world);
 }
 
-/* ---------------------------------------------------------------------- */
 
-void PairHardcoreImpulse::write_data(FILE *fp)
-{
-  check_written_coeffs();
-  for (int i = 1; i <= atom->ntypes; i++) fprintf(fp, "%d %.15g %.15g\n", i, d[i][i], eta[i][i]);
-}
 
-/* ---------------------------------------------------------------------- */
-
-void PairHardcoreImpulse::write_data_all(FILE *fp)
-{
-  check_written_coeffs();
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      const bool set = setflag[i][j];
-      fprintf(fp, "%d %d %.15g %.15g\n", i, j, set ? d[i][j] : 0.5 * (d[i][i] + d[j][j]),
-              set ? eta[i][j] : 0.5 * (eta[i][i] + eta[j][j]));
-    }
-}
-
-/* ----------------------------------------------------------------------
-   write_data noinit skips Pair::init(); it calls this style on rank 0
-   only, hence error->one
-------------------------------------------------------------------------- */
-
-void PairHardcoreImpulse::check_written_coeffs()
-{
-  std::string missing;
-  for (int i = 1; i <= atom->ntypes; i++)
-    if (!allocated || !setflag[i][i]) missing += " " + std::to_string(i);
-  if (!missing.empty())
-    error->one(FLERR, "pair_style hardcore/impulse: write_data needs pair_coeff I I for every "
-                      "atom type; none for type(s)" + missing);
-}
 
 /* ----------------------------------------------------------------------
    a hard core has neither force nor energy (the collisions are velocity
@@ -438,15 +282,6 @@ double PairHardcoreImpulse::single(int /*i*/, int /*j*/, int /*itype*/, int /*jt
   return 0.0;
 }
 
-/* ---------------------------------------------------------------------- */
-
-void *PairHardcoreImpulse::extract(const char *str, int &dim)
-{
-  dim = 2;
-  if (strcmp(str, "d") == 0) return (void *) d;
-  if (strcmp(str, "eta") == 0) return (void *) eta;
-  return nullptr;
-}
 
 /* ---------------------------------------------------------------------- */
 

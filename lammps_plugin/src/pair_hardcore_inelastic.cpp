@@ -86,28 +86,17 @@ double calibrated_damping_ratio(double restitution, double wdt)
 /* ---------------------------------------------------------------------- */
 
 PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
-    Pair(lmp), vmax(DEFAULT_VMAX), overlap(DEFAULT_OVERLAP), maxoverlap(DEFAULT_MAXOVERLAP),
-    d(nullptr), eta(nullptr),
-    zeta(nullptr), omega(nullptr), contact_skin_user(-1.0), contact_skin(0.0),
-    contact_ncalls(-1)
+    PairHardcoreBase(lmp, "hardcore/inelastic"), vmax(DEFAULT_VMAX), overlap(DEFAULT_OVERLAP),
+    zeta(nullptr), omega(nullptr), contact_ncalls(-1)
 {
-  writedata = 1;
-  single_enable = 1;
-  nextra = NEXTRA;
-  pvector = new double[nextra];
-  for (int m = 0; m < nextra; m++) pvector[m] = 0.0;
+  maxoverlap = DEFAULT_MAXOVERLAP;
 }
 
 /* ---------------------------------------------------------------------- */
 
 PairHardcoreInelastic::~PairHardcoreInelastic()
 {
-  delete[] pvector;
   if (allocated) {
-    memory->destroy(setflag);
-    memory->destroy(cutsq);
-    memory->destroy(d);
-    memory->destroy(eta);
     memory->destroy(zeta);
     memory->destroy(omega);
   }
@@ -366,14 +355,8 @@ void PairHardcoreInelastic::overlap_error(int i, int j, double ratio)
 
 void PairHardcoreInelastic::allocate()
 {
-  allocated = 1;
+  PairHardcoreBase::allocate();
   const int np1 = atom->ntypes + 1;
-  memory->create(setflag, np1, np1, "pair:setflag");
-  for (int i = 1; i < np1; i++)
-    for (int j = i; j < np1; j++) setflag[i][j] = 0;
-  memory->create(cutsq, np1, np1, "pair:cutsq");
-  memory->create(d, np1, np1, "pair:d");
-  memory->create(eta, np1, np1, "pair:eta");
   memory->create(zeta, np1, np1, "pair:zeta");
   memory->create(omega, np1, np1, "pair:omega");
 }
@@ -429,42 +412,6 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
         if (setflag[i][j]) omega[i][j] = vmax / (overlap * d[i][j]);
 }
 
-/* ----------------------------------------------------------------------
-   pair_coeff I J d eta
-------------------------------------------------------------------------- */
-
-void PairHardcoreInelastic::coeff(int narg, char **arg)
-{
-  if (narg != 4)
-    error->all(FLERR, std::string("pair_coeff for hardcore/inelastic needs I J d eta"));
-  if (!allocated) allocate();
-
-  int ilo, ihi, jlo, jhi;
-  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
-  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
-
-  const double d_one = utils::numeric(FLERR, arg[2], false, lmp);
-  const double eta_one = utils::numeric(FLERR, arg[3], false, lmp);
-  if (!std::isfinite(d_one))
-    error->all(FLERR, std::string("pair_coeff hardcore/inelastic: d = ") + arg[2] +
-                          " is not a finite number");
-  if (!(d_one > 0.0))
-    error->all(FLERR, "pair_coeff hardcore/inelastic: d = " + num(d_one) + " must be > 0");
-  if (!(eta_one >= 0.0 && eta_one <= 1.0))
-    error->all(FLERR,
-               "pair_coeff hardcore/inelastic: eta = " + num(eta_one) + " must be in [0, 1]");
-
-  int count = 0;
-  for (int i = ilo; i <= ihi; i++) {
-    for (int j = (jlo > i ? jlo : i); j <= jhi; j++) {
-      d[i][j] = d_one;
-      eta[i][j] = eta_one;
-      setflag[i][j] = 1;
-      count++;
-    }
-  }
-  if (count == 0) error->all(FLERR, std::string("Incorrect args for pair coefficients"));
-}
 
 /* ----------------------------------------------------------------------
    checks of the set-up: cores act on every pair, bonded or not; the
@@ -473,14 +420,7 @@ void PairHardcoreInelastic::coeff(int narg, char **arg)
 
 void PairHardcoreInelastic::init_style()
 {
-  if (force->special_lj[1] != 1.0 || force->special_lj[2] != 1.0 || force->special_lj[3] != 1.0)
-    error->all(FLERR,
-               std::string("pair_style hardcore/inelastic: hard cores act between bonded elements too; "
-               "use 'special_bonds lj/coul 1.0 1.0 1.0'"));
-  if (!comm->ghost_velocity)
-    error->all(FLERR,
-               std::string("pair_style hardcore/inelastic damps the normal relative velocity and needs "
-               "ghost velocities: add 'comm_modify vel yes'"));
+  check_setup("damps the normal relative velocity");
   neighbor->request(this, instance_me);
 
   // automatic contact skin: half the gap between the longest contact
@@ -506,21 +446,6 @@ void PairHardcoreInelastic::init_style()
   contact_ncalls = -1;
 }
 
-/* ----------------------------------------------------------------------
-   whether the bond style can be asked for rest lengths now: LAMMPS calls
-   this init_style() before Bond::init() checks the bond coefficients, and
-   a bond style without them has no arrays to read (Bond::init() then
-   stops the run)
-------------------------------------------------------------------------- */
-
-bool PairHardcoreInelastic::bond_rest_lengths_known() const
-{
-  const Bond *bond = force->bond;
-  if (!bond || atom->nbondtypes <= 0 || !bond->allocated || !bond->setflag) return false;
-  for (int b = 1; b <= atom->nbondtypes; b++)
-    if (!bond->setflag[b]) return false;
-  return true;
-}
 
 /* ---------------------------------------------------------------------- */
 
@@ -558,44 +483,7 @@ double PairHardcoreInelastic::init_one(int i, int j)
   return d[i][j];
 }
 
-/* ---------------------------------------------------------------------- */
 
-void PairHardcoreInelastic::write_restart(FILE *fp)
-{
-  write_restart_settings(fp);
-  // write_restart noinit may come before any pair_coeff: all pairs unset
-  const int unset = 0;
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      fwrite(allocated ? &setflag[i][j] : &unset, sizeof(int), 1, fp);
-      if (allocated && setflag[i][j]) {
-        fwrite(&d[i][j], sizeof(double), 1, fp);
-        fwrite(&eta[i][j], sizeof(double), 1, fp);
-      }
-    }
-}
-
-/* ---------------------------------------------------------------------- */
-
-void PairHardcoreInelastic::read_restart(FILE *fp)
-{
-  read_restart_settings(fp);
-  allocate();
-  const int me = comm->me;
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      if (me == 0) utils::sfread(FLERR, &setflag[i][j], sizeof(int), 1, fp, nullptr, error);
-      MPI_Bcast(&setflag[i][j], 1, MPI_INT, 0, world);
-      if (setflag[i][j]) {
-        if (me == 0) {
-          utils::sfread(FLERR, &d[i][j], sizeof(double), 1, fp, nullptr, error);
-          utils::sfread(FLERR, &eta[i][j], sizeof(double), 1, fp, nullptr, error);
-        }
-        MPI_Bcast(&d[i][j], 1, MPI_DOUBLE, 0, world);
-        MPI_Bcast(&eta[i][j], 1, MPI_DOUBLE, 0, world);
-      }
-    }
-}
 
 /* ---------------------------------------------------------------------- */
 
@@ -623,44 +511,8 @@ void PairHardcoreInelastic::read_restart_settings(FILE *fp)
   MPI_Bcast(&maxoverlap, 1, MPI_DOUBLE, 0, world);
 }
 
-/* ---------------------------------------------------------------------- */
 
-void PairHardcoreInelastic::write_data(FILE *fp)
-{
-  check_written_coeffs();
-  for (int i = 1; i <= atom->ntypes; i++) fprintf(fp, "%d %.15g %.15g\n", i, d[i][i], eta[i][i]);
-}
 
-/* ----------------------------------------------------------------------
-   pairs not set are mixed here as in init_one(): with 'noinit' that has
-   not run
-------------------------------------------------------------------------- */
-
-void PairHardcoreInelastic::write_data_all(FILE *fp)
-{
-  check_written_coeffs();
-  for (int i = 1; i <= atom->ntypes; i++)
-    for (int j = i; j <= atom->ntypes; j++) {
-      const bool set = setflag[i][j];
-      fprintf(fp, "%d %d %.15g %.15g\n", i, j, set ? d[i][j] : 0.5 * (d[i][i] + d[j][j]),
-              set ? eta[i][j] : 0.5 * (eta[i][i] + eta[j][j]));
-    }
-}
-
-/* ----------------------------------------------------------------------
-   write_data noinit skips Pair::init(), which checks the I,I coefficients;
-   it calls this style on rank 0 only, hence error->one
-------------------------------------------------------------------------- */
-
-void PairHardcoreInelastic::check_written_coeffs()
-{
-  std::string missing;
-  for (int i = 1; i <= atom->ntypes; i++)
-    if (!allocated || !setflag[i][i]) missing += " " + std::to_string(i);
-  if (!missing.empty())
-    error->one(FLERR, "pair_style hardcore/inelastic: write_data needs pair_coeff I I for every "
-                      "atom type; none for type(s)" + missing);
-}
 
 /* ----------------------------------------------------------------------
    force and elastic energy of one contact, the formula of compute()
@@ -692,10 +544,8 @@ double PairHardcoreInelastic::single(int i, int j, int itype, int jtype, double 
 void *PairHardcoreInelastic::extract(const char *str, int &dim)
 {
   dim = 2;
-  if (strcmp(str, "d") == 0) return (void *) d;
-  if (strcmp(str, "eta") == 0) return (void *) eta;
   if (strcmp(str, "omega") == 0) return (void *) omega;
-  return nullptr;
+  return PairHardcoreBase::extract(str, dim);
 }
 
 /* ----------------------------------------------------------------------
