@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility stress reliability clean
+.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies stress reliability clean
 all: build
 
 deps:
@@ -75,6 +75,10 @@ bench-record-cost: build
 # where a run of one data file is bit-identical and where not (docs/reproducibility.md)
 bench-reproducibility: build
 	$(PY) -m benchmarks reproducibility
+
+# shapes, lattices and strengths (docs/bodies.md; about an hour)
+bench-bodies: build
+	$(PY) -m benchmarks bodies
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

@@ -10,6 +10,7 @@
     python -m benchmarks record-cost  # make bench-record-cost
     python -m benchmarks hardcore   # make bench-hardcore
     python -m benchmarks reproducibility  # make bench-reproducibility
+    python -m benchmarks bodies     # make bench-bodies (docs/bodies.md)
     python -m benchmarks render     # docs/benchmarks.md and the README from the records
 
 A measurement writes its record (``docs/bench/NAME.json``; with ``--quick``
@@ -23,12 +24,12 @@ from pathlib import Path
 import sys
 import tempfile
 
-from . import (accuracy, balance, hardcore, impact, record_cost, render, reproducibility, scaling,
-               sorting, stress, styles)
+from . import (accuracy, balance, bodies, hardcore, impact, record_cost, render, reproducibility,
+               scaling, sorting, stress, styles)
 from .common import QUICK, RECORDS, REPO, record_path, write_record
 
 MEASUREMENTS = {m.NAME: m for m in (styles, scaling, impact, accuracy, sorting, stress, hardcore,
-                                    balance, record_cost, reproducibility)}
+                                    balance, record_cost, reproducibility, bodies)}
 
 
 def _parser():

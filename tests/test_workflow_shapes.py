@@ -478,7 +478,7 @@ def test_the_golden_comparison_sees_a_changed_element():
 
 @pytest.mark.slow
 def test_a_million_element_sphere_generates():
-    """Its generation time is measured by tools/measure_bodies.py
+    """Its generation time is measured by `make bench-bodies` (benchmarks/bodies.py)
     (docs/bodies.md), not here."""
     from workflow.assemble import _fill_body
     from workflow.derive import derive_materials

@@ -1,27 +1,27 @@
 """Measurements behind the shapes, lattices and strengths of issue 13
-(docs/bodies.md): the record ``docs/bodies.json`` and its figures.
+(docs/bodies.md): the record ``docs/bench/bodies.json``, its section of
+docs/benchmarks.md, docs/bodies.md and its figures (``make bench-bodies``).
 
-    .venv/bin/python tools/measure_bodies.py [--only NAME ...] [--work DIR]
+    python -m benchmarks bodies [--only PART ...]
 
-Parts (``--only``): ``volumes`` (elements x site volume against the
-analytic volume, as the lattice is refined), ``generate`` (time to fill a
-1e6-element sphere), ``wave`` (longitudinal front speed on both lattices
-against ``l0 sqrt(k/m)``), ``energy`` (an unbreaking block with inelastic
-contacts, 1e5 steps: the simple-cubic lattice shears, the fcc one keeps
-its energy), ``weibull`` (loop time with 1 and with 32 bond types),
+Parts (``--only``, default all): ``volumes`` (elements x site volume
+against the analytic volume, as the lattice is refined), ``generate`` (time
+to fill a 1e6-element sphere), ``wave`` (longitudinal front speed on both
+lattices against ``l0 sqrt(k/m)``), ``energy`` (an unbreaking block with
+inelastic contacts, 1e5 steps: the simple-cubic lattice shears, the fcc one
+keeps its energy), ``weibull`` (loop time with 1 and with 32 bond types),
 ``outcome`` (largest fragment against specific energy for a block, an sc
-sphere and an fcc sphere), ``render`` (snapshot cost, matplotlib).
-Every run goes through the workflow (``python -m workflow run``) on one
-rank, two at a time. Each part rewrites its entry of the record.
+sphere and an fcc sphere), ``outcome_offset``, ``render`` (snapshot cost,
+matplotlib). Every run goes through the workflow (``python -m workflow
+run``) on one rank, two at a time. Each part rewrites its entry of the
+record; the others are kept.
 """
-import argparse
 from concurrent.futures import ThreadPoolExecutor
 import copy
 import json
 import math
 import os
 from pathlib import Path
-import platform
 import shutil
 import statistics
 import subprocess
@@ -31,25 +31,20 @@ import tomllib
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from rundir.atomic import atomic_write_text  # noqa: E402
 from rundir import files
-from workflow.scene import scene_toml  # noqa: E402
+from rundir.atomic import atomic_write_text
+from workflow.scene import scene_toml
 
-RECORD = REPO / "docs" / "bodies.json"
+from .common import RECORDS, REPO, machine_stamp
+
+NAME = "bodies"
+HELP = "shapes, lattices and strengths: volumes, waves, energy, Weibull cost, outcome (make bench-bodies)"
+PARTS = ("volumes", "generate", "wave", "energy", "weibull", "outcome", "outcome_offset", "render")
+
+RECORD = RECORDS / "bodies.json"
 PAPER = tomllib.loads((REPO / "inputs" / "paper_test_case.toml").read_text())
 AL = PAPER["materials"]["aluminium"]
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_NUM_THREADS="1")
-
-
-def stamp():
-    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor())
-    return dict(date=time.strftime("%Y-%m-%d"), cpu=cpu, nproc=os.cpu_count(), commit=commit)
 
 
 def cpu_seconds(log):
@@ -380,7 +375,8 @@ def _stamp(entry):
 def render_doc(record):
     """docs/bodies.md from the record: every number computed here."""
     out = ["# Bodies, lattices and strengths: measurements", "",
-           "Written by `tools/measure_bodies.py` from its record `docs/bodies.json`; the decisions they",
+           "Written by `python -m benchmarks bodies` (`make bench-bodies`) from its record",
+           "`docs/bench/bodies.json`; the decisions they",
            "support are docs/decisions.md 5.2.25 to 5.2.33. Every run goes through the workflow on one rank",
            "with the spring-dashpot contact of docs/model.md section 2.4.", ""]
     if "volumes" in record:
@@ -539,36 +535,45 @@ def materials_sources():
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", nargs="*", default=None, help="parts to measure (none: only render the doc)")
-    ap.add_argument("--work", default=str(REPO / "results" / "measure-bodies"))
-    args = ap.parse_args(argv)
+def add_arguments(ap):
+    ap.add_argument("--only", nargs="*", choices=PARTS, default=None, metavar="PART",
+                    help=f"parts to measure (default: all; {', '.join(PARTS)})")
+
+
+def measure(args, workdir, command):
+    """Measure the parts asked for into the record (the others kept)."""
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
-    work = Path(args.work)
-    work.mkdir(parents=True, exist_ok=True)
+    record = {k: v for k, v in record.items() if k in PARTS}
+    work = Path(workdir)
     parts = dict(volumes=lambda: volumes(), generate=lambda: generate_time(), wave=lambda: wave(work),
                  energy=lambda: energy(work), weibull=lambda: weibull(work), outcome=lambda: outcome(work),
                  outcome_offset=lambda: outcome(work, ("sphere sc offset",)), render=lambda: render(work))
-    for name, fn in parts.items():
-        if args.only is None or name not in args.only:
-            continue
+    for name in args.only or PARTS:
         t0 = time.perf_counter()
-        rows = fn()
+        rows = parts[name]()
         if name == "outcome_offset":    # rows of the outcome table
             old = record["outcome"]
             old["rows"] = [r for r in old["rows"] if r["target"] != "sphere sc offset"] + rows
             old["wall_s"] += time.perf_counter() - t0
         else:
-            record[name] = dict(stamp=stamp(), rows=rows, wall_s=time.perf_counter() - t0)
-        atomic_write_text(RECORD, json.dumps(record, indent=1) + "\n")
+            record[name] = dict(stamp=machine_stamp(), rows=rows, wall_s=time.perf_counter() - t0)
         print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)
+    return dict(record, benchmark=NAME, command=command)
+
+
+def section(record, out_dir):
+    """docs/bodies.md and its figures next to ``out_dir``'s benchmarks.md,
+    and the section that points to them."""
+    out_dir = Path(out_dir)
     if "outcome" in record:
-        outcome_figure(record["outcome"]["rows"], REPO / "docs" / "bodies_outcome.png")
+        outcome_figure(record["outcome"]["rows"], out_dir / "bodies_outcome.png")
     if "energy" in record:
-        energy_figure(record["energy"]["rows"], REPO / "docs" / "bodies_energy.png")
-    atomic_write_text(REPO / "docs" / "bodies.md", render_doc(record) + "\n")
-
-
-if __name__ == "__main__":
-    main()
+        energy_figure(record["energy"]["rows"], out_dir / "bodies_energy.png")
+    atomic_write_text(out_dir / "bodies.md", render_doc(record) + "\n")
+    parts = [p for p in PARTS if p in record and p != "outcome_offset"]
+    lines = ["## Bodies, lattices and strengths", "",
+             "Rendered into [docs/bodies.md](bodies.md) (volumes, generation time, wave speeds, energy on "
+             "the sc and fcc lattices, the cost of Weibull strengths, outcome against specific energy, "
+             "picture cost) from `docs/bench/bodies.json` (`make bench-bodies`). Parts measured:", ""]
+    lines += [f"* `{p}`: {_stamp(record[p])}" for p in parts]
+    return "\n".join(lines) + "\n"
