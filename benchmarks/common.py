@@ -111,7 +111,7 @@ def run_generated(gen, np_=1, extra_vars=None):
     from workflow.runner import run_lammps
     from rundir.state import read_state
     with open(os.devnull, "w") as devnull:
-        run_lammps(gen.out, np_, gen.numerics.nsteps, gen.numerics.dt, progress_every=1e9,
+        run_lammps(gen.out, np_, progress_every=1e9,
                    stream=devnull, driver=wait_for_driver(), extra_vars=extra_vars)
     return read_state(gen.out)
 

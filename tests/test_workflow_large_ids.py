@@ -44,8 +44,7 @@ def runs(tmp_path_factory):
         gen = generate(scenes.SMALL, base / name)
         if offset:
             shift_ids(gen.out / "system.data", offset)
-        num = gen.plan.derived["numerics"]
-        status = run_lammps(gen.out, 1, num["nsteps"], num["dt"], stream=io.StringIO())
+        status = run_lammps(gen.out, 1, stream=io.StringIO())
         assert status == 0, (gen.out / "log.lammps").read_text()[-2000:]
         run_analysis(gen.out, figures=False)
         made[name] = gen.out

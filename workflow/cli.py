@@ -301,7 +301,7 @@ def _generate_and_run(args):
     from .runner import run_lammps
     from rundir.state import read_state
     try:
-        status = run_lammps(gen.out, _resolve_np(args.np, d["atoms"]), num.nsteps, num.dt,
+        status = run_lammps(gen.out, _resolve_np(args.np, d["atoms"]),
                             seed=gen.scene.numerics.seed, progress_every=args.progress,
                             driver=driver, lock=gen.lock)
         return _finish(args, gen.out, status, read_state(gen.out)["state"])
@@ -325,7 +325,7 @@ def _resume(args):
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
         atoms = generated.derived["system"]["atoms"]
-        status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps, dt,
+        status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps,
                             seed=generated.scene.numerics.seed,
                             progress_every=args.progress, driver=driver, lock=lock,
                             extra_vars=extra_vars, segment=segment)

@@ -302,18 +302,26 @@ def end_state(run_dir, end, message, limit, status, signame=None):
         dict(error=message), message
 
 
-def run_lammps(run_dir, np_, nsteps, dt, seed=None, progress_every=10.0,
+def run_lammps(run_dir, np_, nsteps=None, *, seed=None, progress_every=10.0,
                stream=sys.stdout, driver=None, lock=None, extra_vars=None,
                segment=None):
     """Run LAMMPS on ``run_dir`` under ``mpirun -np np_``; keep ``run.json``
     truthful throughout. Returns an :class:`~rundir.exits.ExitStatus`.
 
-    ``lock``: the directory's :class:`RunLock` if the caller holds it;
-    ``extra_vars``: more ``-var`` settings (a resume's); ``segment``: what
-    this segment is, recorded in ``run.json`` (``{'kind': 'resume', ...}``).
+    The time step and the planned steps are the directory's own
+    (``derived.json``, which generate wrote with the deck's settings);
+    ``nsteps`` is given only where a segment ends elsewhere (``resume
+    --extend``). ``lock``: the directory's :class:`RunLock` if the caller
+    holds it; ``extra_vars``: more ``-var`` settings (a resume's);
+    ``segment``: what this segment is, recorded in ``run.json``
+    (``{'kind': 'resume', ...}``).
     """
+    from rundir import RunDir
     from .ranks import balance_every
     run_dir = Path(run_dir).resolve()
+    numerics = RunDir(run_dir).derived()["numerics"]
+    dt = float(numerics["dt"])
+    nsteps = int(numerics["nsteps"]) if nsteps is None else int(nsteps)
     mpirun = find_mpirun()
     driver = driver or find_driver()
     if np_ > 1:     # fragments fly apart unevenly: rebalance (workflow.ranks)

@@ -100,7 +100,7 @@ class ProcessEngine:
             previous = os.sched_getaffinity(0)
             os.sched_setaffinity(0, self.cores)    # this thread: inherited by mpirun
         try:
-            run_lammps(run_dir, self.ranks, plan.numerics.nsteps, plan.numerics.dt,
+            run_lammps(run_dir, self.ranks,
                        seed=plan.scene.numerics.seed, progress_every=1e9,
                        stream=io.StringIO(), driver=find_driver(), lock=lock)
         finally:
