@@ -66,14 +66,15 @@ nearly empty box that size costs memory), else by ``bin``.
 """
 from dataclasses import dataclass, field, asdict
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from scipy.spatial import cKDTree
 
-from rundir.styles import W0_DT_MAX
 
 from . import reproducible as exact
+from .contact import contact_method
 from .errors import SceneError, bad
 from .limits import DEFAULT_LIMITS
 
@@ -200,10 +201,44 @@ def time_to_reach(scene, placed):
 
 
 def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
-    """The :class:`Numerics` of a scene (placed bodies, COM-frame snapshot)."""
-    nm, out = scene.numerics, scene.output
+    """The :class:`Numerics` of a scene (placed bodies, COM-frame snapshot),
+    in stages: the limits of the time step (:func:`_limits`), the step and
+    its checks (:func:`_time_step`), the run's steps and outputs
+    (:func:`_outputs`), the lists and checks (:func:`_lists`) and auto-stop
+    (:func:`_settling`). Each stage appends the derivation lines it stands
+    for to ``steps`` (derivation.txt) and its warnings to ``warnings``."""
+    nm = scene.numerics
+    steps, warnings = [], []
+    lim = _limits(scene, placed, snap, steps)
+    dt0 = _time_step(nm, lim, steps, warnings)
+    run = _outputs(scene, placed, nm, dt0, lim.dt_rule, size_limits, steps, warnings)
+    lists = _lists(nm, lim, run, steps)
+    settle = _settling(nm, placed, snap, lim, run, steps, warnings)
+    style = nm.neighbor_style
+    if style == "auto":
+        style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
+    steps.append(f"neighbor {style} ({snap.N} elements; nsq up to {nm.nsq_max_atoms})")
+    return Numerics(dt=run.dt, nsteps=run.nsteps, duration=run.duration,
+                    thermo_every=run.thermo_every, snapshot_every=run.snapshot_every,
+                    skin=lists.skin, neighbor_style=style, comm_cutoff=lists.comm, vmax=lim.vmax,
+                    overlap=nm.contact_overlap, v_ref=lim.v_ref, v_fast=lim.v_fast,
+                    w0_max=lim.w0, t_spring_min=lim.t_min, dt_rule=lim.dt_rule,
+                    dt_limits=lim.limits, pair=lim.pair, user_dt=nm.dt is not None,
+                    check_every=run.thermo_every, checkpoint_every=run.checkpoint_every,
+                    halt_move_fraction=nm.halt_move_fraction,
+                    stable_step_length=lists.stable_len, l0_min=lim.l0_min,
+                    energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
+                    settle_time=settle.time, settle_samples=settle.samples,
+                    settle_epair=settle.epair, energy_floor=settle.energy_floor,
+                    contact_method=nm.contact_method, warnings=warnings, steps=steps)
+
+
+def _limits(scene, placed, snap, steps):
+    """The time step's limits by spring, contact, motion and damping, and
+    the rule's step (their smallest)."""
+    nm = scene.numerics
+    method = contact_method(nm.contact_method)
     mats = {m.name: m for b in placed for m in b.materials}
-    steps = []
     periods = spring_periods(placed)
     t_spring = {n: t for n, (t, _) in periods.items()}
     for n, (t, text) in periods.items():
@@ -229,62 +264,56 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     pair = contact_pairs(placed)
     for (i, j), p in pair.items():
         p["w0"] = vmax / (nm.contact_overlap * p["d"])
-        stiffness = ("hard cores (contact_method = impulse)" if nm.contact_method == "impulse"
-                     else f"w0 = vmax/(overlap d) = {vmax:g}/({nm.contact_overlap:g} * "
-                          f"{p['d']:.6g}) = {p['w0']:.6g} 1/s")
         steps.append(f"pair {i} {j}: d = r0_i + r0_j = {p['d']:.6g} m, eta = "
-                     f"{p['eta']:g}, {stiffness}")
+                     f"{p['eta']:g}, {method.pair_text(nm, vmax, p)}")
     w0 = max(p["w0"] for p in pair.values())
     l0_min = min(m.l0 for m in mats.values())
     d_min = min(p["d"] for p in pair.values())
-    impulse = nm.contact_method == "impulse"
     limits = {
         "spring": t_min / nm.steps_per_spring_period,
-        "contact": (nm.impulse_move_fraction * d_min / vmax) if impulse
-        else nm.contact_w0_dt / w0,
+        "contact": method.dt_limit(nm, vmax, w0, d_min),
         "motion": (nm.max_move_fraction * l0_min / v_fast) if v_fast > 0 else math.inf,
     }
     taus = [m.tau for m in mats.values() if m.tau > 0]
     limits["damping"] = nm.damping_dt_fraction * min(taus) if taus else math.inf
-    contact_text = (f"contact (impulse) {nm.impulse_move_fraction:g} d_min/vmax = "
-                    f"{nm.impulse_move_fraction:g} * {d_min:.6g}/{vmax:g}" if impulse
-                    else f"contact {nm.contact_w0_dt:g}/w0")
     steps.append(f"dt limits: spring T/{nm.steps_per_spring_period:g} = "
-                 f"{limits['spring']:.6g} s; {contact_text} = "
+                 f"{limits['spring']:.6g} s; {method.limit_text(nm, vmax, d_min)} = "
                  f"{limits['contact']:.6g} s; motion {nm.max_move_fraction:g} l0/"
                  f"v_fast ({v_fast:.6g} m/s) = {limits['motion']:.6g} s; damping "
                  f"{nm.damping_dt_fraction:g} tau_min = {limits['damping']:.6g} s")
     dt_rule = _derived("the time step of the rule", min(limits.values()),
                        "the materials' parameters or [numerics] factors")
-    warnings = []
-    if nm.dt is not None:
-        dt0 = nm.dt
-        if impulse:
-            if vmax * dt0 > 0.5 * d_min:
-                warnings.append(f"numerics.dt = {dt0:g}: pairs approaching at vmax close by "
-                                f"{vmax * dt0 / d_min:.3g} d per step (> 0.5), collisions of "
-                                "several elements within one step are resolved coarsely")
-        elif w0 * dt0 > W0_DT_MAX:
-            raise bad("numerics.dt", dt0, f"too large: w0 dt = {w0 * dt0:.3g} > "
-                      f"{W0_DT_MAX} (contact unstable); the rule gives {dt_rule:.4g} s,"
-                      f" allowed dt <= {W0_DT_MAX / w0:.4g} s")
-        if not impulse and w0 * dt0 > nm.warn_w0_dt:
-            warnings.append(f"numerics.dt = {dt0:g}: w0 dt = {w0 * dt0:.3g} > "
-                            f"{nm.warn_w0_dt:g}, contacts poorly resolved")
-        if dt0 > t_min / nm.warn_steps_per_period:
-            warnings.append(f"numerics.dt = {dt0:g}: fewer than "
-                            f"{nm.warn_steps_per_period:g} steps per spring period "
-                            f"({t_min:.4g} s)")
-        if taus and dt0 > min(taus):
-            warnings.append(f"numerics.dt = {dt0:g}: longer than the damping time "
-                            f"tau = {min(taus):.4g} s, the dashpots are unstable")
-        if v_fast * dt0 > nm.warn_move_fraction * l0_min:
-            warnings.append(f"numerics.dt = {dt0:g}: the fastest element moves "
-                            f"{v_fast * dt0 / l0_min:.3g} l0 per step (> "
-                            f"{nm.warn_move_fraction:g})")
-        steps.append(f"dt = {dt0:g} s given by the user (rule: {dt_rule:.6g} s)")
-    else:
-        dt0 = dt_rule
+    return SimpleNamespace(method=method, mats=mats, t_min=t_min, v_fast=v_fast, v_ref=v_ref,
+                           vmax=vmax, pair=pair, w0=w0, l0_min=l0_min, d_min=d_min,
+                           limits=limits, taus=taus, dt_rule=dt_rule)
+
+
+def _time_step(nm, lim, steps, warnings):
+    """The rule's step, or the user's with its checks."""
+    if nm.dt is None:
+        return lim.dt_rule
+    dt0 = nm.dt
+    warnings += lim.method.check_user_dt(nm, dt0, lim.vmax, lim.w0, lim.d_min, lim.dt_rule)
+    if dt0 > lim.t_min / nm.warn_steps_per_period:
+        warnings.append(f"numerics.dt = {dt0:g}: fewer than "
+                        f"{nm.warn_steps_per_period:g} steps per spring period "
+                        f"({lim.t_min:.4g} s)")
+    if lim.taus and dt0 > min(lim.taus):
+        warnings.append(f"numerics.dt = {dt0:g}: longer than the damping time "
+                        f"tau = {min(lim.taus):.4g} s, the dashpots are unstable")
+    if lim.v_fast * dt0 > nm.warn_move_fraction * lim.l0_min:
+        warnings.append(f"numerics.dt = {dt0:g}: the fastest element moves "
+                        f"{lim.v_fast * dt0 / lim.l0_min:.3g} l0 per step (> "
+                        f"{nm.warn_move_fraction:g})")
+    steps.append(f"dt = {dt0:g} s given by the user (rule: {lim.dt_rule:.6g} s)")
+    return dt0
+
+
+def _outputs(scene, placed, nm, dt0, dt_rule, size_limits, steps, warnings):
+    """The run's steps and its output intervals (whole multiples: the last
+    step is a snapshot, snapshots and checkpoints fall on thermo steps),
+    within the limits of ``size_limits``."""
+    out = scene.output
     if nm.duration / dt0 > size_limits.max_steps:
         raise bad("numerics.duration", nm.duration,
                   f"needs {nm.duration / dt0:.3g} steps of {dt0:.3g} s; at most "
@@ -329,22 +358,33 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         warnings.append(f"numerics.duration = {duration:.4g} s: the projectile cannot "
                         f"reach the target in that time (it needs at least {reach:.4g} s "
                         f"at impact.speed = {scene.impact.speed:g} m/s)")
-    skin = max(nm.skin_over_l0 * l0_min, 4 * vmax * dt)
-    lbar_max = max(m.lbar for m in mats.values())
-    d_max = max(p["d"] for p in pair.values())
-    l0_max = max(m.l0 for m in mats.values())
+    return SimpleNamespace(dt=dt, nsteps=nsteps, duration=duration, thermo_every=thermo_every,
+                           snapshot_every=snapshot_every, checkpoint_every=checkpoint_every)
+
+
+def _lists(nm, lim, run, steps):
+    """Neighbour skin, ghost cut-off, and the step length the checks call stable."""
+    skin = max(nm.skin_over_l0 * lim.l0_min, 4 * lim.vmax * run.dt)
+    lbar_max = max(m.lbar for m in lim.mats.values())
+    d_max = max(p["d"] for p in lim.pair.values())
+    l0_max = max(m.l0 for m in lim.mats.values())
     comm = max(lbar_max * (1 + nm.comm_margin), d_max, 1.5 * l0_max) + skin
     steps.append(f"skin = max({nm.skin_over_l0:g} l0, 4 vmax dt) = {skin:.6g} m; "
                  f"comm cutoff = max(lbar_max (1 + {nm.comm_margin:g}), d_max, "
                  f"1.5 l0_max) + skin = {comm:.6g} m")
     # the step suggested by a stop message must itself pass the move check
-    contact_len = (nm.impulse_move_fraction if impulse
-                   else nm.contact_w0_dt * nm.contact_overlap) * d_min / nm.vmax_safety
-    stable_len = min(nm.max_move_fraction * l0_min, nm.halt_move_fraction * l0_min, contact_len)
-    steps.append(f"checks every {thermo_every} steps: halt if an element moves more than "
+    contact_len = lim.method.stable_length(nm, lim.d_min)
+    stable_len = min(nm.max_move_fraction * lim.l0_min, nm.halt_move_fraction * lim.l0_min, contact_len)
+    steps.append(f"checks every {run.thermo_every} steps: halt if an element moves more than "
                  f"{nm.halt_move_fraction:g} l0 per step, if the total energy rises "
                  f"above its initial value by {nm.energy_tolerance:g} of it, or on NaN;"
                  f" stable dt for speed v: {stable_len:.6g} m / v")
+    return SimpleNamespace(skin=skin, comm=comm, stable_len=stable_len)
+
+
+def _settling(nm, placed, snap, lim, run, steps, warnings):
+    """Auto-stop's window and thresholds, and the energy check's floor."""
+    thermo_every, dt = run.thermo_every, run.dt
     if nm.settle_time is not None:
         settle = nm.settle_time
         steps.append(f"settle time {settle:.6g} s (given)")
@@ -360,7 +400,7 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
         warnings.append(f"auto-stop: the settle time {settle:.4g} s is shorter than a sound "
                         f"transit of the smallest body ({transit_min:.4g} s); the run may end "
                         "before the fragment catalog is settled")
-    e_break = min(0.5 * m.k * exact.square(m.lbar - m.l0) for m in mats.values())
+    e_break = min(0.5 * m.k * exact.square(m.lbar - m.l0) for m in lim.mats.values())
     # energy check relative to max(|E0|, energy_floor): a body at rest has
     # E0 of round-off size, which round-off alone would "exceed"
     energy_floor = 1e-6 * snap.N * e_break
@@ -373,20 +413,5 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
                      f"steps in a row ({(settle_samples - 1) * thermo_every * dt:.6g} s)")
     else:
         steps.append("auto-stop off: the run lasts the whole duration")
-    style = nm.neighbor_style
-    if style == "auto":
-        style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
-    steps.append(f"neighbor {style} ({snap.N} elements; nsq up to {nm.nsq_max_atoms})")
-    return Numerics(dt=dt, nsteps=nsteps, duration=duration,
-                    thermo_every=thermo_every, snapshot_every=snapshot_every,
-                    skin=skin, neighbor_style=style, comm_cutoff=comm, vmax=vmax,
-                    overlap=nm.contact_overlap, v_ref=v_ref, v_fast=v_fast,
-                    w0_max=w0, t_spring_min=t_min, dt_rule=dt_rule,
-                    dt_limits=limits, pair=pair, user_dt=nm.dt is not None,
-                    check_every=thermo_every, checkpoint_every=checkpoint_every,
-                    halt_move_fraction=nm.halt_move_fraction,
-                    stable_step_length=stable_len, l0_min=l0_min,
-                    energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
-                    settle_time=settle, settle_samples=settle_samples,
-                    settle_epair=settle_epair, energy_floor=energy_floor,
-                    contact_method=nm.contact_method, warnings=warnings, steps=steps)
+    return SimpleNamespace(time=settle, samples=settle_samples, epair=settle_epair,
+                           energy_floor=energy_floor)

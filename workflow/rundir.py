@@ -18,6 +18,7 @@ from rundir.state import RunLock, run_outputs
 
 from . import reproducible as exact
 from .assemble import atom_types, bond_types, build_system
+from .contact import CONTACT_METHODS, contact_method
 from .datafile import data_text
 from .derive import derive_materials
 from .errors import SceneError
@@ -194,10 +195,6 @@ def _derivation_text(scene, materials, placed, derived, num):
     return "\n".join(lines) + "\n"
 
 
-#: The deck's pair style of each [numerics] contact_method.
-PAIR_STYLES = {"spring": "hardcore/inelastic", "impulse": "hardcore/impulse"}
-
-
 def settings_text(scene, num, data_title=""):
     """settings.in: the scene-specific index variables of inputs/impact.in."""
     rows = [
@@ -211,7 +208,7 @@ def settings_text(scene, num, data_title=""):
         ("vmax", repr(float(num.vmax)), "contact design speed (m/s)"),
         ("overlap", repr(float(num.overlap)), "contact overlap at vmax / d"),
         ("contact_method", num.contact_method,
-         "spring (pair hardcore/inelastic) or impulse (pair hardcore/impulse)"),
+         " or ".join(f"{m.name} (pair {m.pair_style})" for m in CONTACT_METHODS.values())),
         ("seed", str(scene.numerics.seed), "flaw seed (used by the generator)"),
         ("check_every", str(num.check_every), "steps between stability / settle checks"),
         ("checkpoint_every", str(num.checkpoint_every), "steps between checkpoints (0: none)"),
@@ -290,7 +287,7 @@ def plan(scene, limits=DEFAULT_LIMITS):
                                  pair_coeffs=pair_coeffs,
                                  type_names={t.index: t.body for t in atom_types(placed)},
                                  margin=max(m.l0 for m in materials.values()),
-                                 pair_style=PAIR_STYLES[num.contact_method]),
+                                 pair_style=contact_method(num.contact_method).pair_style),
         names.SETTINGS_FILE: settings_text(scene, num),
         names.DECK_FILE: DECK.read_text(),
         names.DERIVATION_FILE: _derivation_text(scene, materials, placed, derived, num),

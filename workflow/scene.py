@@ -15,6 +15,7 @@ import tomllib
 from rundir.styles import ENERGY_TOLERANCE
 
 from . import reproducible as exact
+from .contact import CONTACT_METHODS
 from .errors import SceneError, bad
 from .lammps_text import identifier, title
 from .lattice import LATTICES, cell_edge, site_step, site_volume, sites_per_cell
@@ -436,7 +437,7 @@ _NUMERICS = {
     "contact_w0_dt": (interval(0, 0.5, lo_open=True), None),
     "vmax_safety": (interval(1, 100), None),
     "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), None),
-    "contact_method": (one_of("spring", "impulse"), None),
+    "contact_method": (one_of(*CONTACT_METHODS), None),
     "impulse_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "max_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "skin_over_l0": (interval(0, 10, lo_open=True), None),
