@@ -123,7 +123,16 @@ def _check_numbers(path, values, what, integer=False, lo=None, hi=None):
 
 
 def _require(path) -> Path:
+    """``path`` if it is a regular file to read: a directory, a missing file
+    or a symbolic link that leads out of the file's directory (a run
+    directory is untrusted input: it may point at any file of the reader's)
+    is refused."""
     path = Path(path)
+    if path.is_symlink():
+        home = path.parent.resolve()
+        target = path.resolve()
+        if not target.is_relative_to(home):
+            raise RunFileError(path, f"a symbolic link out of its directory (to {target}): not read")
     if path.is_dir():
         raise RunFileError(path, "is a directory, not a file")
     if not path.is_file():

@@ -72,3 +72,18 @@ def test_the_layer_imports_nothing_of_the_house():
             else:
                 continue
             assert not [n for n in names if n.split(".")[0] in house], (path.name, names)
+
+
+def test_no_reader_follows_a_link_out_of_the_directory(tiny, tmp_path):
+    run, _ = tiny
+    outside = tmp_path / "secret.txt"
+    outside.write_text((run.path / "thermo.txt").read_text())
+    (run.path / "thermo.txt").unlink()
+    (run.path / "thermo.txt").symlink_to(outside)
+    with pytest.raises(RunFileError, match="a symbolic link out of its directory"):
+        run.thermo()
+    # a link that stays inside is a file of the directory
+    (run.path / "thermo.txt").unlink()
+    (run.path / "thermo.copy.txt").write_text(outside.read_text())
+    (run.path / "thermo.txt").symlink_to(run.path / "thermo.copy.txt")
+    assert len(run.thermo()) == 3
