@@ -258,7 +258,10 @@ def _expand(title, base, base_source, raw_points, perturbation, limits, varied_m
             if not MEMBER_NAME.fullmatch(mname):
                 raise SceneError(f"sweep point {name}: member name {mname!r} is too long")
             ov = tuple((p, v) for p, v in overrides if p not in dict(extra)) + extra
-            if extra:    # the seed may leave its range
+            if extra and j == nmem - 1:
+                # the seed may leave its range: the point's members differ only in
+                # the seed, which grows with j, so its last member stands for all
+                # (one validation per point, not per member: 0.27 ms a member)
                 scene_with_overrides(base, ov, limits=limits,
                                      where=f"sweep member {mname} ({shown})", base_dir=base_dir)
             members.append(Member(mname, name, j, point_params, ov, int(seed), float(pert)))
