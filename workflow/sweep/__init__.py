@@ -16,8 +16,12 @@ from .study import Study  # noqa: F401
 __all__ = ["execute", "Study", "SweepSpec", "Member", "Point", "parse_sweep", "ensemble_spec",
            "read_toml"]
 
-#: Seconds between rewrites of the tables while members finish.
+#: Seconds between rewrites of the tables while members finish, at least;
+#: and at least WRITE_COST_FACTOR times the last rewrite took, so that the
+#: rewrites (whole tables: they grow with the members) hold the coordinator
+#: at most 1/WRITE_COST_FACTOR of its time.
 WRITE_EVERY_S = 5.0
+WRITE_COST_FACTOR = 20.0
 
 
 def _row_line(row, done, total):
@@ -37,16 +41,21 @@ def _row_line(row, done, total):
 def run_members(study, scheduler, members):
     """Run the unfinished of ``members`` on ``scheduler``; tables rewritten
     as they finish (at most every WRITE_EVERY_S)."""
-    last = [0.0]
-    total = len(study.spec.members())
+    last, every = [0.0], [WRITE_EVERY_S]
+    names = {m.name for m in study.spec.members()}
+    total = len(names)
+    finished = [sum(1 for n in names if n in study.rows)]    # counted once, then kept
 
     def on_row(row):
+        if row["name"] not in study.rows and row["name"] in names:
+            finished[0] += 1
         study.add_row(row)
-        c = study.counts()
-        scheduler.say(_row_line(row, c["members"] - c["pending"], total))
-        if time.monotonic() - last[0] > WRITE_EVERY_S:
+        scheduler.say(_row_line(row, finished[0], total))
+        if time.monotonic() - last[0] > every[0]:
+            t0 = time.monotonic()
             study.write("running")
             last[0] = time.monotonic()
+            every[0] = max(WRITE_EVERY_S, WRITE_COST_FACTOR * (last[0] - t0))
     scheduler.map(study, members, on_row)
 
 
