@@ -12,7 +12,7 @@ from pathlib import Path
 from . import files
 from .formats import (read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
                       read_log, read_outcome, read_thermo)
-from .state import RunLock, read_state, run_outputs
+from .state import read_state
 
 __all__ = ["RunDir"]
 
@@ -29,22 +29,10 @@ class RunDir:
     def __fspath__(self):
         return str(self.path)
 
-    # ---- where the files are (for the commands that write them)
-    @property
-    def scene_path(self):
-        return self.path / files.SCENE_FILE
-
+    # ---- where the files are
     @property
     def data_path(self):
         return self.path / files.DATA_FILE
-
-    @property
-    def deck_path(self):
-        return self.path / files.DECK_FILE
-
-    @property
-    def settings_path(self):
-        return self.path / files.SETTINGS_FILE
 
     @property
     def log_path(self):
@@ -54,29 +42,10 @@ class RunDir:
     def thermo_path(self):
         return self.path / files.THERMO_FILE
 
-    @property
-    def stop_path(self):
-        return self.path / files.STOP_FILE
-
-    def partial(self):
-        """The directory of a not-final analysis (``DIR/partial``)."""
-        return RunDir(self.path / files.PARTIAL_DIR)
-
     # ---- state
     def state(self):
         """``run.json`` with a trustworthy ``state`` (:func:`rundir.state.read_state`)."""
         return read_state(self.path)
-
-    def lock(self):
-        """The run lock (:class:`rundir.state.RunLock`), not yet taken."""
-        return RunLock(self.path)
-
-    def is_locked(self):
-        return RunLock.is_held(self.path)
-
-    def outputs(self):
-        """Every path that a run or an analysis wrote here."""
-        return run_outputs(self.path)
 
     # ---- what generate wrote
     def derived(self):
@@ -127,10 +96,6 @@ class RunDir:
     def summary(self):
         """``summary.json``: the run's summary numbers."""
         return read_json(self.path / files.SUMMARY_FILE)
-
-    def checks(self):
-        """``checks.json``: the conservation and accounting checks."""
-        return read_json(self.path / files.CHECKS_FILE)
 
     def catalog(self):
         """``fragments.csv``: one row per fragment (pandas DataFrame)."""

@@ -31,8 +31,8 @@ from pathlib import Path
 import time
 
 from .atomic import atomic_write_json
-from .files import (ANALYSIS, CHECKPOINT_GLOB, GENERATED, LOCK, PARTIAL_DIR, PRODUCED,  # noqa: F401
-                    RESERVE_FILE, RUN_JSON, THERMO_FILE)
+from .files import (ANALYSIS, CHECKPOINT_GLOB, GENERATED, LOCK, PARTIAL_DIR, PRODUCED,
+                    RESERVE_FILE, RUN_JSON)
 
 __all__ = ["STATES", "FINAL_STATES", "RESUMABLE_STATES", "run_outputs",
            "RunLock", "RunLocked", "read_state", "write_state", "live_processes",

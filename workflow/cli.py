@@ -321,7 +321,7 @@ def _resume(args):
     find_mpirun()
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
     with RunLock(run_dir) as lock:
-        extra_vars, nsteps, dt, segment, generated = plan_resume(run_dir, args.extend, driver, limits)
+        extra_vars, nsteps, segment, generated = plan_resume(run_dir, args.extend, driver, limits)
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
         atoms = generated.derived["system"]["atoms"]

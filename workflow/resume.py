@@ -32,7 +32,6 @@ from pathlib import Path
 import shutil
 
 from rundir.state import FINAL_STATES, read_state
-from rundir.files import THERMO_FILE
 from rundir import files
 
 from .errors import SceneError
@@ -82,7 +81,7 @@ def regenerate(run_dir, limits):
     return generated
 
 
-def _from_the_start(run_dir, state, nsteps, dt, generated):
+def _from_the_start(run_dir, state, nsteps, generated):
     """A run killed or failed before its first checkpoint runs again from
     step 0 in its directory: the same data file, seed and binary give the
     same outputs again, so the partial ones are cut away (the log is kept as
@@ -92,7 +91,7 @@ def _from_the_start(run_dir, state, nsteps, dt, generated):
         (run_dir / name).unlink(missing_ok=True)
     _keep_log(run_dir)
     segment = dict(kind="restart", from_step=0, checkpoint=None, previous_state=state)
-    return {}, nsteps, dt, segment, generated
+    return {}, nsteps, segment, generated
 
 
 def _run_int(info, key, lo, hi):
@@ -150,7 +149,7 @@ def cut_outputs(run_dir, step, keep_snapshot=False):
     only if ``step`` is a snapshot step: ``keep_snapshot`` keeps the one a
     settled run wrote at its last step."""
     run_dir = Path(run_dir)
-    _cut_lines(run_dir / THERMO_FILE, lambda f: _int(f[0]) < step)
+    _cut_lines(run_dir / files.THERMO_FILE, lambda f: _int(f[0]) < step)
     _cut_lines(run_dir / files.BREAKS_FILE, lambda f: _int(f[0]) <= step)
     for name in (files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE):
         _cut_dump(run_dir / name, step + 1 if keep_snapshot else step)
@@ -174,7 +173,7 @@ def _keep_log(run_dir):
 
 def plan_resume(run_dir, extend=None, driver=None, limits=None):
     """Check the directory (:func:`regenerate`), choose the checkpoint, cut
-    the outputs back and return ``(extra_vars, nsteps, dt, segment, plan)``
+    the outputs back and return ``(extra_vars, nsteps, segment, plan)``
     for :func:`workflow.runner.run_lammps`. The caller holds the directory's
     lock. Nothing is cut or renamed before every check has passed."""
     from .limits import DEFAULT_LIMITS
@@ -233,14 +232,14 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
                 raise SceneError(f"{run_dir}: the run stopped (a stability check) before its "
                                  "first checkpoint; from step 0 it would stop again: change "
                                  "the scene and run it anew")
-            return _from_the_start(run_dir, state, nsteps, dt, generated)
+            return _from_the_start(run_dir, state, nsteps, generated)
         step = int(source.name.split(".")[1])
     try:
-        rows = read_thermo(run_dir / THERMO_FILE)
+        rows = read_thermo(run_dir / files.THERMO_FILE)
     except ValueError as exc:
         raise SceneError(f"{exc}; the run cannot be resumed") from None
     if rows.empty or rows["step"].iloc[0] != 0:
-        raise SceneError(f"{run_dir / THERMO_FILE}: no line for step 0, needed for "
+        raise SceneError(f"{run_dir / files.THERMO_FILE}: no line for step 0, needed for "
                          "the energy check of the resumed run")
     e_initial = rows["etotal_J"].iloc[0]
     met_before = int((rows.loc[rows["step"] <= step, "bonds_broken"] > 0).any())
@@ -251,4 +250,4 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
                       met_before=met_before, first_step=step, nsteps=nsteps)
     segment = dict(kind="extend" if extend is not None else "resume",
                    from_step=step, checkpoint=source.name, previous_state=state)
-    return extra_vars, nsteps, dt, segment, generated
+    return extra_vars, nsteps, segment, generated

@@ -301,7 +301,7 @@ void BondHarmonicBreak::finish_breaks()
 
   nbroken_total += nall_breaks;
   atom->nbonds -= nall_breaks;
-  fix_state->set_bond_state(nbroken_total, max_breakup_length());
+  fix_state->set_bonds_broken(nbroken_total);
   weakening_live = 1;
 
   // the fix gathers and writes the record at its own pace (thermo steps)

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from analysis.figures import fixed_layout  # noqa: E402
 from rundir.atomic import atomic_write_bytes  # noqa: E402
 
 __all__ = ["MAIN_STATS", "write_figures"]
@@ -69,10 +70,7 @@ def _grid(title, note):
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     fig.suptitle(title + (f"  --  {note}" if note else ""), fontsize=10,
                  color="firebrick" if note else "black")
-    # fixed margins (inches: 0.8 left, 0.2 right, 0.6 bottom, 0.6 top, gaps
-    # 0.9 x 0.9) instead of tight_layout, which draws the figure twice
-    fig.subplots_adjust(left=0.8 / 13, right=1 - 0.2 / 13, bottom=0.6 / 7.5, top=1 - 0.6 / 7.5,
-                        wspace=0.9 / ((13 - 1.0 - 1.8) / 3), hspace=0.9 / ((7.5 - 1.2 - 0.9) / 2))
+    fixed_layout(fig, rows=2, cols=3, left=0.8, bottom=0.6, top=0.6, wgap=0.9, hgap=0.9)
     return fig, axes.ravel()
 
 
