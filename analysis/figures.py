@@ -15,12 +15,12 @@ import io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
 from rundir.atomic import atomic_write_bytes
 
 __all__ = [
-    "new_figure", "save_figure", "fixed_layout",
+    "new_figure", "save_figure", "fixed_layout", "set_title", "set_log",
     "plot_energy", "plot_speeds", "plot_mass", "plot_azimuth", "plot_elevation", "plot_speed_mass",
     "plot_sizes", "plot_mass_speed", "write_figures", "write_sheet", "mark_not_final",
 ]
@@ -56,10 +56,31 @@ def save_figure(fig, path, dpi=DPI):
     atomic_write_bytes(path, buf.getvalue())
 
 
+def set_title(ax, text, **kwargs):
+    """The axes' title at a fixed height above them. Left to itself,
+    matplotlib measures every tick label at each draw to lift a title above
+    a top axis, which no figure here has: 17 % of a run's figure time
+    (docs/decisions.md 5.2.45)."""
+    return ax.set_title(text, y=1.0, **kwargs)
+
+
+def set_log(ax, axes="x"):
+    """Logarithmic ``axes`` ("x", "y" or "xy") with minor ticks at 2 and
+    5 x 10^k only. Every tick is a handful of matplotlib artists, and the
+    default eight a decade were a quarter of a run's figure time
+    (docs/decisions.md 5.2.45)."""
+    for name in axes:
+        axis = ax.xaxis if name == "x" else ax.yaxis
+        (ax.set_xscale if name == "x" else ax.set_yscale)("log")
+        axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
+
+
 def _plain_log_ticks(axis):
-    """Log axis ticked at 1, 2, 5 x 10^k, labelled as plain numbers."""
+    """Log axis ticked at 1, 2, 5 x 10^k, labelled as plain numbers (no
+    minor ticks: nothing is left between those)."""
     axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     axis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    axis.set_minor_locator(NullLocator())
     axis.set_minor_formatter(NullFormatter())
 
 
@@ -88,11 +109,11 @@ def plot_energy(ax, thermo, e0, log_time=False):
     if e0 > 0:
         ax.set_ylim(bottom=0)
     if log_time:
-        ax.set_xscale("log")
-        ax.set_title("energy history (logarithmic time)")
+        set_log(ax, "x")
+        set_title(ax, "energy history (logarithmic time)")
     else:
         ax.set_xlim(left=0)
-        ax.set_title("energy history")
+        set_title(ax, "energy history")
     ax.legend(loc="upper right", fontsize=8)
 
 
@@ -107,7 +128,7 @@ def plot_speeds(ax, catalog):
     ax.set_ylabel("number of fragments")
     ax.legend(fontsize=8)
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title("ejection speeds")
+    set_title(ax, "ejection speeds")
 
 
 def plot_mass(ax, catalog, fit=None, element_mass=None):
@@ -130,13 +151,12 @@ def plot_mass(ax, catalog, fit=None, element_mass=None):
         model = above + fit.n_fit * fit.survival(n)
         ax.plot(n * element_mass, model, color="C3", lw=1.5,
                 label=f"fit N(≥m) ∝ m^−b, b = {fit.exponent:.2f} ± {fit.exponent_err:.2f}")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    set_log(ax, "xy")
     ax.set_xlabel("fragment mass m (kg)")
     ax.set_ylabel("number of fragments N(>= m)")
     _plain_log_ticks(ax.yaxis)
     ax.legend(fontsize=8)
-    ax.set_title("cumulative mass distribution")
+    set_title(ax, "cumulative mass distribution")
 
 
 def _angle_histogram(ax, values, limit, tick_step, color, xlabel, title, weights=None):
@@ -152,7 +172,7 @@ def _angle_histogram(ax, values, limit, tick_step, color, xlabel, title, weights
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     else:
         ax.set_ylabel("mass of fragments (kg)")
-    ax.set_title(title if weights is None else f"{title}, by mass")
+    set_title(ax, title if weights is None else f"{title}, by mass")
 
 
 def plot_azimuth(ax, catalog, by_mass=False):
@@ -174,7 +194,7 @@ def plot_sizes(ax, table):
     diameter D, log-log (``table``: :func:`analysis.fragments.size_distribution`)."""
     ax.set_xlabel("equivalent diameter D (m)")
     ax.set_ylabel("number of fragments N(>= D)")
-    ax.set_title("cumulative size distribution")
+    set_title(ax, "cumulative size distribution")
     if not len(table):
         ax.text(0.5, 0.5, "no fragment volumes\n(derived.json has no site volumes)",
                 ha="center", va="center", transform=ax.transAxes)
@@ -182,8 +202,7 @@ def plot_sizes(ax, table):
     d, n = table["diameter_m"].to_numpy(), table["n_fragments_ge"].to_numpy()
     ax.step(d, n, where="post", color="C0", lw=1)
     ax.plot(d, n, "o", ms=3, color="C0")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    set_log(ax, "xy")
     _plain_log_ticks(ax.yaxis)
 
 
@@ -197,9 +216,9 @@ def plot_mass_speed(ax, table):
     ax.set_ylabel("mass fraction at speed >= v")
     ax.set_ylim(0, 1.02)
     if (v > 0).sum() > 1:
-        ax.set_xscale("log")
+        set_log(ax, "x")
         ax.set_xlim(left=v[v > 0].min() * 0.8)
-    ax.set_title("cumulative mass against speed")
+    set_title(ax, "cumulative mass against speed")
 
 
 def plot_speed_mass(ax, catalog):
@@ -209,14 +228,13 @@ def plot_speed_mass(ax, catalog):
     ok = s > 0
     ax.set_xlabel("fragment mass (kg)")
     ax.set_ylabel("fragment speed (m/s)")
-    ax.set_title("speed vs mass")
+    set_title(ax, "speed vs mass")
     if not ok.any():    # e.g. a single fragment: at rest in the centre-of-mass frame
         ax.text(0.5, 0.5, "no fragment moves\n(all at rest in the centre-of-mass frame)",
                 ha="center", va="center", transform=ax.transAxes)
         return
     ax.scatter(m[ok], s[ok], s=10, color="C0", alpha=0.7, lw=0)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    set_log(ax, "xy")
     _plain_log_ticks(ax.yaxis)
 
 

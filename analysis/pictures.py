@@ -28,7 +28,7 @@ from matplotlib import colormaps
 
 from rundir.atomic import atomic_write_bytes
 
-from .figures import fixed_layout, new_figure, save_figure
+from .figures import fixed_layout, new_figure, save_figure, set_title
 
 __all__ = ["write_snapshots", "write_movie", "frame_positions", "write_slices", "slice_panel",
            "impact_plane", "subsample", "MAX_3D"]
@@ -89,7 +89,7 @@ def slice_panel(ax, x, colours, projectile, u, v, thickness, title, marker_size=
     ax.tick_params(labelsize=6)
     ax.set_xlabel("along the flight (m)", fontsize=7)
     ax.set_ylabel("towards the offset (m)", fontsize=7)
-    ax.set_title(title, fontsize=8)
+    set_title(ax, title, fontsize=8)
     return int(sel.sum())
 
 
@@ -192,7 +192,7 @@ def _draw(ax, x, rgba, size, half, title):
     ax.set_zlabel("z (m)", fontsize=8)
     ax.tick_params(labelsize=6)
     ax.view_init(elev=35, azim=-60)
-    ax.set_title(title, fontsize=9)
+    set_title(ax, title, fontsize=9)
 
 
 def _time_label(step, times):

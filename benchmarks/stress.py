@@ -91,12 +91,14 @@ DT_FACTORS = (1.0, round(1 + (LIMIT_FACTOR - 1) / 2, 3), round(LIMIT_FACTOR, 3),
 def matrix(quick=False):
     """The cases of ``make stress`` (``quick``: the subset of make test)."""
     if quick:
+        # the base case on 2 ranks, the extremes on 1: 224 elements on 2
+        # ranks wait on each other every step, 2-5 s each in a loaded suite
         return [make_case("base", "base"),
-                make_case("v20000", "speed", speed=20000.0),
-                make_case("angle85_eta1_tau0", "angle", angle=85.0, eta=1.0, tau=0.0),
-                make_case("flaws0.5_f0.98", "flaws", flaws=0.5, f=0.98),
+                make_case("v20000", "speed", speed=20000.0, np_=1),
+                make_case("angle85_eta1_tau0", "angle", angle=85.0, eta=1.0, tau=0.0, np_=1),
+                make_case("flaws0.5_f0.98", "flaws", flaws=0.5, f=0.98, np_=1),
                 # the largest step the contact allows (w0 dt just below the limit)
-                make_case("dt_limit", "dt", dt_factor=round(LIMIT_FACTOR, 3))]
+                make_case("dt_limit", "dt", dt_factor=round(LIMIT_FACTOR, 3), np_=1)]
     cases = [make_case("base", "base")]
     for v in (100.0, 500.0, 1000.0, 7000.0, 12000.0, 20000.0):
         cases.append(make_case(f"v{v:g}", "speed", speed=v))

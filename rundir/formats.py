@@ -58,9 +58,6 @@ __all__ = [
     "read_data_file",
     "read_json",
     "read_outcome",
-    "run_universe",
-    "atomic_write_bytes",
-    "atomic_write_text",
 ]
 
 

@@ -32,6 +32,10 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 # UCX devices first, which costs 0.23 s of every MPI start here (0.52 s ->
 # 0.29 s for build/lmp -h); a user's setting wins.
 os.environ.setdefault("OMPI_MCA_pml", "ob1")
+# A process started without mpirun (build/lmp on one rank, the lammps
+# module, mpi4py) starts Open MPI's daemon first unless told it will never
+# spawn: 0.20 s -> 0.06 s for build/lmp -h, and the suite starts hundreds.
+os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}

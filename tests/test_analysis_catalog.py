@@ -3,14 +3,12 @@ hand-built fragments, the summary entries, the labelled last snapshot, and
 one small impact of a layered sphere through LAMMPS."""
 import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import commands
 from analysis import run_analysis
 from analysis.composition import element_info
 from analysis.fragments import (FragmentAnalysis, mass_above_speed, shape_medians, size_distribution,
@@ -211,9 +209,7 @@ def test_a_layered_sphere_impact_runs_and_its_catalog_adds_up(tmp_path):
     scene = tmp_path / "layered.toml"
     scene.write_text(LAYERED)
     out = tmp_path / "run"
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_NUM_THREADS="1")
-    proc = subprocess.run([sys.executable, "-m", "workflow", "run", str(scene), "--np", "1", "--out", str(out)],
-                          capture_output=True, text=True, env=env, timeout=300)
+    proc = commands.workflow("run", scene, "--np", "1", "--out", out, "--no-figures")
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     derived = json.loads((out / "derived.json").read_text())
     cat = pd.read_csv(out / "fragments.csv")

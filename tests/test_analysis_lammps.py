@@ -4,15 +4,13 @@ implies. Needs the built driver (build/lmp) and the workflow package."""
 
 import importlib.util
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import commands
 from analysis import read_breaks, read_data_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,9 +33,7 @@ pytestmark = [pytest.mark.lammps, pytest.mark.skipif(_missing() is not None, rea
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("impact") / "run"
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    proc = subprocess.run([sys.executable, "-m", "workflow", "run", str(SCENE), "--np", "1", "--out", str(out),
-                           "--force"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    proc = commands.workflow("run", SCENE, "--np", "1", "--out", out, "--force")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return out
 
@@ -77,8 +73,7 @@ def test_figures_exist(run_dir):
 def test_pictures_of_a_real_run(run_dir):
     """The pictures of a real LAMMPS run (the tiny run's are in
     test_analysis_pipeline: the same writers, in make test)."""
-    proc = subprocess.run([sys.executable, "-m", "analysis", str(run_dir), "--pictures"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
+    proc = commands.analysis(run_dir, "--pictures")
     assert proc.returncode == 0, proc.stderr
     for name in ["sheet.png", "snapshots.png", "slices.png", "impact.gif"]:
         assert (run_dir / name).stat().st_size > 1000, name

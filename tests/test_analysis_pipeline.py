@@ -2,14 +2,12 @@
 
 import json
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import commands
 from analysis import CATALOG_COLUMNS, SUMMARY_KEYS, RunFileError, run_analysis
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
@@ -140,14 +138,15 @@ def test_pictures_when_asked(run):
 
 
 def test_command_line(run):
+    """As a user runs it, in a new interpreter (the figures of the command
+    line: tests/test_analysis_runstate.py)."""
     d, _ = run
-    root = Path(__file__).resolve().parents[1]
-    out = subprocess.run([sys.executable, "-m", "analysis", str(d)], cwd=root, capture_output=True, text=True)
+    out = commands.in_new_process("analysis", d, "--no-figures")
     assert out.returncode == 0, out.stderr
     assert "3 fragments of 9 elements" in out.stdout
-    assert (d / "sheet.png").exists()
+    assert (d / "summary.json").exists() and not (d / "sheet.png").exists()
     (d / "dump.bonds").unlink()
-    out = subprocess.run([sys.executable, "-m", "analysis", str(d)], cwd=root, capture_output=True, text=True)
+    out = commands.analysis(d)
     assert out.returncode == ExitStatus.INVALID_INPUT == 2
     assert out.stderr == f"analysis: error: {d / 'dump.bonds'}: file is missing\n"
 

@@ -1,7 +1,6 @@
 """Readers: the exact LAMMPS layouts round-trip; truncated or missing files
 raise errors that name the file."""
 
-import json
 
 import numpy as np
 import pytest

@@ -5,12 +5,11 @@ line's exit statuses and one-line errors."""
 import errno
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+import commands
 import analysis.pipeline as pipeline
 from analysis import RunFileError, SUMMARY_KEYS, run_analysis
 from analysis.__main__ import main
@@ -31,8 +30,7 @@ def _set_run_json(d, **fields):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "analysis", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True)
+    return commands.analysis(*args)
 
 
 @pytest.fixture

@@ -1,13 +1,11 @@
 """analysis.universe.run_universe: MDAnalysis over a real run directory gives the
 positions, velocities, masses, bonds and times the run wrote."""
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+import commands
 import scenes
 from rundir.formats import read_atom_dump, read_data_file, read_thermo
 from analysis.universe import run_universe
@@ -16,10 +14,7 @@ from analysis.universe import run_universe
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("universe") / "run"
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    res = subprocess.run([sys.executable, "-m", "workflow", "run", str(scenes.SMALL), "--out",
-                          str(out), "--no-analysis"], capture_output=True, text=True,
-                         timeout=120, env=env, cwd=scenes.REPO)
+    res = commands.workflow("run", scenes.SMALL, "--out", out, "--no-analysis")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr
     return out
 

@@ -68,13 +68,6 @@ mass 1 {MASS}
 """
 
 
-@pytest.fixture(autouse=True)
-def quick_mpi_start(monkeypatch):
-    # Open MPI's probe for UCX takes 0.2 s of each start; which point-to-point
-    # layer carries these decks does not matter
-    monkeypatch.setenv("OMPI_MCA_pml", "ob1")
-
-
 def run_deck(tmp_path, deck, data=None, np_ranks=1):
     if data is not None:
         tmp_path.mkdir(parents=True, exist_ok=True)

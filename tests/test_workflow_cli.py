@@ -2,7 +2,6 @@
 the progress parser of the runner."""
 import io
 import json
-import math
 from pathlib import Path
 import subprocess
 import sys

@@ -8,11 +8,11 @@ import json
 import math
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+import commands
 import scenes
 from workflow.errors import SceneError
 from workflow.rundir import plan
@@ -91,9 +91,8 @@ def test_bad_values_are_one_line_errors(key, value, message):
     assert f"numerics.{key}" in text and message in text and "\n" not in text
 
 
-def workflow(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout, env=ENV)
+def workflow(*args):
+    return commands.workflow(*args, env=ENV)
 
 
 def small(tmp_path, name, **changes):

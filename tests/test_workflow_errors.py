@@ -3,7 +3,6 @@ naming the key, its value and the allowed range."""
 import copy
 from pathlib import Path
 import tomllib
-import warnings
 
 import pytest
 

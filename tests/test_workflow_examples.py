@@ -2,13 +2,11 @@
 in a sweep and under qstar. Each builds every member's run directory in
 memory (all a command checks before LAMMPS starts); generate writes one,
 and a mask scene's directory holds its mask (issue 21)."""
-import os
 from pathlib import Path
-import subprocess
-import sys
 
 import pytest
 
+import commands
 from workflow.limits import DEFAULT_LIMITS
 from workflow.overrides import scene_data
 from workflow.rundir import plan
@@ -18,7 +16,6 @@ from workflow.sweep.spec import _expand
 REPO = Path(__file__).resolve().parents[1]
 SCENES = sorted(p for p in (REPO / "inputs").glob("*.toml") if "sweep" not in p.name)
 SWEEPS = sorted((REPO / "inputs").glob("*sweep*.toml"))
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 
 
 def _planned(study_spec, tmp_path):
@@ -30,9 +27,7 @@ def _planned(study_spec, tmp_path):
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.stem)
 def test_generate_with_set(scene, tmp_path):
     out = tmp_path / "run"
-    res = subprocess.run([sys.executable, "-m", "workflow", "generate", str(scene), "--out", str(out),
-                          "--set", "impact.speed=2000"], cwd=REPO, capture_output=True, text=True,
-                         env=ENV, timeout=300)
+    res = commands.workflow("generate", scene, "--out", out, "--set", "impact.speed=2000")
     assert res.returncode == 0, res.stderr
     for shape_file in sorted({m["file"] for m in _masks(out)}):
         assert (out / shape_file).read_bytes() == (scene.parent / shape_file).read_bytes()

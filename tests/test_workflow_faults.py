@@ -4,22 +4,21 @@ import contextlib
 import os
 import shutil
 import subprocess
-import sys
 
 import pytest
 
+from commands import analysis, workflow
+import commands
 import scenes
 from rundir.exits import ExitStatus
 from rundir.state import read_state
 
-REPO = scenes.REPO
 SMALL = scenes.SMALL
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 
 
-def workflow(*args, env=ENV, timeout=300):
-    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout, env=env)
+def workflow_process(*args, env):
+    """In a new interpreter: ``env`` must reach the start of the process."""
+    return commands.in_new_process("workflow", *args, env=env)
 
 
 def one_line_error(res):
@@ -45,7 +44,7 @@ def tmpfs(path, size):
 
 def test_missing_driver_is_found_before_writing(tmp_path):
     out = tmp_path / "run"
-    res = workflow("run", SMALL, "--out", out, env=dict(ENV, FRAGMENT_BUILD_DIR="/nonexistent"))
+    res = workflow_process("run", SMALL, "--out", out, env={"FRAGMENT_BUILD_DIR": "/nonexistent"})
     assert res.returncode == ExitStatus.ENVIRONMENT
     assert "LAMMPS driver" in one_line_error(res)
     assert not out.exists()
@@ -56,7 +55,7 @@ def test_missing_mpirun_is_found_before_writing(tmp_path):
     bin_dir.mkdir()
     (bin_dir / "git").symlink_to(shutil.which("git") or "/usr/bin/git")
     out = tmp_path / "run"
-    res = workflow("run", SMALL, "--out", out, env=dict(ENV, PATH=str(bin_dir)))
+    res = workflow_process("run", SMALL, "--out", out, env={"PATH": str(bin_dir)})
     assert res.returncode == ExitStatus.ENVIRONMENT
     assert "mpirun not found" in one_line_error(res)
     assert not out.exists()
@@ -69,8 +68,7 @@ def test_an_mpirun_that_cannot_start_is_found_before_writing(tmp_path):
     broken.write_text("#!/bin/sh\necho 'mpirun: cannot reach the daemon' >&2\nexit 213\n")
     broken.chmod(0o755)
     out = tmp_path / "run"
-    res = workflow("run", SMALL, "--out", out,
-                   env=dict(ENV, PATH=f"{bin_dir}:{os.environ['PATH']}"))
+    res = workflow_process("run", SMALL, "--out", out, env={"PATH": f"{bin_dir}:{os.environ['PATH']}"})
     assert res.returncode == ExitStatus.ENVIRONMENT
     assert "cannot reach the daemon" in one_line_error(res)
     assert not out.exists()
@@ -98,8 +96,7 @@ def test_a_disk_that_fills_during_the_run_is_recorded(tmp_path):
             if name.endswith(".restart"):
                 assert (out / name).stat().st_size > 0, name
         # the analysis refuses it
-        res = subprocess.run([sys.executable, "-m", "analysis", str(out)], cwd=REPO,
-                             capture_output=True, text=True, timeout=120)
+        res = analysis(out)
         assert res.returncode == ExitStatus.NOT_FINAL and "failed" in res.stderr
 
 
@@ -161,5 +158,6 @@ def test_non_utf8_scene(tmp_path):
 
 
 def test_debug_keeps_the_traceback(tmp_path):
-    res = workflow("--debug", "generate", tmp_path / "missing.toml", "--out", tmp_path / "run")
+    res = commands.in_new_process("workflow", "--debug", "generate", tmp_path / "missing.toml",
+                                  "--out", tmp_path / "run")
     assert res.returncode != 0 and "Traceback" in res.stderr

@@ -16,13 +16,20 @@ import time
 import numpy as np
 import pytest
 
+import commands
 import scenes
 from rundir.exits import ExitStatus
 from rundir.state import live_processes, read_state
 
 REPO = scenes.REPO
+# The suite runs three workers on two cores, so a rank that spins while it
+# waits for its partner takes the core its partner needs: these runs of
+# 1,000 elements yield instead (the two 2-rank kill tests beside two busy
+# processes: 23 s instead of 44 s, 14 instead of 46 rank-seconds of loop).
+# Not for the styles' tiny runs, whose every step would then wait for a
+# time slice (a 1 s restart test took 22 s).
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-           OMPI_MCA_rmaps_base_oversubscribe="1")
+           OMPI_MCA_rmaps_base_oversubscribe="1", OMPI_MCA_mpi_yield_when_idle="1")
 # ~1,000 elements, 2.5e-4 s: about 13,000 steps, 2-3 s on one core, five
 # checkpoints; a kill comes within the first 1.8 checkpoints, which leaves
 # more than a second before the end (more under load: the run slows too)
@@ -34,9 +41,9 @@ MOMENTS = random.Random(20261215)
 pytestmark = [pytest.mark.lammps]
 
 
-def workflow(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout, env=ENV)
+def workflow(*args):
+    """A command that is not killed: in this process (tests/commands.py)."""
+    return commands.workflow(*args, env=ENV)
 
 
 def start(scene, out, np_=1):

@@ -1,13 +1,11 @@
 """--set KEY=VALUE: parsing, applying to the raw scene, validation as the
 scene file's, and the errors (one line naming the key and the range)."""
 import json
-import os
 from pathlib import Path
-import subprocess
-import sys
 
 import pytest
 
+import commands
 from workflow.errors import SceneError
 from workflow.overrides import (apply_overrides, parse_key, parse_override, parse_overrides,
                                 scene_data, scene_with_overrides)
@@ -88,10 +86,8 @@ def test_overrides_validated_as_the_scene():
         assert words in str(err.value), str(err.value)
 
 
-def _cli(*args, cwd=REPO):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=120, env=env)
+def _cli(*args):
+    return commands.workflow(*args)
 
 
 def test_generate_with_set(tmp_path):

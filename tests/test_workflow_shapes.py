@@ -1,7 +1,6 @@
 """Bodies of any shape: lattices filling shapes, cavities, layers and their
 interface bonds, fcc, masks, Weibull strengths, the impact geometry and
 the material table; each against numbers derived by hand."""
-import hashlib
 import math
 from pathlib import Path
 

@@ -20,6 +20,7 @@ from workflow.sweep import ensemble_spec, parse_sweep
 from workflow.sweep.spec import DEFAULT_PERTURBATION
 from workflow.sweep.table import aggregate, member_row, member_table, speed_mass_fit
 
+import commands
 from scenes import load
 
 REPO = Path(__file__).resolve().parent.parent
@@ -167,7 +168,9 @@ def test_sweep_under_mpirun(tmp_path, engine):
     _driver_or_skip()
     sweep = _write_sweep(tmp_path / "s.toml", 'title = "mpi"\n[axes]\n"impact.speed" = [2500.0, 3162.0]')
     out = tmp_path / "out"
-    res = _cli("sweep", sweep, "--out", out, "--engine", engine, mpirun=2)
+    # the study's figures of one engine (a second of each call)
+    figures = [] if engine == "mpirun" else ["--no-figures"]
+    res = _cli("sweep", sweep, "--out", out, "--engine", engine, *figures, mpirun=2)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     status = json.loads((out / "status.json").read_text())
     assert status["mode"] == "mpi" and status["slots"] == 2 and status["final"]
@@ -184,13 +187,14 @@ def test_sweep_under_mpirun(tmp_path, engine):
     # a member is the scene itself: the same catalog as `workflow run` of it
     # (the speed of the second point is the scene's own)
     single = tmp_path / "single"
-    res = _cli("run", SMALL, "--out", single, "--no-analysis")
+    res = commands.workflow("run", SMALL, "--out", single, "--no-analysis")
     assert res.returncode == 0, res.stderr
     a = (single / "dump.atoms").read_text()
     assert (out / "members" / "p001_m000" / "dump.atoms").read_text() == a
     pts = pd.read_csv(out / "points.csv")
     assert list(pts["impact.speed"]) == [2500.0, 3162.0] and pts["complete"].all()
-    assert (out / "fig_sweep_impact_speed.png").stat().st_size > 0
+    assert (out / "fig_sweep_impact_speed.png").exists() == (engine == "mpirun")
+    assert len(status["figures"]) == (2 if engine == "mpirun" else 0)
 
 
 def _snapshot(d):
@@ -235,6 +239,10 @@ def test_killed_and_resumed(tmp_path):
     res = _cli("sweep", sweep, "--out", out)
     assert res.returncode == 0 and "4 finished before" in res.stdout
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("fig_*.png")} == drawn
+    # tables only: the figures drawn before are removed, not left stale
+    res = commands.workflow("sweep", sweep, "--out", out, "--no-figures")
+    assert res.returncode == 0 and not list(out.glob("fig_*.png"))
+    assert json.loads((out / "status.json").read_text())["figures"] == []
     # another sweep into the same directory is refused
     other = _write_sweep(tmp_path / "o.toml", '[axes]\n"impact.speed" = [1000.0]')
     res = _cli("sweep", other, "--out", out)
@@ -254,9 +262,9 @@ def test_failing_and_stopped_members_recorded(tmp_path, engine):
         '[[points]]', 'name = "fine"']))
     out = tmp_path / "out"
     if engine:
-        res = _cli("sweep", sweep, "--out", out, "--engine", engine, mpirun=2)
+        res = _cli("sweep", sweep, "--out", out, "--engine", engine, "--no-figures", mpirun=2)
     else:
-        res = _cli("sweep", sweep, "--out", out)
+        res = _cli("sweep", sweep, "--out", out, "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = pd.read_csv(out / "members.csv").set_index("name")
     # valid as a scene, refused when the bodies are placed: recorded, no run
@@ -276,11 +284,11 @@ def test_failing_and_stopped_members_recorded(tmp_path, engine):
 
 def test_cli_sweep_errors_one_line(tmp_path):
     bad = _write_sweep(tmp_path / "bad.toml", '[axes]\n"impact.speed" = [1000.0, 0.0]')
-    res = _cli("sweep", bad, "--out", tmp_path / "out")
+    res = commands.workflow("sweep", bad, "--out", tmp_path / "out")
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
     assert "impact.speed = 0.0: must be in (0, 1e+06]" in res.stderr
-    res = _cli("ensemble", SMALL, "--members", "2", "--out", tmp_path / "out",
-               "--set", "numerics.seed=2147483647")
+    res = commands.workflow("ensemble", SMALL, "--members", "2", "--out", tmp_path / "out",
+                            "--set", "numerics.seed=2147483647")
     assert res.returncode == 2 and "sweep member ensemble_m001" in res.stderr
     assert "numerics.seed" in res.stderr and not (tmp_path / "out").exists()
 
@@ -314,7 +322,8 @@ def test_interrupted_and_resumed(tmp_path):
     # on a loaded machine
     sweep = _write_sweep(tmp_path / "s.toml", 'members = 2\n[axes]\n"numerics.duration" = [1e-4]')
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "workflow", "sweep", str(sweep), "--out", str(out), "--jobs", "1"]
+    cmd = [sys.executable, "-m", "workflow", "sweep", str(sweep), "--out", str(out), "--jobs", "1",
+           "--no-figures"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.monotonic() + 120
@@ -331,7 +340,7 @@ def test_interrupted_and_resumed(tmp_path):
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "incomplete" and not status["final"] and status["pending"] == 2
     assert set(pd.read_csv(out / "members.csv")["status"]) == {"pending"}
-    res = _cli("sweep", sweep, "--out", out)
+    res = _cli("sweep", sweep, "--out", out, "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = pd.read_csv(out / "members.csv")
     assert (table["status"] == "done").all() and json.loads((out / "status.json").read_text())["final"]
@@ -386,9 +395,10 @@ def test_ensemble_compared_with_a_single_run(tmp_path):
     from analysis.testing import write_tiny_run
     single = tmp_path / "single"
     write_tiny_run(single)
-    run_analysis(single)
+    run_analysis(single, figures=False)
     out = tmp_path / "ens"
-    res = _cli("ensemble", SMALL, "--members", "2", "--out", out, "--compare", single)
+    res = _cli("ensemble", SMALL, "--members", "2", "--out", out, "--compare", single,
+               "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = pd.read_csv(out / "comparison.csv")
     row = table.set_index("statistic").loc["n_fragments"]
@@ -403,7 +413,7 @@ def test_force_removes_nothing_of_a_directory_that_never_held_a_study(tmp_path):
         (out / name).write_text("the user's\n")
     (out / "members").mkdir()
     (out / "members" / "notes.txt").write_text("the user's\n")
-    res = _cli("ensemble", SMALL, "--members", "2", "--out", out, "--force")
+    res = commands.workflow("ensemble", SMALL, "--members", "2", "--out", out, "--force")
     assert res.returncode == 2, res.stdout + res.stderr
     assert res.stderr.count("\n") == 1 and "but no sweep.json" in res.stderr
     for name in ("fig_mine.png", "status.json", "qstar.json", "members/notes.txt"):
@@ -414,10 +424,10 @@ def test_force_removes_nothing_of_a_directory_that_never_held_a_study(tmp_path):
 def test_fewer_members_keep_the_finished_ones_on_record(tmp_path):
     _driver_or_skip()
     out = tmp_path / "ens"
-    res = _cli("ensemble", SMALL, "--members", "3", "--out", out)
+    res = _cli("ensemble", SMALL, "--members", "3", "--out", out, "--no-figures")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     table = (out / "members.csv").read_bytes()
-    res = _cli("ensemble", SMALL, "--members", "2", "--out", out)
+    res = commands.workflow("ensemble", SMALL, "--members", "2", "--out", out)
     assert res.returncode == 2, res.stdout + res.stderr
     assert "holds 1 finished member(s) that this ensemble does not have (ensemble_m002)" in res.stderr
     assert "--members 3 or more" in res.stderr

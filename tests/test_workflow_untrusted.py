@@ -10,6 +10,7 @@ import tomllib
 
 import pytest
 
+import commands
 from scenes import toml_text
 from workflow import SceneError
 from rundir.exits import ExitStatus
@@ -129,9 +130,7 @@ def test_results_inside_the_repository_are_allowed():
 
 def test_force_into_the_source_tree_deletes_nothing():
     before = (REPO / "inputs" / "impact.in").read_bytes()
-    res = subprocess.run([sys.executable, "-m", "workflow", "generate", str(SMALL), "--out",
-                          str(REPO / "inputs"), "--force"], cwd=REPO, capture_output=True,
-                         text=True, timeout=60)
+    res = commands.workflow("generate", SMALL, "--out", REPO / "inputs", "--force")
     assert res.returncode == ExitStatus.INVALID_INPUT
     assert "inside the source tree" in res.stderr and len(res.stderr.splitlines()) == 1
     assert (REPO / "inputs" / "impact.in").read_bytes() == before

@@ -6,24 +6,15 @@ import json
 import os
 from pathlib import Path
 import shutil
-import subprocess
-import sys
 
 import pytest
 
+from commands import workflow
 import scenes
 from rundir import RunDir
 from rundir.exits import ExitStatus
 
-REPO = scenes.REPO
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-
 pytestmark = [pytest.mark.lammps]
-
-
-def workflow(*args):
-    return subprocess.run([sys.executable, "-m", "workflow", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300, env=ENV)
 
 
 def contents(d):

@@ -24,7 +24,6 @@ lattice spacings from the nearest element of the target. Everything is then
 shifted to the centre-of-mass frame of the whole system.
 """
 from dataclasses import dataclass, field, replace
-import math
 
 import numpy as np
 from scipy.spatial import cKDTree

@@ -121,7 +121,10 @@ def _study_options(p):
                         "through the LAMMPS Python module on the group's communicator")
     p.add_argument("--figures", action="store_true",
                    help="draw each member's fig_*.png and sheet.png too (default: its "
-                        "tables only; the study's own figures are always drawn)")
+                        "tables only)")
+    p.add_argument("--no-figures", action="store_true",
+                   help="the study's tables only: no fig_*.png of the study (a second of "
+                        "every call; the figures of an earlier call are removed)")
     p.add_argument("--mode", choices=("auto", "local", "mpi"), default="auto",
                    help="auto (default): mpi4py groups when started by mpirun, else a "
                         "local pool of mpirun jobs")
@@ -273,7 +276,8 @@ def _study(args):
     if args.command == "qstar":
         from .qstar import run_qstar
         return run_qstar(args, base, source, limits, sched, base_dir=base_dir)
-    study = sw.Study(args.out, spec, kind, limits, member_figures=args.figures)
+    study = sw.Study(args.out, spec, kind, limits, member_figures=args.figures,
+                     figures=not args.no_figures)
     status = sw.execute(study, sched, force=args.force)
     if status is not None and args.command == "ensemble" and args.compare:
         from .sweep.paper import compare_with_single

@@ -11,7 +11,6 @@ from collections import deque
 import ctypes
 from dataclasses import dataclass, field
 import os
-from pathlib import Path
 import shutil
 import signal
 import subprocess

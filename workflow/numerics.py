@@ -68,8 +68,6 @@ from dataclasses import dataclass, field, asdict
 import math
 from types import SimpleNamespace
 
-import numpy as np
-
 from scipy.spatial import cKDTree
 
 

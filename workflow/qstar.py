@@ -256,7 +256,8 @@ def run_qstar(args, base, source, limits, scheduler, base_dir=None):
     find_driver()
     find_mpirun()
     spec0 = _expand("Q* search", base, source, [], 1e-6, limits, False, base_dir)
-    study = Study(args.out, spec0, "qstar", limits, member_figures=args.figures)
+    study = Study(args.out, spec0, "qstar", limits, member_figures=args.figures,
+                  figures=not args.no_figures)
     raw = []     # (name, {axis: x}, members)
     result = {}
     limit_hit = []
@@ -338,7 +339,10 @@ def run_qstar(args, base, source, limits, scheduler, base_dir=None):
                                     if limit_hit else ""))
                                 if not bracketed else "the means do not cross 0.5")
         atomic_write_json(study.out / "qstar.json", result)
-        write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
+        if study.figures:
+            write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
+        else:
+            (study.out / "fig_qstar.png").unlink(missing_ok=True)
         if final:
             rd = (f"Q*_RD = {qr_star:.4g} J/kg ({low_r:.4g} - {high_r:.4g})"
                   if math.isfinite(qr_star) else "Q*_RD not found")

@@ -31,7 +31,7 @@ import stat
 import numpy as np
 
 from . import reproducible as exact
-from .errors import SceneError, bad
+from .errors import bad
 
 __all__ = ["SHAPES", "ON_SURFACE", "Shape", "load_mask", "MASK_VOXELS_PER_ELEMENT"]
 

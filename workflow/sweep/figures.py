@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from analysis.figures import fixed_layout  # noqa: E402
+from analysis.figures import fixed_layout, set_log, set_title  # noqa: E402
 from rundir.atomic import atomic_write_bytes  # noqa: E402
 
 __all__ = ["MAIN_STATS", "write_figures"]
@@ -60,7 +60,7 @@ def _panel(ax, x, points, stat, label, xlabel, log=False, categories=None, color
     ax.set_ylabel(label)
     ax.set_xlabel(xlabel)
     if log:
-        ax.set_xscale("log")
+        set_log(ax, "x")
     if categories is not None:
         ax.set_xticks(range(len(categories)))
         ax.set_xticklabels(categories, rotation=20, fontsize=7)
@@ -115,7 +115,7 @@ def _ensemble(table, points, title, note, path):
                 ax.axhspan(mean - se, mean + se, color="k", alpha=0.12)
         ax.set_xlabel("member")
         ax.set_ylabel(label)
-        ax.set_title(f"mean {mean:.4g} +- {se:.2g} (SE)" if math.isfinite(se) else "", fontsize=8)
+        set_title(ax, f"mean {mean:.4g} +- {se:.2g} (SE)" if math.isfinite(se) else "", fontsize=8)
     _save(fig, path)
 
 
@@ -172,13 +172,13 @@ def write_qstar_figure(path, result, points, points_r):
             if lo and hi:
                 ax.axvspan(lo / scale, hi / scale, color="C1", alpha=0.2,
                            label=f"95 % interval {lo:.3g} - {hi:.3g} J/kg")
-            ax.set_title(f"{'Q*' if not law else 'Q*_RD'} = {qs:.4g} J/kg", fontsize=9)
+            set_title(ax, f"{'Q*' if not law else 'Q*_RD'} = {qs:.4g} J/kg", fontsize=9)
         if law:
             x = np.linspace(0.05, 3.0, 200)
             ax.plot(x, universal_law(x), "k--", lw=1,
                     label="Stewart & Leinhardt (2009): -0.5 (Q_R/Q*_RD - 1) + 0.5")
         ax.axhline(0.5, color="0.5", lw=0.6, ls=":")
-        ax.set_xscale("log")
+        set_log(ax, "x")
         ax.set_ylim(0, 1.02)
         ax.set_xlabel(xlab + ("" if qs else " (no Q*: J/kg)"))
         ax.set_ylabel(ylab)
@@ -204,11 +204,11 @@ def write_qstar_comparison(path, searches, title=""):
         if qs:
             ax.axvline(qs, color=f"C{i}", lw=0.8, ls="--")
     ax.axhline(0.5, color="0.5", lw=0.6, ls=":")
-    ax.set_xscale("log")
+    set_log(ax, "x")
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("Q = 0.5 m_p v^2 / M_t (J/kg)")
     ax.set_ylabel("largest fragment / target mass (mean of 4)")
-    ax.set_title(title, fontsize=9)
+    set_title(ax, title, fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     _save(fig, path)

@@ -20,6 +20,8 @@ import numpy as np
 import pandas as pd
 
 from rundir.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from analysis.figures import set_title
+
 from .figures import MAIN_STATS
 from .table import summary_scalars
 
@@ -85,7 +87,7 @@ def _sheet(path, single_sheet, done, df, title):
         ax = fig.add_subplot(gs[0, :])
         ax.imshow(plt.imread(single_sheet))
         ax.axis("off")
-        ax.set_title("single run (seed of the scene, no perturbation)", fontsize=10)
+        set_title(ax, "single run (seed of the scene, no perturbation)", fontsize=10)
     first = 1 if has_sheet else 0
     for i, row in enumerate(df.itertuples()):
         r, c = divmod(i, 3)
@@ -104,7 +106,7 @@ def _sheet(path, single_sheet, done, df, title):
         se = f" +- {row.se:.2g}" if row.se is not None else ""
         sd = f", spread {row.std:.2g}" if row.std is not None else ""
         single = f"{row.single:.4g}" if row.single is not None else "-"
-        ax.set_title(f"ensemble {row.mean:.4g}{se}{sd}; single {single}", fontsize=8)
+        set_title(ax, f"ensemble {row.mean:.4g}{se}{sd}; single {single}", fontsize=8)
         if i == 0:
             ax.legend(fontsize=7)
     fig.suptitle(f"{title or 'ensemble'}: {len(done)} members beside the single run", fontsize=11)

@@ -52,11 +52,13 @@ class Study:
     Only the coordinating process (rank 0 under MPI) calls :meth:`open`,
     :meth:`record` and :meth:`write`; every process can run members."""
 
-    def __init__(self, out, spec, kind="sweep", limits=DEFAULT_LIMITS, member_figures=False):
+    def __init__(self, out, spec, kind="sweep", limits=DEFAULT_LIMITS, member_figures=False,
+                 figures=True):
         self.out = check_out(out)
         self.members_dir = self.out / "members"
         self.spec, self.kind, self.limits = spec, kind, limits
         self.member_figures = member_figures
+        self.figures = figures      # the study's own fig_*.png
         self.rows = {}
         self.ran = set()      # members run by this invocation (not read back)
         self.lock = None
@@ -241,7 +243,11 @@ class Study:
                       busy_fraction=(sum(times) / (wall * self.slots)) if wall > 0 and times else None,
                       **self.extra_status)
         atomic_write_json(self.out / "status.json", status)
-        if figures:
+        if figures and not self.figures:
+            self._remove_old_figures()
+            status["figures"] = []
+            atomic_write_json(self.out / "status.json", status)
+        elif figures:
             if self._figures_current(state, c):
                 status["figures"] = self._previous["figures"]
             else:
@@ -252,6 +258,14 @@ class Study:
                     f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
             atomic_write_json(self.out / "status.json", status)    # with the figures it drew
         return table, points, status
+
+    def _remove_old_figures(self):
+        """The figures an earlier call drew (status.json names them), which
+        these tables no longer match."""
+        names = self._previous.get("figures")
+        for name in names if isinstance(names, list) else []:
+            if isinstance(name, str) and "/" not in name and name.startswith("fig_"):
+                (self.out / name).unlink(missing_ok=True)    # a link itself, never its target
 
     def _figures_current(self, state, counts):
         """True if the figures drawn by an earlier call show these tables
