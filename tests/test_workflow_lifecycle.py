@@ -301,3 +301,34 @@ def test_a_copied_run_directory_resumes_where_it_now_is(long_scene, tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
     assert read_state(out)["state"] == "killed"
     assert str(out) not in (copy / "log.lammps").read_text()
+
+
+def test_checkpoints_by_wall_time_and_a_resume_from_one(tmp_path):
+    """output.checkpoint_wall_time: checkpoints between those by simulated
+    time (here only at the end), on thermo steps; a run killed after one
+    resumes from it to the same end."""
+    data = scenes.edited(scenes.load(), **{
+        "numerics.auto_stop": False, "numerics.duration": 1.6e-4,
+        "output.checkpoint_interval": 1.6e-4, "output.checkpoint_wall_time": 0.02})
+    scene = scenes.write(tmp_path / "wall.toml", data)
+    out = tmp_path / "run"
+    res = workflow("run", scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    derived = json.loads((out / "derived.json").read_text())["numerics"]
+    assert derived["checkpoint_wall_s"] == 0.02 and derived["checkpoint_every"] == derived["nsteps"]
+    info = read_state(out)
+    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
+    by_wall = [s for s in kept if s % derived["checkpoint_every"]]
+    assert by_wall and all(s % derived["thermo_every"] == 0 for s in by_wall), kept
+    # as if killed after the checkpoint by wall time
+    (out / "final.restart").unlink()
+    for s in kept:
+        if s > by_wall[0]:
+            (out / f"checkpoint.{s}.restart").unlink()
+    from rundir.atomic import atomic_write_json
+    atomic_write_json(out / "run.json", dict(info, state="killed", detail="test"))
+    res = workflow("resume", out, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert f"from step {by_wall[0]}" in res.stdout, res.stdout
+    assert read_state(out)["state"] == "complete"
+    check_continuous(out)

@@ -66,10 +66,12 @@ def test_settings_file(paper):
               if ln.startswith("variable")}
     assert set(values) == {"dt", "nsteps", "thermo_every", "snapshot_every", "skin",
                            "neighbor_style", "comm_cutoff", "vmax", "overlap", "contact_method", "seed",
-                           "check_every", "checkpoint_every", "l0_min", "halt_move_fraction",
+                           "check_every", "checkpoint_every", "checkpoint_wall", "l0_min",
+                           "halt_move_fraction",
                            "stable_step_length", "dt_rule", "energy_tolerance",
                            "auto_stop", "settle_samples", "settle_epair", "energy_floor"}
     assert float(values["dt"]) == num.dt
     assert int(values["nsteps"]) == num.nsteps
+    assert float(values["checkpoint_wall"]) == num.checkpoint_wall_s == 600.0    # the default
     assert all(ln.split()[2] == "index" for ln in text.splitlines()
                if ln.startswith("variable"))

@@ -111,6 +111,7 @@ def test_generate_with_set(tmp_path):
     (["--set", "impact.speed=-1"], "impact.speed = -1.0: must be in (0, 1e+06]"),
     (["--set", "impact.speed"], "give KEY=VALUE"),
     (["--set", "bodies.target.elements=[1,2]"], "bodies.target.elements = [1, 2]: must be a list of 3 integers"),
+    (["--set", "output.checkpoint_wall_time=-1"], "output.checkpoint_wall_time = -1.0: must be in [0, 1e+06]"),
 ])
 def test_cli_errors_one_line(tmp_path, args, words):
     res = _cli("generate", SMALL, "--out", tmp_path / "x", *args)

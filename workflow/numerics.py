@@ -100,6 +100,7 @@ class Numerics:
     user_dt: bool
     check_every: int = 1
     checkpoint_every: int = 0
+    checkpoint_wall_s: float = 0.0
     halt_move_fraction: float = 0.1
     stable_step_length: float = 0.0
     l0_min: float = 0.0
@@ -223,6 +224,7 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
                     w0_max=lim.w0, t_spring_min=lim.t_min, dt_rule=lim.dt_rule,
                     dt_limits=lim.limits, pair=lim.pair, user_dt=nm.dt is not None,
                     check_every=run.thermo_every, checkpoint_every=run.checkpoint_every,
+                    checkpoint_wall_s=run.checkpoint_wall_s,
                     halt_move_fraction=nm.halt_move_fraction,
                     stable_step_length=lists.stable_len, l0_min=lim.l0_min,
                     energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
@@ -347,9 +349,13 @@ def _outputs(scene, placed, nm, dt0, dt_rule, size_limits, steps, warnings):
     ck_iv = out.checkpoint_interval if out.checkpoint_interval is not None else duration / 10
     if ck_iv > 0:    # on thermo steps, where a resumed run picks up its outputs
         checkpoint_every = max(1, round(ck_iv / (dt * thermo_every))) * thermo_every
-        steps.append(f"checkpoints every {checkpoint_every} steps ({checkpoint_every * dt:.4g} s)")
+        wall = out.checkpoint_wall_time
+        steps.append(f"checkpoints every {checkpoint_every} steps ({checkpoint_every * dt:.4g} s)"
+                     + (f", and sooner, on a thermo step, once a run has gone {wall:g} s of wall "
+                        "time past its last (the first after one thermo interval, to measure "
+                        "the step rate)" if wall > 0 else ""))
     else:
-        checkpoint_every = 0
+        checkpoint_every, wall = 0, 0.0
         steps.append("no checkpoints (output.checkpoint_interval = 0)")
     reach = time_to_reach(scene, placed)
     if reach is not None and reach > duration:
@@ -357,7 +363,8 @@ def _outputs(scene, placed, nm, dt0, dt_rule, size_limits, steps, warnings):
                         f"reach the target in that time (it needs at least {reach:.4g} s "
                         f"at impact.speed = {scene.impact.speed:g} m/s)")
     return SimpleNamespace(dt=dt, nsteps=nsteps, duration=duration, thermo_every=thermo_every,
-                           snapshot_every=snapshot_every, checkpoint_every=checkpoint_every)
+                           snapshot_every=snapshot_every, checkpoint_every=checkpoint_every,
+                           checkpoint_wall_s=wall)
 
 
 def _lists(nm, lim, run, steps):

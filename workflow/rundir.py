@@ -212,6 +212,8 @@ def settings_text(scene, num, data_title=""):
         ("seed", str(scene.numerics.seed), "flaw seed (used by the generator)"),
         ("check_every", str(num.check_every), "steps between stability / settle checks"),
         ("checkpoint_every", str(num.checkpoint_every), "steps between checkpoints (0: none)"),
+        ("checkpoint_wall", repr(float(num.checkpoint_wall_s)),
+         "wall seconds between checkpoints (0: by steps only)"),
         ("l0_min", repr(float(num.l0_min)), "shortest lattice spacing (m)"),
         ("halt_move_fraction", repr(float(num.halt_move_fraction)),
          "halt: fastest element moves more l0 per step"),

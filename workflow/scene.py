@@ -144,6 +144,7 @@ class OutputSpec:
     thermo_interval: float | None = None
     snapshot_interval: float | None = None
     checkpoint_interval: float | None = None    # default: a tenth of the duration
+    checkpoint_wall_time: float = 600.0         # s of wall time; 0: by simulated time only
 
 
 @dataclass(frozen=True)
@@ -461,6 +462,7 @@ _OUTPUT = {
     "thermo_interval": (positive, None),
     "snapshot_interval": (positive, None),
     "checkpoint_interval": (nonneg, None),
+    "checkpoint_wall_time": (interval(0, 1e6), None),
 }
 _TOP = {
     "title": (title, ""),
