@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies stress reliability clean
+.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
 all: build
 
 deps:
@@ -79,6 +79,10 @@ bench-reproducibility: build
 # shapes, lattices and strengths (docs/bodies.md; about an hour)
 bench-bodies: build
 	$(PY) -m benchmarks bodies
+
+# a sweep's coordinator: cost per member, first member of 100,000, busy slots
+bench-sweep: build
+	$(PY) -m benchmarks sweep
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

@@ -11,6 +11,7 @@
     python -m benchmarks hardcore   # make bench-hardcore
     python -m benchmarks reproducibility  # make bench-reproducibility
     python -m benchmarks bodies     # make bench-bodies (docs/bodies.md)
+    python -m benchmarks sweep      # make bench-sweep
     python -m benchmarks render     # docs/benchmarks.md and the README from the records
 
 A measurement writes its record (``docs/bench/NAME.json``; with ``--quick``
@@ -25,11 +26,11 @@ import sys
 import tempfile
 
 from . import (accuracy, balance, bodies, hardcore, impact, record_cost, render, reproducibility,
-               scaling, sorting, stress, styles)
+               scaling, sorting, stress, styles, sweep)
 from .common import QUICK, RECORDS, REPO, record_path, write_record
 
 MEASUREMENTS = {m.NAME: m for m in (styles, scaling, impact, accuracy, sorting, stress, hardcore,
-                                    balance, record_cost, reproducibility, bodies)}
+                                    balance, record_cost, reproducibility, bodies, sweep)}
 
 
 def _parser():

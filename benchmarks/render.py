@@ -22,6 +22,7 @@ from rundir.atomic import atomic_write_text
 from .accuracy import OBS, default_numerics, is_default
 from .common import RECORDS, REPO, read_record, stamp_line
 from .bodies import section as bodies_section
+from .sweep import section as sweep_section
 from .reproducibility import section as reproducibility_section
 from .scaling import Point
 from .stress import BASE as STRESS_BASE
@@ -31,7 +32,7 @@ from .styles import Block, Case
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
             "scaling": "scaling", "impact": "impact", "sorting": "sorting", "hardcore": "hardcore",
             "balance": "balance", "record-cost": "record-cost", "reproducibility": "reproducibility",
-            "bodies": "bodies"}
+            "bodies": "bodies", "sweep": "sweep"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -1542,7 +1543,8 @@ RENDERERS = {"styles": styles_section, "scaling": scaling_section, "impact": imp
              "accuracy": accuracy_section, "sorting": sorting_section, "hardcore": hardcore_section,
              "balance": balance_section, "record-cost": record_cost_section,
              "reproducibility": lambda rec, out_dir: reproducibility_section(rec, out_dir),
-             "bodies": lambda rec, out_dir: bodies_section(rec, out_dir)}
+             "bodies": lambda rec, out_dir: bodies_section(rec, out_dir),
+             "sweep": sweep_section}
 
 
 # ==== files

@@ -352,7 +352,7 @@ def _outputs(scene, placed, nm, dt0, dt_rule, size_limits, steps, warnings):
         wall = out.checkpoint_wall_time
         steps.append(f"checkpoints every {checkpoint_every} steps ({checkpoint_every * dt:.4g} s)"
                      + (f", and sooner, on a thermo step, once a run has gone {wall:g} s of wall "
-                        "time past its last (the first after one thermo interval, to measure "
+                        "time past its last (the first after two thermo intervals, to measure "
                         "the step rate)" if wall > 0 else ""))
     else:
         checkpoint_every, wall = 0, 0.0

@@ -22,10 +22,11 @@ Layout of ``DIR``:
     Figures (:mod:`workflow.sweep.figures`).
 """
 import json
+import os
 import shutil
 import time
 
-from rundir.atomic import atomic_write_json
+from rundir.atomic import atomic_write_json, atomic_write_text
 from rundir.files import GENERATED, PRODUCED
 from rundir.state import RunLock
 
@@ -41,6 +42,18 @@ __all__ = ["Study", "OUTPUTS"]
 OUTPUTS = ("sweep.json", "members.csv", "members.parquet", "points.csv", "status.json",
            "qstar.json")
 FIGURE_GLOB = "fig_*.png"
+
+
+def _study_json(top, members):
+    """sweep.json's text: the fields of ``top`` a line each, then one line
+    per member. Encoded once, by json's C encoder (an indented file goes
+    through its Python one): 100,000 members in 0.6 s instead of 11 s
+    (docs/decisions.md 5.2.48). Values JSON lacks are written as text."""
+    def enc(v):
+        return json.dumps(v, default=str, allow_nan=False)
+    lines = ["{"] + [f"  {enc(k)}: {enc(v)}," for k, v in top.items()]
+    body = ",\n".join("    " + enc(m) for m in members)
+    return "\n".join(lines + ['  "members": [' + ("\n" + body if members else ""), "  ]", "}"]) + "\n"
 
 
 def _canonical(obj):
@@ -130,10 +143,18 @@ class Study:
         return self
 
     def _read_finished(self, members):
+        # only the members whose directory exists (one listing): a marker
+        # looked for under each of 100,000 names took 7 s (5.2.48)
+        try:
+            present = {e.name for e in os.scandir(self.members_dir)
+                       if e.is_dir(follow_symlinks=False)}
+        except FileNotFoundError:
+            present = set()
         for m in members:
-            row = self.finished(m)
-            if row is not None:
-                self.rows[m.name] = row
+            if m.name in present:
+                row = self.finished(m)
+                if row is not None:
+                    self.rows[m.name] = row
 
     def extend(self, spec):
         """Go on with ``spec``, which holds more members (a Q* search adds a
@@ -206,12 +227,12 @@ class Study:
         those recorded before and not yet added again are kept)."""
         names = {m.name for m in members}
         kept = [rec for n, rec in self._old.items() if n not in names]
-        atomic_write_json(self.out / "sweep.json", json.loads(json.dumps(dict(
-            kind=self.kind, title=self.spec.title, keys=list(self.spec.keys),
-            points=[dict(name=p.name, params=[[k, v] for k, v in p.params], members=p.members)
-                    for p in self.spec.points],
-            base_scene=self.spec.base, members=[m.record() for m in members] + kept),
-            default=str)))
+        top = dict(kind=self.kind, title=self.spec.title, keys=list(self.spec.keys),
+                   points=[dict(name=p.name, params=[[k, v] for k, v in p.params],
+                                members=p.members) for p in self.spec.points],
+                   base_scene=self.spec.base)
+        atomic_write_text(self.out / "sweep.json",
+                          _study_json(top, [m.record() for m in members] + kept))
 
     # ---- outputs
     def add_row(self, row, ran=True):

@@ -185,34 +185,52 @@ def _stat_columns(df):
 
 
 def aggregate(spec, table):
-    """points.csv as a DataFrame (see the module notes)."""
+    """points.csv as a DataFrame (see the module notes).
+
+    Vectorised over the statistics: one float matrix of the members' values
+    (non-finite as missing), each point's done members a block of its rows.
+    Per point and statistic with pandas it took 6.3 s for 100 points of 10
+    members, which a sweep of 1,000 points rewrote every few seconds
+    (docs/decisions.md 5.2.48)."""
     keys = list(spec.keys)
     stats = [c for c in _stat_columns(table.drop(columns=keys)) if c != "member"]
+    values = np.empty((len(table), len(stats)))
+    for j, c in enumerate(stats):
+        values[:, j] = pd.to_numeric(table[c].astype(float), errors="coerce").to_numpy(float)
+    finite = np.isfinite(values)
+    status = table["status"].to_numpy(object)
+    rows_of = table.groupby("point", sort=False).indices
     rows = []
     for p in spec.points:
-        sub = table[table["point"] == p.name]
-        done = sub[sub["status"] == "done"]
+        idx = rows_of.get(p.name, np.empty(0, int))
+        st = status[idx]
         row = {"point": p.name}
         params = dict(p.params)
         for k in keys:
             row[k] = param_text(params.get(k))
-        counts = sub["status"].value_counts()
         row["members"] = p.members
         for s in STATUSES:
-            row[f"n_{s}"] = int(counts.get(s, 0))
+            row[f"n_{s}"] = int(np.count_nonzero(st == s))
         row["complete"] = bool(row["n_pending"] == 0)
-        n = len(done)
-        for c in stats:
-            x = pd.to_numeric(done[c].astype(float), errors="coerce").to_numpy(float)
-            x = x[np.isfinite(x)]
-            m = len(x)
-            row[f"{c}.mean"] = float(x.mean()) if m else math.nan
-            std = float(x.std(ddof=1)) if m > 1 else math.nan
-            row[f"{c}.se"] = std / math.sqrt(m) if m > 1 else math.nan
-            row[f"{c}.std"] = std
-            row[f"{c}.min"] = float(x.min()) if m else math.nan
-            row[f"{c}.max"] = float(x.max()) if m else math.nan
-        row["n_used"] = n
+        done = idx[st == "done"]
+        x, ok = values[done], finite[done]
+        m = ok.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(ok, x, 0.0).sum(axis=0) / m
+            dev = np.where(ok, x - mean, 0.0)
+            std = np.sqrt((dev * dev).sum(axis=0) / (m - 1))
+        std = np.where(m > 1, std, math.nan)
+        lo = np.where(m > 0, np.where(ok, x, np.inf).min(axis=0, initial=np.inf), math.nan)
+        hi = np.where(m > 0, np.where(ok, x, -np.inf).max(axis=0, initial=-np.inf), math.nan)
+        mean = np.where(m > 0, mean, math.nan)
+        se = np.where(m > 1, std / np.sqrt(np.maximum(m, 1)), math.nan)
+        for j, c in enumerate(stats):
+            row[f"{c}.mean"] = float(mean[j])
+            row[f"{c}.se"] = float(se[j])
+            row[f"{c}.std"] = float(std[j])
+            row[f"{c}.min"] = float(lo[j])
+            row[f"{c}.max"] = float(hi[j])
+        row["n_used"] = len(done)
         rows.append(row)
     return pd.DataFrame(rows)
 
