@@ -37,6 +37,8 @@ import time
 
 import numpy as np
 
+from analysis.figures import set_log
+
 from .accuracy import (PERTURBATION, ensemble_runs, impact_scene, ks_distance, mass_samples,
                        with_numerics)
 from .common import machine_stamp, read_record, record_path, write_record
@@ -363,8 +365,7 @@ def _plot(results, path):
             d = a["stats"].get("spring-default")
             if d:
                 ax.axvline(d["cost_s"], ls=":", lw=0.8, color="C0")
-        ax.set_xscale("log")
-        ax.set_yscale("log", nonpositive="clip")
+        set_log(ax, "xy")
         ax.set_xlabel("loop time per member, 1 rank (s)")
         ax.set_ylabel(label)
     axes[0].set_title("against the extrapolated hard-core limit; dashed: spread of one member; "

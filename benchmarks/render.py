@@ -17,6 +17,7 @@ import statistics
 
 import numpy as np
 
+from analysis.figures import set_log
 from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
@@ -680,7 +681,7 @@ def _stress_figure(records, path):
         for lab, (mk, col) in marks.items():
             ax.scatter([], [], marker=mk, color=col, label=lab)
         if any(r["group"] == grp for r in records):    # a --quick matrix has no grid
-            ax.set_xscale("log")
+            set_log(ax, "x")
         ax.set_xlabel("impact speed (km/s)")
         ax.set_ylabel("time step / rule's time step")
         ax.set_title(f"stable region: {title}")
@@ -881,8 +882,7 @@ def _accuracy_plot(results, path, base=None):
             floor = res["ks_floor"] if key == "ks_mass" else c[key]["ref_std"]
             ax.axhline(floor, ls="--", lw=0.8, color=col)
             ax.axvline(c["cost_s"], ls=":", lw=0.8, color=col)
-        ax.set_xscale("log")
-        ax.set_yscale("log", nonpositive="clip")
+        set_log(ax, "xy")
         ax.set_xlabel("loop time per member, 1 rank (s)")
         ax.set_ylabel(lab)
     axes[0].set_title("dashed: spread of one run in the reference ensemble (KS: half vs half);"
