@@ -303,7 +303,7 @@ def outcome(work, targets=("block sc", "sphere sc", "sphere fcc")):
 
 
 def outcome_figure(rows, path):
-    from analysis.figures import new_figure, save_figure
+    from analysis.figures import fixed_layout, new_figure, save_figure
     fig = new_figure((6.4, 4.4))
     ax = fig.add_subplot()
     for target, marker in (("block sc", "s"), ("sphere sc", "o"), ("sphere sc offset", "v"),
@@ -319,12 +319,12 @@ def outcome_figure(rows, path):
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=8)
     ax.set_title("outcome against specific energy (aluminium, 3x3x3 projectile)")
-    fig.tight_layout()
+    fixed_layout(fig)
     save_figure(fig, path)
 
 
 def energy_figure(rows, path):
-    from analysis.figures import new_figure, save_figure
+    from analysis.figures import fixed_layout, new_figure, save_figure
     fig = new_figure((6.4, 4.0))
     ax = fig.add_subplot()
     for r in rows:
@@ -335,7 +335,7 @@ def energy_figure(rows, path):
     ax.set_ylim(0, 1.05)
     ax.legend(fontsize=8)
     ax.set_title("unbreaking block, inelastic contacts (eta = 0.2), 1e5 steps")
-    fig.tight_layout()
+    fixed_layout(fig)
     save_figure(fig, path)
 
 

@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from analysis.figures import set_log
+from analysis.figures import fixed_layout, set_log
 
 from .accuracy import (PERTURBATION, ensemble_runs, impact_scene, ks_distance, mass_samples,
                        with_numerics)
@@ -372,7 +372,7 @@ def _plot(results, path):
                       "dotted: today's defaults", fontsize=8, loc="left")
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=6, fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fixed_layout(fig, cols=4, bottom=1.1)     # the legend below the axes
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

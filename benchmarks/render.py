@@ -17,7 +17,7 @@ import statistics
 
 import numpy as np
 
-from analysis.figures import set_log
+from analysis.figures import fixed_layout, set_log
 from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
@@ -684,7 +684,7 @@ def _stress_figure(records, path):
             set_log(ax, "x")
         ax.set_xlabel("impact speed (km/s)")
         ax.set_ylabel("time step / rule's time step")
-        ax.set_title(f"stable region: {title}")
+        ax.set_title(f"stable region: {title}", fontsize=10)
         ax.set_ylim(0.5, 7.2)
         ax.legend(loc="upper center", fontsize=8, ncol=3)
     fr = sorted((r for r in records if r["group"] == "weakening" and "broken" in r),
@@ -697,10 +697,10 @@ def _stress_figure(records, path):
         ax.text(val, 0.5 if "sqrt" not in lab else 0.3, lab, color="grey", fontsize=8,
                 ha="right" if "sqrt" not in lab else "left")
     ax.set_xlim(0.975, 1.001)
-    ax.set_xlabel("neighbour weakening factor f")
+    ax.set_xlabel("neighbour weakening factor f (f < 0.975 off scale)")
     ax.set_ylabel("fraction of bonds broken")
-    ax.set_title("bonds broken against f (1 km/s, 8e-5 s; f < 0.975 off scale)")
-    fig.tight_layout()
+    ax.set_title("bonds broken against f (1 km/s, 8e-5 s)", fontsize=10)
+    fixed_layout(fig, cols=3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -889,7 +889,7 @@ def _accuracy_plot(results, path, base=None):
                       " dotted: reference cost; filled: the defaults", fontsize=8, loc="left")
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=3, fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fixed_layout(fig, cols=4, bottom=1.1)     # the legend below the axes
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

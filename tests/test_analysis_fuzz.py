@@ -6,7 +6,8 @@ raise RunFileError / FileNotFoundError, and run_analysis raises nothing
 else but RunNotFinal (and leaves no temporary file behind).
 
 The examples are derandomized (a fixed sequence, no example database), so
-CI sees the same inputs on every run.
+CI sees the same inputs on every run; make test-long runs four times as many
+of each reader's (400 against 100).
 """
 
 import json
@@ -184,7 +185,7 @@ def test_valid_files_read(template, name):
 
 
 @pytest.mark.parametrize("name", list(READERS))
-@settings(max_examples=200, **FUZZ)
+@settings(max_examples=examples(100, 400), **FUZZ)
 @given(data=st.binary(max_size=600))
 def test_readers_on_arbitrary_bytes(tmp_path_factory, name, data):
     path = tmp_path_factory.getbasetemp() / f"bytes_{name}"
@@ -193,7 +194,7 @@ def test_readers_on_arbitrary_bytes(tmp_path_factory, name, data):
 
 
 @pytest.mark.parametrize("name", list(READERS))
-@settings(max_examples=200, **FUZZ)
+@settings(max_examples=examples(100, 400), **FUZZ)
 @given(muts=mutations)
 def test_readers_on_mutated_files(template, tmp_path_factory, name, muts):
     path = tmp_path_factory.getbasetemp() / f"mutated_{name}"

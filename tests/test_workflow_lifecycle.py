@@ -24,17 +24,18 @@ from rundir.state import live_processes, read_state
 REPO = scenes.REPO
 # The suite runs three workers on two cores, so a rank that spins while it
 # waits for its partner takes the core its partner needs: these runs of
-# 1,000 elements yield instead (the two 2-rank kill tests beside two busy
-# processes: 23 s instead of 44 s, 14 instead of 46 rank-seconds of loop).
+# hundreds of elements yield instead (on 1,000 elements, the two 2-rank kill
+# tests beside two busy processes: 23 s instead of 44 s, 14 instead of 46
+# rank-seconds of loop).
 # Not for the styles' tiny runs, whose every step would then wait for a
 # time slice (a 1 s restart test took 22 s).
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_rmaps_base_oversubscribe="1", OMPI_MCA_mpi_yield_when_idle="1")
-# ~1,000 elements, 2.5e-4 s: about 13,000 steps, 2-3 s on one core, five
+# 512 elements, 2.5e-4 s: about 13,000 steps, 1.3 s on one idle core, five
 # checkpoints; a kill comes within the first 1.8 checkpoints, which leaves
-# more than a second before the end (more under load: the run slows too)
+# 0.8 s before the end (more under load: the run slows too)
 LONG = scenes.edited(scenes.load(), **{
-    "bodies.target.elements": [10, 10, 10], "numerics.duration": 2.5e-4,
+    "bodies.target.elements": [8, 8, 8], "numerics.duration": 2.5e-4,
     "numerics.auto_stop": False, "output.checkpoint_interval": 5.0e-5})
 MOMENTS = random.Random(20261215)
 

@@ -236,7 +236,7 @@ def test_killed_and_resumed(tmp_path):
     # a third start has nothing left to do: not even the figures are drawn again
     drawn = {p.name: p.stat().st_mtime_ns for p in out.glob("fig_*.png")}
     assert drawn and sorted(drawn) == sorted(status["figures"])
-    res = _cli("sweep", sweep, "--out", out)
+    res = commands.workflow("sweep", sweep, "--out", out, env=ENV)
     assert res.returncode == 0 and "4 finished before" in res.stdout
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("fig_*.png")} == drawn
     # tables only: the figures drawn before are removed, not left stale
@@ -245,7 +245,7 @@ def test_killed_and_resumed(tmp_path):
     assert json.loads((out / "status.json").read_text())["figures"] == []
     # another sweep into the same directory is refused
     other = _write_sweep(tmp_path / "o.toml", '[axes]\n"impact.speed" = [1000.0]')
-    res = _cli("sweep", other, "--out", out)
+    res = commands.workflow("sweep", other, "--out", out, env=ENV)
     assert res.returncode == 2 and "holds another sweep" in res.stderr
 
 

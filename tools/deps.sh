@@ -22,16 +22,31 @@ fi
 # The venv uses Debian's python3, the interpreter python3-lammps is built for.
 VENV=.venv
 STAMP=$VENV/.requirements.sha
+UV_VERSION=0.13.15
 want=$(cat requirements.txt pyproject.toml | sha256sum | cut -d' ' -f1)
 if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
     echo "deps: creating Python environment in $VENV"
     /usr/bin/python3 -m venv $VENV
-    $VENV/bin/python -m pip install -q --upgrade pip
-    $VENV/bin/python -m pip install -q -r requirements.txt
+    # uv installs the pinned wheels in about 3 s where pip takes 45 s (pip
+    # compiles every module's bytecode one file at a time; the interpreter
+    # compiles what is imported on first use). It reads pip's index and
+    # find-links settings from these variables and the system's certificates.
+    # Without uv (no wheel for this platform, an index uv cannot reach), pip.
+    if $VENV/bin/python -m pip install -q "uv==$UV_VERSION" 2>/dev/null \
+        && UV_NATIVE_TLS=1 \
+           UV_INDEX_URL="${PIP_INDEX_URL:-}" UV_FIND_LINKS="${PIP_FIND_LINKS:-}" \
+           $VENV/bin/python -m uv pip install -q --python $VENV/bin/python \
+               -r requirements.txt; then
+        installer="$VENV/bin/python -m uv pip install -q --python $VENV/bin/python"
+    else
+        echo "deps: uv unavailable, installing with pip"
+        $VENV/bin/python -m pip install -q --no-compile -r requirements.txt
+        installer="$VENV/bin/python -m pip install -q"
+    fi
     # the project itself, editable: `import workflow` and the entry points
     # fragment-workflow / fragment-analysis work from anywhere
     log=$(mktemp)
-    $VENV/bin/python -m pip install -q --no-deps -e . >"$log" 2>&1 \
+    $installer --no-deps -e . >"$log" 2>&1 \
         || { cat "$log"; rm -f "$log"; exit 1; }
     rm -f "$log"
     echo "$want" > $STAMP

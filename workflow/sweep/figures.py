@@ -184,7 +184,7 @@ def write_qstar_figure(path, result, points, points_r):
         ax.set_ylabel(ylab)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
+    fixed_layout(fig, cols=2, note=True)     # room for the suptitle
     _save(fig, path)
 
 
@@ -210,5 +210,5 @@ def write_qstar_comparison(path, searches, title=""):
     ax.set_ylabel("largest fragment / target mass (mean of 4)")
     set_title(ax, title, fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
+    fixed_layout(fig)
     _save(fig, path)

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from rundir.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
-from analysis.figures import set_title
+from analysis.figures import fixed_layout, set_title
 
 from .figures import MAIN_STATS
 from .table import summary_scalars
@@ -110,7 +110,7 @@ def _sheet(path, single_sheet, done, df, title):
         if i == 0:
             ax.legend(fontsize=7)
     fig.suptitle(f"{title or 'ensemble'}: {len(done)} members beside the single run", fontsize=11)
-    fig.tight_layout()
+    fixed_layout(fig, rows=3 if has_sheet else 2, cols=3, left=0.8, wgap=0.9, hgap=0.9, note=True)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     plt.close(fig)
