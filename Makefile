@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
+.PHONY: all deps build bytecode test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
 all: build
 
 deps:
@@ -21,11 +21,17 @@ build: $(BUILD)/lmp
 # without the tests marked slow;
 # make test-long runs everything, the fuzz tests with all their examples
 # (before an issue is resolved)
-test: build
+test: build bytecode
 	$(PY) -m pytest -q -n 3 --dist worksteal -m "not slow" tests
 
-test-long: build
+test-long: build bytecode
 	FRAGMENT_TEST_LONG=1 $(PY) -m pytest -q -n 3 --dist worksteal tests
+
+# the project's own modules compiled once (1 s), so that the suite's ~40
+# Python processes do not each compile them again where
+# PYTHONDONTWRITEBYTECODE is set (tools/deps.sh does the same for .venv)
+bytecode: deps
+	@$(PY) -m compileall -q -j 0 workflow analysis rundir benchmarks tools tests
 
 # the styles as a plugin in a modern LAMMPS (PyPI wheel in .venv-modern,
 # tools/deps_modern.sh) against build/lmp: README "On a modern LAMMPS"

@@ -27,20 +27,22 @@ want=$(cat requirements.txt pyproject.toml | sha256sum | cut -d' ' -f1)
 if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
     echo "deps: creating Python environment in $VENV"
     /usr/bin/python3 -m venv $VENV
-    # uv installs the pinned wheels in about 3 s where pip takes 45 s (pip
-    # compiles every module's bytecode one file at a time; the interpreter
-    # compiles what is imported on first use). It reads pip's index and
-    # find-links settings from these variables and the system's certificates.
-    # Without uv (no wheel for this platform, an index uv cannot reach), pip.
+    # uv installs the pinned wheels and compiles their bytecode in 11 s where
+    # pip takes 45 s (it compiles one file at a time). Compiled here, not on
+    # first import: with PYTHONDONTWRITEBYTECODE set (as on the CI machine)
+    # every process would compile pandas and matplotlib again, and the
+    # suite took 50 % longer. uv reads pip's index and find-links settings
+    # from these variables and the system's certificates. Without uv (no
+    # wheel for this platform, an index uv cannot reach), pip.
     if $VENV/bin/python -m pip install -q "uv==$UV_VERSION" 2>/dev/null \
         && UV_NATIVE_TLS=1 \
            UV_INDEX_URL="${PIP_INDEX_URL:-}" UV_FIND_LINKS="${PIP_FIND_LINKS:-}" \
-           $VENV/bin/python -m uv pip install -q --python $VENV/bin/python \
-               -r requirements.txt; then
+           $VENV/bin/python -m uv pip install -q --compile-bytecode \
+               --python $VENV/bin/python -r requirements.txt; then
         installer="$VENV/bin/python -m uv pip install -q --python $VENV/bin/python"
     else
         echo "deps: uv unavailable, installing with pip"
-        $VENV/bin/python -m pip install -q --no-compile -r requirements.txt
+        $VENV/bin/python -m pip install -q -r requirements.txt
         installer="$VENV/bin/python -m pip install -q"
     fi
     # the project itself, editable: `import workflow` and the entry points
