@@ -4,27 +4,38 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps build bytecode test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
+.PHONY: all deps deps-system deps-python build bytecode test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
 all: build
 
-deps:
-	@./tools/deps.sh
+deps: deps-python
 
-$(BUILD)/lmp: deps $(wildcard lammps_plugin/src/*) lammps_plugin/CMakeLists.txt
+deps-system:
+	@./tools/deps.sh system
+
+deps-python: deps-system
+	@./tools/deps.sh python
+
+# (cmake's own make, without the jobserver of a make -j that called this one)
+$(BUILD)/lmp: deps-system $(wildcard lammps_plugin/src/*) lammps_plugin/CMakeLists.txt
 	@cmake -S lammps_plugin -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
-	@cmake --build $(BUILD) -j 2 -- --no-print-directory
+	@env -u MAKEFLAGS -u MFLAGS cmake --build $(BUILD) -j 2 -- --no-print-directory
 
-build: $(BUILD)/lmp
+# the styles and the Python environment (make -j 2 builds them side by side)
+build: $(BUILD)/lmp deps-python
 
 # the suite on both cores (pytest-xdist; 3 workers keep 2 cores busy while
 # tests wait on their LAMMPS processes: 160 s against 210 s with 2, issue 19),
 # without the tests marked slow;
 # make test-long runs everything, the fuzz tests with all their examples
 # (before an issue is resolved)
-test: build bytecode
+# The styles build while the Python environment installs (a fresh clone:
+# 23 s instead of 33 s before the suite).
+test:
+	@$(MAKE) --no-print-directory -j 2 build bytecode
 	$(PY) -m pytest -q -n 3 --dist worksteal -m "not slow" tests
 
-test-long: build bytecode
+test-long:
+	@$(MAKE) --no-print-directory -j 2 build bytecode
 	FRAGMENT_TEST_LONG=1 $(PY) -m pytest -q -n 3 --dist worksteal tests
 
 # the project's own modules compiled once (1 s), so that the suite's ~40

@@ -1,12 +1,17 @@
 #!/bin/sh
 # Install what the project needs when it is missing; quiet and idempotent.
 # System packages come from Debian (apt-get), Python packages go into .venv.
+# deps.sh system | python: only one of the two (make builds the styles
+# while the Python environment installs).
 set -eu
 cd "$(dirname "$0")/.."
+part=${1:-all}
+case $part in all|system|python) ;; *) echo "usage: $0 [system|python]" >&2; exit 2 ;; esac
 
 APT_PACKAGES="lammps liblammps-dev python3-lammps openmpi-bin libopenmpi-dev \
 libfmt-dev g++ make cmake python3 python3-venv python3-dev"
 
+if [ "$part" != python ]; then
 missing=""
 for pkg in $APT_PACKAGES; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" \
@@ -18,6 +23,8 @@ if [ -n "$missing" ]; then
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing >/dev/null
 fi
+fi
+[ "$part" != system ] || exit 0
 
 # The venv uses Debian's python3, the interpreter python3-lammps is built for.
 VENV=.venv
