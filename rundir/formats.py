@@ -32,14 +32,20 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+# pandas is imported where a table is made: a run's start-up, which reads
+# no table, then takes 0.6 s less
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "RunFileError",
@@ -51,6 +57,7 @@ __all__ = [
     "read_bond_dump",
     "read_breaks",
     "read_thermo",
+    "read_thermo_ends",
     "read_log_thermo",
     "read_log",
     "LammpsLog",
@@ -305,6 +312,7 @@ def _scan_dump(path: Path, count_item: str, rows_item: str):
 
 def _rows_to_array(path, block):
     """The data rows of ``block`` as a float64 array (n_rows, columns)."""
+    import pandas as pd
     width = len(block.columns)
     if block.n_rows == 0:
         return np.zeros((0, width))
@@ -543,6 +551,7 @@ def read_bond_dump(path, steps=None) -> BondSnapshots:
     ------
     FileNotFoundError, RunFileError
     """
+    import pandas as pd
     path = _require(path)
     wanted = None if steps is None else {int(s) for s in steps}
     blocks = _scan_dump(path, "NUMBER OF ENTRIES", "ENTRIES")
@@ -606,6 +615,7 @@ def _read_columns(path, names, comment="#", text=None):
     """Whitespace-separated table with fixed column names; every row full
     and every value finite. ``text``: the file's complete lines, already
     read (a file still being written), instead of reading ``path``."""
+    import pandas as pd
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -696,6 +706,7 @@ def read_thermo(path, growing=False) -> pd.DataFrame:
         Missing file, no header, a missing required column, a short or
         non-numeric row, or no rows (except where ``growing`` allows).
     """
+    import pandas as pd
     if growing:
         try:
             with open(path, "rb") as fh:
@@ -732,6 +743,64 @@ def read_thermo(path, growing=False) -> pd.DataFrame:
         raise RunFileError(path, "no data rows")
     _check_numbers(path, df["step"], "column step", integer=True, lo=0)
     return df.astype({"step": np.int64})
+
+
+
+def read_thermo_ends(path, tail_bytes=65536):
+    """The first and last complete rows of a thermo.txt a run may still be
+    writing, as ``{name: value}`` (``step`` an int), without reading the rows
+    between: a progress line, a run's last step, at a cost that does not
+    grow with the run (and without pandas). ``(None, None)`` before the
+    header and the first row are written.
+
+    Raises
+    ------
+    RunFileError
+        A header without the required columns, or one of the two rows short
+        or not finite numbers (as :func:`read_thermo`).
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(tail_bytes)
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - tail_bytes))
+            tail = fh.read()
+    except FileNotFoundError:
+        return None, None
+    lines = head[:head.rfind(b"\n") + 1].splitlines()
+    if not lines or not lines[0].startswith(b"#"):
+        return None, None
+    try:
+        names = lines[0].decode("utf-8").lstrip("#").split()
+        data = [ln for ln in lines[1:] if ln.strip() and not ln.startswith(b"#")]
+        tail = tail[:tail.rfind(b"\n") + 1].splitlines()
+        last = next((ln for ln in reversed(tail) if ln.strip() and not ln.startswith(b"#")), None)
+        rows = [data[0].decode("utf-8"), last.decode("utf-8")] if data and last else []
+    except UnicodeDecodeError as exc:
+        raise _not_utf8(path, exc) from None
+    missing = [c for c in THERMO_REQUIRED if c not in names]
+    if missing:
+        raise RunFileError(path, f"header lacks column(s) {missing}")
+    if not rows:
+        return None, None
+    ends = []
+    for where, line in zip(("first", "last"), rows):
+        words = line.split()
+        try:
+            values = [float(w) for w in words]
+        except ValueError:
+            values = []
+        if len(values) != len(names) or not all(math.isfinite(v) for v in values):
+            raise RunFileError(path, f"{where} row {_one_line(line)}: {len(names)} finite "
+                                     f"numbers expected ({' '.join(names)})")
+        row = dict(zip(names, values))
+        if row["step"] != int(row["step"]) or row["step"] < 0:
+            raise RunFileError(path, f"{where} row: step {words[names.index('step')]} is not a step count")
+        row["step"] = int(row["step"])
+        ends.append(row)
+    return ends[0], ends[1]
 
 
 @dataclass
@@ -900,6 +969,7 @@ def read_log_thermo(path) -> pd.DataFrame:
         Missing file, no thermo block, a block not closed by ``Loop time``
         (the run did not finish), or a required column missing.
     """
+    import pandas as pd
     log = read_log(path)
     path = Path(path)
     if log.runs and log.runs[-1].loop_time is None:

@@ -9,7 +9,8 @@ import sys
 import pytest
 
 from workflow.datafile import read_data
-from workflow.runner import Progress, lammps_command, read_thermo
+from workflow.runner import Progress, lammps_command, last_step, read_thermo
+from rundir.formats import RunFileError, read_thermo_ends
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -68,3 +69,25 @@ def test_progress_from_thermo(tmp_path):
     assert "bonds broken 5" in line and "ETA 8 s" in line and "20.0 %" in line
     p.poll(force=True)
     assert "bonds broken 5" in buf.getvalue()
+
+
+def test_thermo_ends_without_the_rows_between(tmp_path):
+    th = tmp_path / "thermo.txt"
+    assert read_thermo_ends(th) == (None, None)            # not written yet
+    th.write_text("# step time_s ke_J pe_J etotal_J bonds_left bonds_broken\n0 0 10")
+    assert read_thermo_ends(th) == (None, None)            # the first row half written
+    rows = "".join(f"{100 * i} {i}e-6 {10 - i} 0 {10 - i} {100 - i} {i}\n" for i in range(400))
+    th.write_text("# step time_s ke_J pe_J etotal_J bonds_left bonds_broken\n" + rows + "40000 4e-4 7")
+    first, last = read_thermo_ends(th, tail_bytes=256)     # the last rows beyond the first 256 bytes
+    assert first == dict(step=0, time_s=0.0, ke_J=10.0, pe_J=0.0, etotal_J=10.0,
+                         bonds_left=100.0, bonds_broken=0.0)
+    assert last["step"] == 39900 and last["bonds_broken"] == 399.0 and last["ke_J"] == -389.0
+    assert last_step(th) == 39900
+    th.write_text("# step time_s ke_J pe_J etotal_J bonds_left bonds_broken\n0 0 10 0 10 100 0\n"
+                  "100 1e-6 nan 0 9 97 3\n")
+    with pytest.raises(RunFileError, match=r"thermo.txt: last row '100 1e-6 nan 0 9 97 3': 7 finite"):
+        read_thermo_ends(th)
+    assert last_step(th) == 0                              # the run's end says more
+    th.write_text("# step ke_J\n0 1\n")
+    with pytest.raises(RunFileError, match=r"header lacks column\(s\) \['time_s', 'pe_J'\]"):
+        read_thermo_ends(th)

@@ -58,6 +58,23 @@ def read_thermo(path):
     return read(path, growing=True)
 
 
+def read_thermo_ends(path):
+    """The first and last rows of a thermo.txt still being written
+    (:func:`rundir.formats.read_thermo_ends`)."""
+    from rundir.formats import read_thermo_ends as read
+    return read(path)
+
+
+def last_step(path):
+    """The step of thermo.txt's last complete row; 0 without one (or in a
+    damaged or unreadable file, which the run's end reports)."""
+    try:
+        last = read_thermo_ends(path)[1]
+    except (ValueError, OSError):
+        return 0
+    return last["step"] if last else 0
+
+
 class Progress:
     """Progress lines from thermo.txt: simulated time, steps/s, breaks, ETA."""
 
@@ -84,17 +101,16 @@ class Progress:
         if not force and now - self.last_print < self.every:
             return
         try:
-            rows = read_thermo(self.thermo)
+            first, last = read_thermo_ends(self.thermo)
         except ValueError:      # a damaged file: the run's end will say more
             return
-        if rows.empty:
+        if last is None:
             return
-        last = rows.iloc[-1]
-        if self.last_step is None and self.first[1] == 0 and rows["step"].iloc[0] > 0:
-            self.first = (self.t0, int(last["step"]))    # a resumed run
-        if force or int(last["step"]) != self.last_step:
+        if self.last_step is None and self.first[1] == 0 and first["step"] > 0:
+            self.first = (self.t0, last["step"])    # a resumed run
+        if force or last["step"] != self.last_step:
             print(self.line(now, last), file=self.stream, flush=True)
-            self.last_step = int(last["step"])
+            self.last_step = last["step"]
         self.last_print = now
 
 
@@ -391,10 +407,7 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     if seg["kind"] in ("resume", "extend"):
         _one_header(run_dir / THERMO_FILE)
     promote_checkpoints(run_dir, ended=status in (0, 9))
-    try:
-        steps = int(read_thermo(run_dir / THERMO_FILE)["step"].iloc[-1])
-    except (ValueError, IndexError):
-        steps = 0
+    steps = last_step(run_dir / THERMO_FILE)
     end, message, limit = run_end(run_dir, tail)
     seg.update(wall_time_s=wall, exit_status=status, end=end,
                max_rss_bytes=done.max_rss_bytes, cpu_s=done.cpu_s)   # the largest rank's peak

@@ -165,7 +165,7 @@ def run_library(run_dir, comm, plan=None):
     :func:`workflow.runner.run_lammps` does)."""
     from ..lammps_styles import load_styles
     from ..runner import (checkpoints, end_state, git_commit, lammps_version,
-                          promote_checkpoints, read_thermo, run_end)
+                          last_step, promote_checkpoints, run_end)
     run_dir = Path(run_dir)
     leader = comm.Get_rank() == 0
     # the deck's early ends jump to its last line: 'quit' would end the process
@@ -197,10 +197,7 @@ def run_library(run_dir, comm, plan=None):
     if not leader:
         return None
     promote_checkpoints(run_dir, ended=True)
-    try:
-        steps = int(read_thermo(run_dir / files.THERMO_FILE)["step"].iloc[-1])
-    except (ValueError, IndexError, OSError):
-        steps = 0
+    steps = last_step(run_dir / files.THERMO_FILE)
     end, message, limit = run_end(run_dir)
     state, _, fields, message = end_state(run_dir, end, message, limit, 0)
     seg.update(wall_time_s=wall, exit_status=0, end=end)
