@@ -191,6 +191,21 @@ def machine_stamp(lammps_version=None, load=None):
     return stamp
 
 
+def measured(stamp):
+    """When and on what a README number was measured, in a few words:
+    "2026-12-13, commit 536a5211aa0b" (and numpy's BLAS kernel where the
+    record has it: records made before the generation became independent
+    of the kernel, commit e0c45d2, do not)."""
+    return (f"{stamp['date'].split()[0]}, commit {stamp.get('commit') or 'unknown'}"
+            + (f", {stamp['blas']}" if stamp.get("blas") else ""))
+
+
+#: the first commit whose generated files are the same under every BLAS
+#: kernel (issue 19): a run from an earlier record is one sample of its
+#: ensemble, but another machine's kernel gave other last bits, so another one
+REPRODUCIBLE_GENERATION = "e0c45d2"
+
+
 def stamp_line(stamp):
     """One sentence of a record's machine stamp, for the section that renders it."""
     return (f"Measured {stamp['date']} on {stamp['nproc']} cores of "

@@ -41,7 +41,7 @@ from analysis.figures import fixed_layout, set_log
 
 from .accuracy import (PERTURBATION, ensemble_runs, impact_scene, ks_distance, mass_samples,
                        with_numerics)
-from .common import machine_stamp, read_record, record_path, write_record
+from .common import machine_stamp, measured, read_record, record_path, write_record
 
 NAME = "hardcore"
 HELP = "the hard-core limit of the catalog and the contact methods' cost against it (make bench-hardcore)"
@@ -636,7 +636,7 @@ def readme_lines(rec):
         parts.append(text)
     if not parts:
         return []
-    return [f"* **The hard-core limit** (`make bench-hardcore`, {rec['stamp']['date'][:10]}; ensembles "
+    return [f"* **The hard-core limit** (`make bench-hardcore`, {measured(rec['stamp'])}; ensembles "
             f"of {rec.get('members')} members, spring contacts extrapolated to zero overlap): "
             + "; ".join(parts) + ". The default stays `spring` (docs/decisions.md 5.2.34)."]
 

@@ -21,7 +21,7 @@ from analysis.figures import fixed_layout, set_log
 from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
-from .common import RECORDS, REPO, read_record, stamp_line
+from .common import REPRODUCIBLE_GENERATION, RECORDS, REPO, measured, read_record, stamp_line
 from .bodies import section as bodies_section
 from .sweep import section as sweep_section
 from .reproducibility import section as reproducibility_section
@@ -1128,7 +1128,7 @@ def sorting_section(rec, out_dir=None):
 # ==== the README's numbers
 
 def _date(rec):
-    return rec["stamp"]["date"].split()[0]
+    return measured(rec["stamp"])
 
 
 def _default_costs(accuracy):
@@ -1339,6 +1339,13 @@ def readme_block(recs, out):
         L += readme_lines(recs["hardcore"])
     if "impact" in recs:
         L += _readme_impact(recs["impact"])
+    older = sorted(n for n, r in recs.items() if "stamp" in r and not r["stamp"].get("blas"))
+    if older:
+        L.append(f"* (records made before commit {REPRODUCIBLE_GENERATION}, whose scenes were generated "
+                 "with the machine's own BLAS rounding, the kernel not recorded: "
+                 f"{', '.join(older)}. Their costs hold; their fragment statistics are one sample "
+                 "of the same ensembles, not the runs a new record would make; "
+                 "docs/reproducibility.md)")
     quick = sorted(n for n, r in recs.items() if r.get("quick"))
     if quick:
         L.append(f"* (records of --quick checks, not measurements: {', '.join(quick)})")
