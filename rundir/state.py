@@ -31,8 +31,8 @@ from pathlib import Path
 import time
 
 from .atomic import atomic_write_json
-from .files import (ANALYSIS, CHECKPOINT_GLOB, GENERATED, LOCK, PARTIAL_DIR, PRODUCED,
-                    RESERVE_FILE, RUN_JSON)
+from .files import (ANALYSIS, CHECKPOINT_GLOB, DECK_FILE, GENERATED, LOCK, PARTIAL_DIR,
+                    PRODUCED, RESERVE_FILE, RUN_JSON)
 
 __all__ = ["STATES", "FINAL_STATES", "RESUMABLE_STATES", "run_outputs",
            "RunLock", "RunLocked", "read_state", "write_state", "live_processes",
@@ -118,16 +118,21 @@ class RunLock:
 
 def live_processes(run_dir):
     """PIDs of processes still running this directory's deck (mpirun or a
-    rank of a run whose workflow died): their command lines name
-    ``DIR/impact.in``."""
-    deck = str(Path(run_dir).resolve() / "impact.in").encode()
+    rank of a run whose workflow died): started in ``DIR`` with
+    ``impact.in`` on their command line (as the workflow starts them), or
+    naming ``DIR/impact.in`` (by hand)."""
+    run_dir = Path(run_dir).resolve()
+    deck = str(run_dir / DECK_FILE).encode()
     pids = []
     for proc in Path("/proc").glob("[0-9]*"):
         try:
             args = (proc / "cmdline").read_bytes().split(b"\0")
-        except OSError:
+            if deck not in args and not (DECK_FILE.encode() in args
+                                         and Path(os.readlink(proc / "cwd")) == run_dir):
+                continue
+        except OSError:      # gone, or another user's
             continue
-        if deck in args and int(proc.name) != os.getpid():
+        if int(proc.name) != os.getpid():
             pids.append(int(proc.name))
     return pids
 

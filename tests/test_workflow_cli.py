@@ -48,9 +48,11 @@ def test_run_command_line(tmp_path):
     cmd = lammps_command(tmp_path, 2, driver=lmp)
     assert cmd[:3] == ["mpirun", "-np", "2"]
     i = cmd.index(str(lmp))
-    assert cmd[i + 1:i + 3] == ["-in", str(tmp_path / "impact.in")]
+    # LAMMPS starts in the run directory and sees names relative to it only
+    assert cmd[i + 1:i + 5] == ["-in", "impact.in", "-log", "log.lammps"]
     j = cmd.index("run_dir")
-    assert cmd[j - 1:j + 2] == ["-var", "run_dir", str(tmp_path.resolve())]
+    assert cmd[j - 1:j + 2] == ["-var", "run_dir", "."]
+    assert [a for a in cmd if str(tmp_path) in a] == [str(lmp)]
     assert "--oversubscribe" in lammps_command(tmp_path, 64, driver=lmp)
 
 

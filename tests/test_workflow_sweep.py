@@ -167,7 +167,7 @@ def test_sweep_under_mpirun(tmp_path, engine):
     """mpirun -np 2 python -m workflow sweep: two groups of one rank."""
     _driver_or_skip()
     sweep = _write_sweep(tmp_path / "s.toml", 'title = "mpi"\n[axes]\n"impact.speed" = [2500.0, 3162.0]')
-    out = tmp_path / "out"
+    out = tmp_path / "a sweep 'ü' $x #1" / "out"     # any path: LAMMPS sees names relative to a member
     # the study's figures of one engine (a second of each call)
     figures = [] if engine == "mpirun" else ["--no-figures"]
     res = _cli("sweep", sweep, "--out", out, "--engine", engine, *figures, mpirun=2)

@@ -114,14 +114,25 @@ def test_settings_values_come_from_the_workflow_only():
     (str(REPO / "inputs"), "inside the source tree"),
     (str(REPO), "inside the source tree"),
     (str(REPO / "workflow" / "x"), "inside the source tree"),
-    ("/tmp/has space/run", "LAMMPS cannot use this path"),
-    ("/tmp/dollar$x/run", "LAMMPS cannot use this path"),
-    ("/tmp/quote'x/run", "LAMMPS cannot use this path"),
-    ("/tmp/hash#x", "LAMMPS cannot use this path"),
+    ("/tmp/new\nline/run", "newline, tab or other control character"),
+    ("/tmp/tab\tx", "newline, tab or other control character"),
 ])
 def test_bad_output_directories_are_refused(out, message):
     with pytest.raises(SceneError, match=message):
         check_out(out)
+
+
+@pytest.mark.lammps
+def test_a_run_under_any_printable_path(tmp_path):
+    """A space, quotes, $, #, & and non-ASCII letters in --out: LAMMPS runs
+    in the directory and sees only names relative to it; the analysis
+    follows."""
+    out = tmp_path / "my runs 'läuft' \"x\" $HOME #1 & ;" / "run"
+    res = commands.workflow("run", SMALL, "--out", out, "--no-figures")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    assert json.loads((out / "run.json").read_text())["state"] == "complete"
+    assert json.loads((out / "summary.json").read_text())["n_fragments"] > 0
+    assert str(out) not in (out / "log.lammps").read_text()
 
 
 def test_results_inside_the_repository_are_allowed():

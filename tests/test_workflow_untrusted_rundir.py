@@ -7,12 +7,14 @@ import os
 from pathlib import Path
 import shutil
 
+import numpy as np
 import pytest
 
 from commands import workflow
 import scenes
 from rundir import RunDir
 from rundir.exits import ExitStatus
+from rundir.state import read_state
 
 pytestmark = [pytest.mark.lammps]
 
@@ -119,21 +121,27 @@ def test_the_time_step_comes_from_the_scene_not_from_run_json(run):
         "# step time_s ke_J pe_J etotal_J bonds_left bonds_broken"]
 
 
-def test_a_run_moved_to_a_path_with_a_space_keeps_its_checkpoints(finished, tmp_path):
-    """Killed, then moved under a directory whose name LAMMPS cannot read
-    back: resume refuses it in one line, and every checkpoint keeps its name
-    (they were once renamed '.unreadable')."""
-    moved = tmp_path / "my runs" / "run"
+def test_a_run_moved_to_an_odd_path_resumes_there(finished, tmp_path):
+    """Killed, then moved under a path with a space, quotes, $, # and
+    non-ASCII letters: resume continues it there to the same end as the
+    uninterrupted run, and every checkpoint keeps its name (they were once
+    renamed '.unreadable'; LAMMPS sees only names relative to the run)."""
+    moved = tmp_path / "my runs 'ü' \"x\" $HOME #1 & ;" / "run"
     shutil.copytree(finished, moved, symlinks=True)
     info = json.loads((moved / "run.json").read_text())
     (moved / "run.json").write_text(json.dumps(dict(info, state="killed", detail="test")))
     (moved / "final.restart").unlink()
-    before = contents(moved)
-    assert RunDir(moved).checkpoints()
+    last = max(RunDir(moved).checkpoints())[1].name
     res = workflow("resume", moved, "--no-analysis")
-    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
-    assert res.stderr.count("\n") == 1 and "LAMMPS cannot use this path" in res.stderr
-    assert contents(moved) == before
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"from step {last.split('.')[1]} ({last})" in res.stdout    # from the last checkpoint
+    assert read_state(moved)["state"] == "complete"
+    assert not list(moved.glob("*.unreadable"))
+    # the uninterrupted run's end, not to the bit: a restart sums in another
+    # order (docs/reproducibility.md); here 2e-7 m, 1e-5 l0, 50 steps on
+    resumed, whole = RunDir(moved).atom_dump(), RunDir(finished).atom_dump()
+    assert resumed.steps.tolist() == whole.steps.tolist()
+    np.testing.assert_allclose(resumed.frame(-1)[0], whole.frame(-1)[0], rtol=0, atol=1e-6)
 
 
 def test_a_checkpoint_under_an_odd_path_reads(finished, tmp_path):

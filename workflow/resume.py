@@ -189,9 +189,6 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
     if state is None:
         raise SceneError(f"{run_dir}: no run.json, so no run to resume (run it "
                          "with `python -m workflow run`)")
-    # a directory moved to a path LAMMPS cannot read back (a space, a quote):
-    # refused before anything is renamed or cut
-    lammps_path("run directory", run_dir)
     generated = regenerate(run_dir, limits)
     num = generated.numerics
     dt, nsteps, snapshot_every = num.dt, num.nsteps, num.snapshot_every
@@ -245,7 +242,7 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
     met_before = int((rows.loc[rows["step"] <= step, "bonds_broken"] > 0).any())
     cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0)
     _keep_log(run_dir)
-    extra_vars = dict(resume=1, restart_file=source, print_mode="append",
+    extra_vars = dict(resume=1, restart_file=lammps_path("checkpoint", source.name), print_mode="append",
                       dump_append="yes", e_initial=repr(float(e_initial)),
                       met_before=met_before, first_step=step, nsteps=nsteps)
     segment = dict(kind="extend" if extend is not None else "resume",

@@ -22,7 +22,7 @@ from .contact import CONTACT_METHODS, contact_method
 from .datafile import data_text
 from .derive import derive_materials
 from .errors import SceneError
-from .lammps_text import comment, lammps_path
+from .lammps_text import comment
 from .limits import DEFAULT_LIMITS
 from .numerics import choose_numerics
 from .scene import Scene, load_scene, parse_scene, scene_toml
@@ -52,7 +52,8 @@ class Generated:
 def check_out(out):
     """The resolved run directory ``out`` if a run may be written there:
     not a filesystem root, not inside the source tree (except results/),
-    a path LAMMPS can read, not an existing file."""
+    printable, not an existing file. Any other path works: LAMMPS runs in
+    the directory and sees only names relative to it."""
     path = Path(out).expanduser().resolve()
     if path == Path(path.anchor) or path.parent == path:
         raise SceneError(f"--out {out}: a filesystem root; give a directory for this run")
@@ -61,7 +62,9 @@ def check_out(out):
     if (path == REPO or REPO in path.parents) and not (path == RESULTS or RESULTS in path.parents):
         raise SceneError(f"--out {out}: inside the source tree {REPO}; use "
                          f"{RESULTS}/NAME or a directory outside it")
-    lammps_path("--out", path)
+    if not str(path).isprintable():
+        raise SceneError(f"--out {str(out)!r}: a path with a newline, tab or other control "
+                         "character; use printable characters")
     if path.exists() and not path.is_dir():
         raise SceneError(f"--out {out}: exists and is not a directory")
     return path

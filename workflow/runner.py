@@ -43,10 +43,12 @@ KEEP_CHECKPOINTS = 2
 
 
 def lammps_command(run_dir, np_, driver=None, extra_vars=None, mpirun="mpirun"):
-    """The mpirun command line that runs ``run_dir/impact.in``."""
-    run_dir = Path(run_dir).resolve()
-    args = driver_args(run_dir / files.DECK_FILE, run_dir / files.LOG_FILE,
-                       dict({"run_dir": run_dir}, **(extra_vars or {})))
+    """The mpirun command line that runs ``impact.in`` in the run directory,
+    started there: every path LAMMPS sees is a name the project chose,
+    relative to it, so that the directory's own path (a space, a quote, $,
+    non-ASCII) never reaches LAMMPS's input parser."""
+    args = driver_args(files.DECK_FILE, files.LOG_FILE,
+                       dict({"run_dir": "."}, **(extra_vars or {})))
     return mpirun_command(np_, args, driver=driver, mpirun=mpirun)
 
 

@@ -166,15 +166,16 @@ def run_library(run_dir, comm, plan=None):
     from ..lammps_styles import load_styles
     from ..runner import (checkpoints, end_state, git_commit, lammps_version,
                           last_step, promote_checkpoints, run_end)
-    run_dir = Path(run_dir)
+    run_dir = Path(run_dir).resolve()
     leader = comm.Get_rank() == 0
     # the deck's early ends jump to its last line: 'quit' would end the process
-    args = ["-log", run_dir / files.LOG_FILE, "-screen", "none", "-nocite",
-            "-var", "run_dir", run_dir, "-var", "stop_checked", "jump SELF deck_end",
+    # started in the run directory, every path relative to it (as runner.lammps_command)
+    args = ["-log", files.LOG_FILE, "-screen", "none", "-nocite",
+            "-var", "run_dir", ".", "-var", "stop_checked", "jump SELF deck_end",
             "-var", "stop_interrupted", "jump SELF deck_end"]
     if leader:
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
-        command = ["lammps.lammps(comm)", "file", str(run_dir / files.DECK_FILE)] + [str(a) for a in args]
+        command = ["lammps.lammps(comm)", "file", files.DECK_FILE] + [str(a) for a in args]
         seg = dict(kind="run", command=command, np=comm.Get_size(), started=started)
         info = dict(command=command, np=comm.Get_size(), seed=plan.scene.numerics.seed,
                     nsteps_planned=plan.numerics.nsteps, dt=plan.numerics.dt,
@@ -185,13 +186,16 @@ def run_library(run_dir, comm, plan=None):
     comm.Barrier()
     t0 = time.monotonic()
     cwd = os.getcwd()
-    lmp = open_lammps(comm, args)
+    os.chdir(run_dir)
     try:
-        load_styles(lmp)
-        lmp.file(str(run_dir / files.DECK_FILE))    # the deck does 'shell cd DIR'
+        lmp = open_lammps(comm, args)
+        try:
+            load_styles(lmp)
+            lmp.file(files.DECK_FILE)
+        finally:
+            lmp.close()
     finally:
         os.chdir(cwd)
-        lmp.close()
     wall = time.monotonic() - t0
     comm.Barrier()
     if not leader:
