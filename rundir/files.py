@@ -22,6 +22,10 @@ FINAL_RESTART = "final.restart"
 STOP_FILE = "STOP"
 #: Space held back for the run's outputs, freed when the run ends.
 RESERVE_FILE = ".reserve"
+#: What a resume changed (the bytes it cut, the files as they were), kept
+#: while its segment runs so that a failed resume leaves the directory as it
+#: was (workflow.resume.ResumeUndo).
+RESUME_UNDO_DIR = ".resume-undo"
 #: Checkpoints (and ``.unreadable`` after it when one is set aside).
 CHECKPOINT_NAME = "checkpoint.{step}.restart"
 CHECKPOINT_GLOB = CHECKPOINT_NAME.format(step="*") + "*"

@@ -32,7 +32,7 @@ import time
 
 from .atomic import atomic_write_json
 from .files import (ANALYSIS, CHECKPOINT_GLOB, DECK_FILE, GENERATED, LOCK, PARTIAL_DIR,
-                    PRODUCED, RESERVE_FILE, RUN_JSON)
+                    PRODUCED, RESERVE_FILE, RESUME_UNDO_DIR, RUN_JSON)
 
 __all__ = ["STATES", "FINAL_STATES", "RESUMABLE_STATES", "run_outputs",
            "RunLock", "RunLocked", "read_state", "write_state", "live_processes",
@@ -49,7 +49,7 @@ def run_outputs(run_dir):
     paths += sorted(run_dir.glob(CHECKPOINT_GLOB))
     paths += sorted(run_dir.glob(".*.tmp"))    # left by a killed atomic write
     paths += [run_dir / RESERVE_FILE]
-    paths.append(run_dir / PARTIAL_DIR)
+    paths += [run_dir / PARTIAL_DIR, run_dir / RESUME_UNDO_DIR]
     return [p for p in paths if p.exists() or p.is_symlink()]
 
 

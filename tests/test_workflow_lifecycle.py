@@ -18,6 +18,7 @@ import pytest
 
 import commands
 import scenes
+from rundir import RunDir
 from rundir.exits import ExitStatus
 from rundir.state import live_processes, read_state
 
@@ -168,6 +169,51 @@ def test_sigkill_of_one_rank_fails_the_run_cleanly(long_scene, tmp_path):
     info = read_state(out)
     assert info["state"] == "failed" and info["error"]
     res = workflow("resume", out, "--no-analysis", "--np", "2")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    check_continuous(out)
+
+
+def _contents(d):
+    return {p.name: p.read_bytes() for p in sorted(Path(d).iterdir())
+            if p.is_file() and p.name != ".lock"}
+
+
+def test_a_resume_that_fails_leaves_the_directory_as_it_was(long_scene, tmp_path):
+    """One rank killed early in a resumed segment, before it got as far as
+    the run had been: the directory byte for byte as before the resume (the
+    bytes cut away put back, the log renamed back, run.json and the
+    checkpoints as they were)."""
+    out = tmp_path / "run"
+    res = workflow("run", long_scene, "--out", out, "--no-analysis")
+    assert res.returncode == 0, res.stderr
+    info = read_state(out)
+    (out / "run.json").write_text(json.dumps(dict(info, state="killed", detail="test")))
+    (out / "final.restart").unlink()
+    first, *later = sorted(RunDir(out).checkpoints())
+    for _, path in later:          # resumed from the first: most of the run to run again
+        path.unlink()
+    before = _contents(out)
+    proc = subprocess.Popen([sys.executable, "-m", "workflow", "resume", str(out), "--np", "2",
+                             "--no-analysis", "--progress", "0.5"], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ENV)
+    deadline = time.monotonic() + 60
+    while not (out / "log.1.lammps").exists():       # the outputs are cut back
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.02)
+    wait_for_step(out, first[0] + 2 * checkpoint_step(out) // 10)
+    ranks = [p for p in live_processes(out)
+             if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
+    assert len(ranks) == 2, ranks
+    os.kill(ranks[-1], signal.SIGKILL)
+    text = proc.communicate(timeout=60)[0]
+    assert proc.returncode == ExitStatus.LAMMPS_FAILED, text
+    assert "is left as it was before this resume" in text and "Traceback" not in text
+    no_process_left(out)
+    after = _contents(out)
+    assert sorted(after) == sorted(before)
+    assert [n for n in before if after[n] != before[n]] == []
+    assert not (out / ".resume-undo").exists()
+    res = workflow("resume", out, "--no-analysis")        # and it resumes as before
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr
     check_continuous(out)
 

@@ -315,7 +315,7 @@ def _generate_and_run(args):
 
 def _resume(args):
     from pathlib import Path
-    from .resume import plan_resume
+    from .resume import ResumeUndo, plan_resume
     from .runner import find_driver, find_mpirun, run_lammps
     from rundir.state import RunLock, read_state
     run_dir = Path(args.run_dir).resolve()
@@ -325,15 +325,34 @@ def _resume(args):
     find_mpirun()
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
     with RunLock(run_dir) as lock:
-        extra_vars, nsteps, segment, generated = plan_resume(run_dir, args.extend, driver, limits)
+        undo = ResumeUndo(run_dir)
+        undo.recover()
+        try:
+            extra_vars, nsteps, segment, generated = plan_resume(run_dir, args.extend, driver,
+                                                                 limits, undo)
+        except BaseException:
+            if undo.dir.is_dir():      # refused after it began to cut: put back
+                undo.restore()
+            undo.discard()
+            raise
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
         atoms = generated.derived["system"]["atoms"]
-        status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps,
-                            seed=generated.scene.numerics.seed,
-                            progress_every=args.progress, driver=driver, lock=lock,
-                            extra_vars=extra_vars, segment=segment)
-        return _finish(args, run_dir, status, read_state(run_dir)["state"])
+        try:
+            status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps,
+                                seed=generated.scene.numerics.seed,
+                                progress_every=args.progress, driver=driver, lock=lock,
+                                extra_vars=extra_vars, segment=segment)
+        except BaseException:
+            undo.restore()
+            undo.discard()
+            raise
+        state = read_state(run_dir)["state"]
+        if undo.ended(state):
+            print(f"error: the resumed run failed before it got further than the run had been; "
+                  f"{run_dir} is left as it was before this resume", file=sys.stderr)
+            return status
+        return _finish(args, run_dir, status, state)
 
 
 def _terminated(signum, frame):

@@ -39,7 +39,7 @@ from .lammps_text import lammps_path
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
                      restart_readable)
 
-__all__ = ["plan_resume", "cut_outputs", "regenerate"]
+__all__ = ["plan_resume", "cut_outputs", "cut_points", "regenerate", "ResumeUndo"]
 
 #: LAMMPS counts a run's steps in a C int.
 MAX_RUN_STEPS = 2**31 - 1
@@ -81,17 +81,137 @@ def regenerate(run_dir, limits):
     return generated
 
 
-def _from_the_start(run_dir, state, nsteps, generated):
+def _from_the_start(run_dir, state, nsteps, generated, undo):
     """A run killed or failed before its first checkpoint runs again from
     step 0 in its directory: the same data file, seed and binary give the
     same outputs again, so the partial ones are cut away (the log is kept as
     log.N.lammps)."""
-    for name in (files.THERMO_FILE, files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE, files.BREAKS_FILE,
-                 files.OUTCOME_FILE, files.STOP_FILE):
+    names = (files.THERMO_FILE, files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE, files.BREAKS_FILE,
+             files.OUTCOME_FILE, files.STOP_FILE)
+    undo.save({name: 0 for name in names if (run_dir / name).is_file()})
+    for name in names:
         (run_dir / name).unlink(missing_ok=True)
-    _keep_log(run_dir)
+    undo.keep_log()
     segment = dict(kind="restart", from_step=0, checkpoint=None, previous_state=state)
     return {}, nsteps, segment, generated
+
+
+class ResumeUndo:
+    """What a resume changes in its run directory, kept in
+    ``DIR/.resume-undo`` while its segment runs, so that a resume that fails
+    puts the directory back byte for byte: the bytes cut away from each
+    output, ``run.json``, ``outcome.txt`` and ``STOP`` as they were, the name
+    the log was kept under and the list of files there were. Checkpoints set
+    aside as unreadable before (a judgement of their content) stay so."""
+
+    WHOLE = (files.RUN_JSON, files.OUTCOME_FILE, files.STOP_FILE)
+
+    def __init__(self, run_dir):
+        self.run_dir = Path(run_dir)
+        self.dir = self.run_dir / files.RESUME_UNDO_DIR
+        self.log_kept_as = None
+
+    def save(self, cuts):
+        """Keep the bytes beyond each ``{name: offset}`` of ``cuts`` (0: the
+        whole file, which is then deleted) before they are cut away."""
+        from rundir.atomic import atomic_write_json
+        from .runner import last_step
+        self.discard()
+        self.dir.mkdir()
+        names = sorted(p.name for p in self.run_dir.iterdir()
+                       if p.is_file() and not p.is_symlink() and p.name != files.LOCK)
+        kept = {}
+        for name, offset in dict({n: 0 for n in self.WHOLE}, **cuts).items():
+            path = self.run_dir / name
+            if not path.is_file():
+                continue
+            with open(path, "rb") as src, _create(self.dir / name) as dst:
+                src.seek(offset)
+                shutil.copyfileobj(src, dst)
+                dst.flush()
+                os.fsync(dst.fileno())
+            kept[name] = dict(offset=offset, size=path.stat().st_size)
+        atomic_write_json(self.dir / "undo.json", dict(
+            files=kept, names=names, last_step=last_step(self.run_dir / files.THERMO_FILE)))
+
+    def keep_log(self):
+        """``log.lammps`` kept as ``log.N.lammps`` (:func:`_keep_log`), remembered."""
+        self.log_kept_as = _keep_log(self.run_dir)
+        if self.log_kept_as:
+            from rundir.atomic import atomic_write_json
+            record = self._record()
+            atomic_write_json(self.dir / "undo.json", dict(record, log=self.log_kept_as))
+
+    def _record(self):
+        import json
+        with open(self.dir / "undo.json", encoding="utf-8") as fh:
+            return json.load(fh)
+
+    def ended(self, state):
+        """After the segment: a failed one that got no further than the run
+        had been is undone; any other end (complete, stopped, killed with
+        its checkpoints, or failed further on) is kept."""
+        from .runner import last_step
+        if not self.dir.is_dir():
+            return False
+        undone = False
+        if state == "failed" and last_step(self.run_dir / files.THERMO_FILE) <= self._record()["last_step"]:
+            self.restore()
+            undone = True
+        self.discard()
+        return undone
+
+    def restore(self):
+        """Put the directory back as :meth:`save` found it. Marked in
+        ``undo.json`` first, so that a restore cut short is finished by
+        :meth:`recover` (each step may be done twice)."""
+        from rundir.atomic import atomic_write_bytes, atomic_write_json
+        record = dict(self._record(), restoring=True)
+        atomic_write_json(self.dir / "undo.json", record)
+        log = record.get("log")
+        if log and (self.run_dir / log).is_file():
+            os.replace(self.run_dir / log, self.run_dir / files.LOG_FILE)
+        for p in list(self.run_dir.iterdir()):     # what the segment added
+            if p.name not in record["names"] and p.is_file() and p.name != files.LOCK:
+                p.unlink()
+        for name, kept in record["files"].items():
+            path, saved = self.run_dir / name, self.dir / name
+            if kept["offset"] == 0:
+                atomic_write_bytes(path, saved.read_bytes())
+                continue
+            with os.fdopen(os.open(path, os.O_RDWR | os.O_NOFOLLOW), "r+b") as dst, \
+                    open(saved, "rb") as src:
+                dst.truncate(kept["offset"])
+                dst.seek(kept["offset"])
+                shutil.copyfileobj(src, dst)
+                dst.flush()
+                os.fsync(dst.fileno())
+            if path.stat().st_size != kept["size"]:
+                raise OSError(f"{path}: restored to {path.stat().st_size} bytes, not {kept['size']}")
+
+    def recover(self):
+        """Before a resume: finish a restore that was cut short, and forget
+        the record of a resume killed with its workflow (its segment's
+        outputs are a run killed further on)."""
+        if self.dir.is_dir() and not self.dir.is_symlink():
+            try:
+                restoring = self._record().get("restoring")
+            except (OSError, ValueError):
+                restoring = False
+            if restoring:
+                self.restore()
+        self.discard()
+
+    def discard(self):
+        if self.dir.is_symlink() or self.dir.is_file():
+            self.dir.unlink()
+        elif self.dir.exists():
+            shutil.rmtree(self.dir)
+
+
+def _create(path):
+    """A new file at ``path`` for writing, never through a link."""
+    return os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644), "wb")
 
 
 def _run_int(info, key, lo, hi):
@@ -102,12 +222,13 @@ def _run_int(info, key, lo, hi):
     return value
 
 
-def _cut_lines(path, keep):
-    """Truncate the text file ``path`` before its first data line for which
-    ``keep(fields)`` is false (comment lines are kept)."""
+def _lines_cut(path, keep):
+    """Where the text file ``path`` is cut: before its first data line for
+    which ``keep(fields)`` is false (comment lines are kept); None without
+    the file."""
     path = Path(path)
     if not path.exists():
-        return
+        return None
     offset = 0
     with open(path, "rb") as fh:
         for raw in fh:
@@ -116,15 +237,15 @@ def _cut_lines(path, keep):
                 if not raw.endswith(b"\n") or not keep(line.split()):
                     break
             offset += len(raw)
-    os.truncate(path, offset)
+    return offset
 
 
-def _cut_dump(path, step):
-    """Truncate a LAMMPS text dump before its first snapshot of a step >=
-    ``step`` (or an unreadable one)."""
+def _dump_cut(path, step):
+    """Where a LAMMPS text dump is cut: before its first snapshot of a step
+    >= ``step`` (or an unreadable one); None without the file."""
     path = Path(path)
     if not path.exists():
-        return
+        return None
     pos, block = 0, None
     with open(path, "rb") as fh:
         for raw in fh:
@@ -139,20 +260,31 @@ def _cut_dump(path, step):
                 block = (pos, None)
             pos += len(raw)
         else:
-            return
-    os.truncate(path, block[0])
+            return pos
+    return block[0]
 
 
-def cut_outputs(run_dir, step, keep_snapshot=False):
-    """Cut every output of ``run_dir`` back to checkpoint step ``step``. The
-    resumed run writes the thermo line of ``step`` again, and its snapshot
-    only if ``step`` is a snapshot step: ``keep_snapshot`` keeps the one a
-    settled run wrote at its last step."""
+def cut_points(run_dir, step, keep_snapshot=False):
+    """``{name: offset}``: where each output of ``run_dir`` is cut back to
+    checkpoint step ``step``. The resumed run writes the thermo line of
+    ``step`` again, and its snapshot only if ``step`` is a snapshot step:
+    ``keep_snapshot`` keeps the one a settled run wrote at its last step."""
     run_dir = Path(run_dir)
-    _cut_lines(run_dir / files.THERMO_FILE, lambda f: _int(f[0]) < step)
-    _cut_lines(run_dir / files.BREAKS_FILE, lambda f: _int(f[0]) <= step)
+    cuts = {files.THERMO_FILE: _lines_cut(run_dir / files.THERMO_FILE, lambda f: _int(f[0]) < step),
+            files.BREAKS_FILE: _lines_cut(run_dir / files.BREAKS_FILE, lambda f: _int(f[0]) <= step)}
     for name in (files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE):
-        _cut_dump(run_dir / name, step + 1 if keep_snapshot else step)
+        cuts[name] = _dump_cut(run_dir / name, step + 1 if keep_snapshot else step)
+    return {name: offset for name, offset in cuts.items() if offset is not None}
+
+
+def cut_outputs(run_dir, step, keep_snapshot=False, undo=None):
+    """Cut every output of ``run_dir`` back to checkpoint step ``step``
+    (:func:`cut_points`), the bytes cut away kept by ``undo`` first."""
+    cuts = cut_points(run_dir, step, keep_snapshot)
+    if undo is not None:
+        undo.save(cuts)
+    for name, offset in cuts.items():
+        os.truncate(Path(run_dir) / name, offset)
 
 
 def _int(text):
@@ -163,22 +295,29 @@ def _int(text):
 
 
 def _keep_log(run_dir):
+    """``log.lammps`` renamed ``log.N.lammps`` (N = 1, 2, ...); its new name,
+    or None without one."""
     log = Path(run_dir) / files.LOG_FILE
-    if log.exists():
-        n = 1
-        while (Path(run_dir) / f"log.{n}.lammps").exists():
-            n += 1
-        shutil.move(log, Path(run_dir) / f"log.{n}.lammps")
+    if not log.exists():
+        return None
+    n = 1
+    while (Path(run_dir) / f"log.{n}.lammps").exists():
+        n += 1
+    os.rename(log, Path(run_dir) / f"log.{n}.lammps")
+    return f"log.{n}.lammps"
 
 
-def plan_resume(run_dir, extend=None, driver=None, limits=None):
+def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     """Check the directory (:func:`regenerate`), choose the checkpoint, cut
     the outputs back and return ``(extra_vars, nsteps, segment, plan)``
     for :func:`workflow.runner.run_lammps`. The caller holds the directory's
-    lock. Nothing is cut or renamed before every check has passed."""
+    lock. Nothing is cut or renamed before every check has passed; what is
+    cut is kept by ``undo`` (a :class:`ResumeUndo`, by default a new one)
+    until the caller says how the segment ended."""
     from .limits import DEFAULT_LIMITS
     limits = limits or DEFAULT_LIMITS
     run_dir = Path(run_dir).resolve()
+    undo = undo or ResumeUndo(run_dir)
     try:
         info = read_state(run_dir)
     except ValueError as exc:
@@ -229,7 +368,7 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
                 raise SceneError(f"{run_dir}: the run stopped (a stability check) before its "
                                  "first checkpoint; from step 0 it would stop again: change "
                                  "the scene and run it anew")
-            return _from_the_start(run_dir, state, nsteps, generated)
+            return _from_the_start(run_dir, state, nsteps, generated, undo)
         step = int(source.name.split(".")[1])
     try:
         rows = read_thermo(run_dir / files.THERMO_FILE)
@@ -240,8 +379,8 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None):
                          "the energy check of the resumed run")
     e_initial = rows["etotal_J"].iloc[0]
     met_before = int((rows.loc[rows["step"] <= step, "bonds_broken"] > 0).any())
-    cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0)
-    _keep_log(run_dir)
+    cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0, undo=undo)
+    undo.keep_log()
     extra_vars = dict(resume=1, restart_file=lammps_path("checkpoint", source.name), print_mode="append",
                       dump_append="yes", e_initial=repr(float(e_initial)),
                       met_before=met_before, first_step=step, nsteps=nsteps)
