@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from conftest import HEADER, MPI_ENV, new_lammps, run_lmp
+from conftest import HEADER, MPI_ENV, new_lammps
 from workflow.lammps_styles import driver_path
 
 pytestmark = pytest.mark.lammps

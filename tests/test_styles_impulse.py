@@ -309,14 +309,14 @@ def test_contact_skin_changes_nothing(tmp_path, extra):
 def test_rerun_and_restart_are_bit_identical(tmp_path):
     first = run_lmp(gas_deck(), tmp_path / "a")
     second = run_lmp(gas_deck(), tmp_path / "b")
-    split = run_lmp(gas_deck(restart="write"), tmp_path / "c")
+    run_lmp(gas_deck(restart="write"), tmp_path / "c")
     cols = ["x", "y", "z", "vx", "vy", "vz"]
     a = read_dump_by_id(tmp_path / "a" / "atoms.txt", cols)
     assert np.array_equal(a, read_dump_by_id(tmp_path / "b" / "atoms.txt", cols))
     assert np.array_equal(a, read_dump_by_id(tmp_path / "c" / "atoms.txt", cols))
     assert collisions(first) == collisions(second)
     # the restart file keeps the style and its coefficients
-    deck = f"""
+    deck = """
 read_restart half.restart
 comm_modify vel yes
 fix 1 all nve

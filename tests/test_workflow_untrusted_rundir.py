@@ -174,3 +174,40 @@ def test_a_run_killed_before_its_first_checkpoint_runs_again_from_step_0(finishe
     for name in ("thermo.txt", "breaks.txt"):
         assert (run / name).read_bytes() == (finished / name).read_bytes(), name
     assert (run / "log.1.lammps").exists()
+
+
+def test_undo_of_a_resume_restores_every_byte_even_after_an_interrupted_restore(tmp_path):
+    """ResumeUndo on a directory written by hand: cut, log kept, a failed
+    segment's writes, then a restore cut short after the log was renamed
+    back; the next resume's recover() finishes it, every byte as before."""
+    from workflow.resume import ResumeUndo
+    d = tmp_path / "run"
+    d.mkdir()
+    thermo = "# step time_s ke_J pe_J etotal_J bonds_left bonds_broken\n" + "".join(
+        f"{s} {s}e-8 1 0 1 10 0\n" for s in (0, 100, 200, 300))
+    files_before = {"thermo.txt": thermo.encode(), "run.json": b'{"state": "killed"}\n',
+                    "log.lammps": b"old log\n", "checkpoint.100.restart": b"restart"}
+    for name, data in files_before.items():
+        (d / name).write_bytes(data)
+    undo = ResumeUndo(d)
+    cut = thermo.index("100 ")                       # cut back to the checkpoint at step 100
+    undo.save({"thermo.txt": cut})
+    os.truncate(d / "thermo.txt", cut)
+    undo.keep_log()
+    assert (d / "log.1.lammps").read_bytes() == b"old log\n"
+    # the failed segment: new rows, a new log and checkpoint, run.json rewritten
+    with open(d / "thermo.txt", "a") as fh:
+        fh.write("100 1e-6 1 0 1 10 0\n150 1.5e-6 1 0 1 10 0\n")
+    (d / "log.lammps").write_bytes(b"new log\n")
+    (d / "checkpoint.150.restart.part").write_bytes(b"half")
+    (d / "run.json").write_bytes(b'{"state": "failed"}\n')
+    # a restore cut short: marked, the log renamed back, nothing else yet
+    record = json.loads((d / ".resume-undo" / "undo.json").read_text())
+    (d / ".resume-undo" / "undo.json").write_text(json.dumps(dict(record, restoring=True)))
+    os.replace(d / "log.1.lammps", d / "log.lammps")
+    ResumeUndo(d).recover()
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == files_before
+    # a record without the mark (a resume killed with its workflow) is forgotten
+    undo.save({"thermo.txt": cut})
+    ResumeUndo(d).recover()
+    assert not (d / ".resume-undo").exists() and (d / "thermo.txt").read_bytes() == thermo.encode()

@@ -14,6 +14,10 @@ run continues them without a duplicated or a missing line:
   bonds broken in that step are already gone in the checkpoint);
 * ``log.lammps`` is kept as ``log.N.lammps`` (N = 1, 2, ...).
 
+What is cut away is kept in ``DIR/.resume-undo`` (:class:`ResumeUndo`) while
+the resumed segment runs: a segment that fails before it gets as far as the
+run had been leaves the directory byte for byte as it was.
+
 The simulated time, the step count, the bonds broken so far and the
 per-bond state come from the checkpoint; the energy at step 0 (for the
 energy check) from ``thermo.txt``.
