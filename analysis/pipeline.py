@@ -472,6 +472,10 @@ class RunAnalysis:
         if final and run_steps is not None and run_steps != last_step:
             raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
                                           f"has {run_info['steps']} steps (dump truncated?)")
+        thermo_last = int(r.thermo["step"].iloc[-1]) if len(r.thermo) else None
+        if final and run_steps is not None and thermo_last != run_steps:
+            raise RunFileError(r.thermo_path, f"last row is at step {thermo_last} but run.json says the "
+                                              f"run has {run_info['steps']} steps (another run's, or cut?)")
         # a run that is not final got at least as far as its last snapshot
         # (the run.json of a workflow that died says where it was before)
         r.steps = (run_steps if run_steps is not None else last_step) if final else max(run_steps or 0, last_step)

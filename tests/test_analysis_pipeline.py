@@ -159,6 +159,17 @@ def test_truncated_dump_at_a_snapshot_boundary_is_caught(run):
         run_analysis(d, figures=False)
 
 
+def test_thermo_that_ends_before_the_run_is_caught(run):
+    """A thermo.txt whose last row is not the run's last step (another
+    run's, or cut at a line boundary): named, not analysed."""
+    d, _ = run
+    lines = (d / "thermo.txt").read_text().splitlines(keepends=True)
+    (d / "thermo.txt").write_text("".join(lines[:-1]))
+    last = int(lines[-2].split()[0])
+    with pytest.raises(RunFileError, match=rf"thermo.txt: last row is at step {last} but run.json says"):
+        run_analysis(d, figures=False)
+
+
 def test_thermo_from_log_when_thermo_txt_is_missing(run):
     d, _ = run
     (d / "thermo.txt").unlink()

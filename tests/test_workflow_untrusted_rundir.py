@@ -95,7 +95,8 @@ def test_an_extend_beyond_the_limits_is_refused_before_anything_is_cut(run, exte
 
 
 @pytest.mark.parametrize("field, value", [("steps", "many"), ("steps", -5), ("steps", [1]),
-                                          ("state", "done")])
+                                          ("state", "done"), ("segments", "x"),
+                                          ("segments", [1, 2])])
 def test_an_odd_run_json_field_is_named(run, field, value):
     info = json.loads((run / "run.json").read_text())
     info[field] = value
@@ -142,6 +143,29 @@ def test_a_run_moved_to_an_odd_path_resumes_there(finished, tmp_path):
     resumed, whole = RunDir(moved).atom_dump(), RunDir(finished).atom_dump()
     assert resumed.steps.tolist() == whole.steps.tolist()
     np.testing.assert_allclose(resumed.frame(-1)[0], whole.frame(-1)[0], rtol=0, atol=1e-6)
+
+
+def test_a_checkpoint_of_another_run_or_step_is_refused_before_anything_is_cut(run):
+    """A checkpoint LAMMPS reads but whose step (or element count) is not
+    what its name and the scene say: here the one of step 900 renamed as
+    the last, as a checkpoint of another run would be."""
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, state="killed", detail="test")))
+    (run / "final.restart").unlink()
+    (earlier, a), (last, b) = sorted(RunDir(run).checkpoints())[-2:]
+    os.replace(a, b)
+    before = contents(run)
+    res = workflow("resume", run, "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT, res.stdout + res.stderr
+    assert f"{b.name}: holds 207 elements at step {earlier}, not this run's 207 at step {last}" \
+        in res.stderr and res.stderr.count("\n") == 1
+    assert contents(run) == before
+    # a finished run's final.restart, likewise, before --extend
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, state="complete")))
+    shutil.copy(b, run / "final.restart")
+    res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")
+    assert res.returncode == ExitStatus.INVALID_INPUT and "final.restart holds 207 elements" in res.stderr
 
 
 def test_a_checkpoint_under_an_odd_path_reads(finished, tmp_path):

@@ -41,7 +41,7 @@ from rundir import files
 from .errors import SceneError
 from .lammps_text import lammps_path
 from .runner import (checkpoints, promote_checkpoints, read_thermo,
-                     restart_readable)
+                     restart_contents)
 
 __all__ = ["plan_resume", "cut_outputs", "cut_points", "regenerate", "ResumeUndo"]
 
@@ -327,6 +327,10 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     except ValueError as exc:
         raise SceneError(str(exc)) from None
     state = info.get("state")
+    segments = info.get("segments", [])
+    if not isinstance(segments, list) or not all(isinstance(x, dict) for x in segments):
+        raise SceneError(f"{run_dir / files.RUN_JSON}: segments = {str(segments)[:40]}: must be "
+                         "a list of segment records (JSON objects)")
     if state == "running":    # the caller holds the lock: its workflow died
         state = "killed"
     if state is None:
@@ -343,6 +347,11 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
         if not final.is_file() or final.stat().st_size == 0:
             raise SceneError(f"--extend: {final} is missing or empty")
         step = _run_int(info, "steps", 0, MAX_RUN_STEPS)
+        holds, atoms = restart_contents(final, driver), generated.derived["system"]["atoms"]
+        if holds != (atoms, step):
+            raise SceneError(f"--extend: {final} " + ("is not a restart file LAMMPS reads" if holds is None
+                             else f"holds {holds[0]} elements at step {holds[1]}, not this run's "
+                                  f"{atoms} at its last step {step} (another run's?)"))
         room = min(limits.max_steps, MAX_RUN_STEPS) - step
         longest = room // snapshot_every * snapshot_every * dt
         if not (math.isfinite(extend) and 0 < extend <= longest):
@@ -359,8 +368,14 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
         promote_checkpoints(run_dir)
         candidates = sorted(checkpoints(run_dir), reverse=True)
         source = None
+        atoms = generated.derived["system"]["atoms"]
         for step, path, complete in candidates:
-            if restart_readable(path, driver):
+            holds = restart_contents(path, driver)
+            if holds is not None:
+                if holds != (atoms, step):       # read, but another run's (or renamed)
+                    raise SceneError(f"{path}: holds {holds[0]} elements at step {holds[1]}, not this "
+                                     f"run's {atoms} at step {step} (a checkpoint of another run?); "
+                                     "move it out of the directory to resume from an earlier one")
                 if not complete:
                     path = path.rename(path.with_name(f"checkpoint.{step}.restart"))
                 source = path

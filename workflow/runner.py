@@ -224,24 +224,39 @@ def _one_header(path):
         pass
 
 
-def restart_readable(path, driver=None):
-    """True if LAMMPS reads the restart file ``path`` to its end. LAMMPS runs
-    in the file's directory and is given its name only (a checkpoint's name,
-    ``checkpoint.STEP.restart``): what the directory's path holds (a space,
-    a quote, ``$``) never reaches LAMMPS's parser, so it never makes a good
-    checkpoint look unreadable."""
+def restart_contents(path, driver=None):
+    """``(atoms, step)`` that the restart file ``path`` holds if LAMMPS
+    reads it to its end, else None. LAMMPS runs in the file's directory and
+    is given its name only (a checkpoint's name, ``checkpoint.STEP.restart``):
+    what the directory's path holds (a space, a quote, ``$``) never reaches
+    LAMMPS's parser, so it never makes a good checkpoint look unreadable."""
     driver = driver or find_driver()
     path = Path(path)
     with tempfile.TemporaryDirectory() as tmp:
         deck = Path(tmp) / "check.in"
-        deck.write_text(f"read_restart {lammps_path('checkpoint', path.name)}\n")
+        deck.write_text(f"read_restart {lammps_path('checkpoint', path.name)}\n"
+                        'print "restart holds $(atoms) $(step)"\n')
         try:
-            proc = subprocess.run([str(driver), "-in", str(deck), "-log", "none",
-                                   "-screen", "none", "-nocite"], cwd=path.parent,
-                                  capture_output=True, timeout=600, env=mpi_env())
+            proc = subprocess.run([str(driver), "-in", str(deck), "-log", "none", "-nocite"],
+                                  cwd=path.parent, capture_output=True, timeout=600, env=mpi_env())
         except (OSError, subprocess.TimeoutExpired):
-            return False
-    return proc.returncode == 0
+            return None
+    if proc.returncode != 0:
+        return None
+    for line in proc.stdout.decode("utf-8", "replace").splitlines():
+        words = line.split()
+        if words[:2] == ["restart", "holds"] and len(words) == 4:
+            try:
+                return int(words[2]), int(words[3])
+            except ValueError:
+                return None
+    return None
+
+
+def restart_readable(path, driver=None):
+    """True if LAMMPS reads the restart file ``path`` to its end
+    (:func:`restart_contents`)."""
+    return restart_contents(path, driver) is not None
 
 
 # ---------------------------------------------------------------- running
@@ -413,7 +428,8 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     end, message, limit = run_end(run_dir, tail)
     seg.update(wall_time_s=wall, exit_status=status, end=end,
                max_rss_bytes=done.max_rss_bytes, cpu_s=done.cpu_s)   # the largest rank's peak
-    info.update(wall_time_s=sum(s.get("wall_time_s", 0.0) for s in segments),
+    info.update(wall_time_s=sum(s["wall_time_s"] for s in segments
+                                if isinstance(s.get("wall_time_s"), (int, float))),
                 steps=steps, end=end, end_message=message,
                 exit_status=status, lammps_version=lammps_version(run_dir / files.LOG_FILE),
                 checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
