@@ -68,7 +68,13 @@ class RunLock:
         self.fd = None
 
     def acquire(self):
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:      # never through a link: a run directory may come from anyone
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise RunLocked(f"{self.path}: a symbolic link; a run directory holds its "
+                                "own files (remove the link)") from None
+            raise
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -127,8 +133,10 @@ def live_processes(run_dir):
     for proc in Path("/proc").glob("[0-9]*"):
         try:
             args = (proc / "cmdline").read_bytes().split(b"\0")
-            if deck not in args and not (DECK_FILE.encode() in args
-                                         and Path(os.readlink(proc / "cwd")) == run_dir):
+            # started in DIR as the workflow starts it: "-in impact.in" (not an
+            # editor or pager of the file in that directory)
+            relative = any(a == b"-in" and n == DECK_FILE.encode() for a, n in zip(args, args[1:]))
+            if deck not in args and not (relative and Path(os.readlink(proc / "cwd")) == run_dir):
                 continue
         except OSError:      # gone, or another user's
             continue

@@ -229,9 +229,55 @@ def test_undo_of_a_resume_restores_every_byte_even_after_an_interrupted_restore(
     record = json.loads((d / ".resume-undo" / "undo.json").read_text())
     (d / ".resume-undo" / "undo.json").write_text(json.dumps(dict(record, restoring=True)))
     os.replace(d / "log.1.lammps", d / "log.lammps")
-    ResumeUndo(d).recover()
+    assert ResumeUndo(d).settle() is True
     assert {p.name: p.read_bytes() for p in d.iterdir()} == files_before
-    # a record without the mark (a resume killed with its workflow) is forgotten
+    # killed with its workflow just after the cut: undone (it got no further)
     undo.save({"thermo.txt": cut})
-    ResumeUndo(d).recover()
+    os.truncate(d / "thermo.txt", cut)
+    assert ResumeUndo(d).settle() is True
     assert not (d / ".resume-undo").exists() and (d / "thermo.txt").read_bytes() == thermo.encode()
+    # a segment that got further is kept
+    undo.save({"thermo.txt": cut})
+    os.truncate(d / "thermo.txt", cut)
+    with open(d / "thermo.txt", "a") as fh:
+        fh.write("".join(f"{s} {s}e-8 1 0 1 10 0\n" for s in (100, 200, 300, 400)))
+    assert ResumeUndo(d).settle("failed") is False
+    assert (d / "thermo.txt").read_text().splitlines()[-1].startswith("400 ")
+
+
+@pytest.mark.parametrize("record", [
+    {"files": {"/etc/victim": {"offset": 0, "size": 1}}, "names": [], "checkpoints": [],
+     "log": None, "last_step": 10**9, "restoring": True},
+    {"files": {}, "names": [], "checkpoints": [], "log": "../../victim", "last_step": 10**9},
+    {"files": {"../victim": {"offset": 3, "size": 9}}, "names": [], "checkpoints": [],
+     "log": None, "last_step": 10**9},
+    {"files": {}, "names": ["../victim"], "checkpoints": ["../victim"], "log": None, "last_step": 0},
+    [1, 2]])
+def test_a_planted_undo_record_is_never_acted_on(tmp_path, record):
+    """A run directory from someone else with its own .resume-undo: names
+    outside the lists, paths, or no object at all are discarded, and
+    nothing inside or outside the directory changes."""
+    from workflow.resume import ResumeUndo
+    d = tmp_path / "run"
+    (d / ".resume-undo").mkdir(parents=True)
+    victim = tmp_path / "victim"
+    victim.write_bytes(b"someone else's\n")
+    (d / "thermo.txt").write_bytes(b"# step time_s ke_J pe_J\n0 0 1 0\n")
+    (d / ".resume-undo" / "undo.json").write_text(json.dumps(record))
+    (d / ".resume-undo" / "victim").write_bytes(b"attacker's text\n")
+    assert ResumeUndo(d).settle() is False
+    assert victim.read_bytes() == b"someone else's\n"
+    assert (d / "thermo.txt").read_bytes() == b"# step time_s ke_J pe_J\n0 0 1 0\n"
+    assert not (d / ".resume-undo").exists()
+
+
+def test_a_planted_undo_link_is_removed_not_followed(tmp_path):
+    from workflow.resume import ResumeUndo
+    d = tmp_path / "run"
+    d.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("mine\n")
+    (d / ".resume-undo").symlink_to(elsewhere)
+    assert ResumeUndo(d).settle() is False
+    assert not os.path.lexists(d / ".resume-undo") and (elsewhere / "keep.txt").read_text() == "mine\n"

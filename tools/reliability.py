@@ -306,7 +306,7 @@ def wait_step(run_dir, step, timeout=60.0, proc=None):
 # =====================================================================  case context
 TRACEBACK = "Traceback (most recent call last)"
 _CRASH = re.compile(r"Segmentation fault|signal 11|Signal: Segmentation|core dumped|"
-                    r"exited on signal|Aborted|double free|corrupted|Bus error|"
+                    r"exited on signal|Aborted|double free|corrupted (size|double-linked|top)|Bus error|"
                     r"Floating point exception|std::bad_alloc|terminate called")
 
 

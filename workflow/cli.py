@@ -326,14 +326,12 @@ def _resume(args):
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)
     with RunLock(run_dir) as lock:
         undo = ResumeUndo(run_dir)
-        undo.recover()
+        undo.settle()       # a resume whose workflow died: undone if it got no further
         try:
             extra_vars, nsteps, segment, generated = plan_resume(run_dir, args.extend, driver,
                                                                  limits, undo)
         except BaseException:
-            if undo.dir.is_dir():      # refused after it began to cut: put back
-                undo.restore()
-            undo.discard()
+            undo.settle()      # refused after it began to cut: put back
             raise
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
@@ -344,11 +342,10 @@ def _resume(args):
                                 progress_every=args.progress, driver=driver, lock=lock,
                                 extra_vars=extra_vars, segment=segment)
         except BaseException:
-            undo.restore()
-            undo.discard()
+            undo.settle()      # e.g. a broken pipe: undone unless it got further
             raise
         state = read_state(run_dir)["state"]
-        if undo.ended(state):
+        if undo.settle(state):
             print(f"error: the resumed run failed before it got further than the run had been; "
                   f"{run_dir} is left as it was before this resume", file=sys.stderr)
             return status

@@ -33,7 +33,9 @@ from ``run.json``.
 import math
 import os
 from pathlib import Path
+import re
 import shutil
+import stat
 
 from rundir.state import FINAL_STATES, read_state
 from rundir import files
@@ -92,99 +94,138 @@ def _from_the_start(run_dir, state, nsteps, generated, undo):
     log.N.lammps)."""
     names = (files.THERMO_FILE, files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE, files.BREAKS_FILE,
              files.OUTCOME_FILE, files.STOP_FILE)
-    undo.save({name: 0 for name in names if (run_dir / name).is_file()})
+    if undo is not None:
+        undo.save({}, moved=names[:4])      # moved, not copied: a dump can be gigabytes
     for name in names:
         (run_dir / name).unlink(missing_ok=True)
-    undo.keep_log()
+    if undo is not None:
+        undo.keep_log()
+    else:
+        _keep_log(run_dir)
     segment = dict(kind="restart", from_step=0, checkpoint=None, previous_state=state)
     return {}, nsteps, segment, generated
 
 
 class ResumeUndo:
     """What a resume changes in its run directory, kept in
-    ``DIR/.resume-undo`` while its segment runs, so that a resume that fails
-    puts the directory back byte for byte: the bytes cut away from each
-    output, ``run.json``, ``outcome.txt`` and ``STOP`` as they were, the name
-    the log was kept under and the list of files there were. Checkpoints set
-    aside as unreadable before (a judgement of their content) stay so."""
+    ``DIR/.resume-undo`` while its segment runs, so that a resume that gets
+    no further than the run had been puts the directory back byte for byte:
+    the bytes cut away from each output (outputs deleted to run from step 0
+    are moved there whole), ``run.json``, ``outcome.txt`` and ``STOP`` as they
+    were, hard links to the checkpoints (the segment prunes old ones), the
+    name the log was kept under and the names there were. Checkpoints set
+    aside as unreadable before (a judgement of their content) stay so.
+
+    The record is read back as untrusted input (a run directory may come
+    from anyone): names only from the fixed lists here, never a path, and
+    every file opened without following a link."""
 
     WHOLE = (files.RUN_JSON, files.OUTCOME_FILE, files.STOP_FILE)
+    OUTPUTS = (files.THERMO_FILE, files.BREAKS_FILE, files.ATOM_DUMP_FILE, files.BOND_DUMP_FILE)
+    RECORD = "undo.json"
+    _LOG = re.compile(r"log\.[1-9][0-9]{0,8}\.lammps")
+    _CHECKPOINT = re.compile(r"checkpoint\.[0-9]{1,10}\.restart")
 
     def __init__(self, run_dir):
         self.run_dir = Path(run_dir)
         self.dir = self.run_dir / files.RESUME_UNDO_DIR
-        self.log_kept_as = None
 
-    def save(self, cuts):
-        """Keep the bytes beyond each ``{name: offset}`` of ``cuts`` (0: the
-        whole file, which is then deleted) before they are cut away."""
+    # ---- before the cut
+    def save(self, cuts, moved=()):
+        """Keep the bytes beyond each ``{name: offset}`` of ``cuts`` before
+        they are cut away; the outputs in ``moved`` are moved here whole
+        (they are to be deleted)."""
         from rundir.atomic import atomic_write_json
         from .runner import last_step
         self.discard()
         self.dir.mkdir()
         names = sorted(p.name for p in self.run_dir.iterdir()
-                       if p.is_file() and not p.is_symlink() and p.name != files.LOCK)
+                       if p.name not in (files.LOCK, files.RESUME_UNDO_DIR))
+        step = last_step(self.run_dir / files.THERMO_FILE)
         kept = {}
         for name, offset in dict({n: 0 for n in self.WHOLE}, **cuts).items():
             path = self.run_dir / name
-            if not path.is_file():
+            if not _regular(path):
                 continue
-            with open(path, "rb") as src, _create(self.dir / name) as dst:
+            with _open_nofollow(path, os.O_RDONLY) as src, _create(self.dir / name) as dst:
                 src.seek(offset)
                 shutil.copyfileobj(src, dst)
                 dst.flush()
                 os.fsync(dst.fileno())
             kept[name] = dict(offset=offset, size=path.stat().st_size)
-        atomic_write_json(self.dir / "undo.json", dict(
-            files=kept, names=names, last_step=last_step(self.run_dir / files.THERMO_FILE)))
+        moved = [n for n in moved if _regular(self.run_dir / n)]
+        for name in moved:
+            kept[name] = dict(offset=0, size=(self.run_dir / name).stat().st_size)
+        links = sorted(p.name for p in self.run_dir.glob(files.CHECKPOINT_GLOB)
+                       if self._CHECKPOINT.fullmatch(p.name) and _regular(p))
+        # the record first: a move or link it lists but that did not happen
+        # is skipped by restore, and a record that could not be written
+        # leaves only copies to discard
+        atomic_write_json(self.dir / self.RECORD, dict(files=kept, names=names, last_step=step,
+                                                       checkpoints=links, log=None))
+        for name in moved:
+            os.rename(self.run_dir / name, self.dir / name)
+        for name in links:
+            try:
+                os.link(self.run_dir / name, self.dir / name, follow_symlinks=False)
+            except OSError:      # no hard links here: a pruned checkpoint stays pruned
+                pass
 
     def keep_log(self):
         """``log.lammps`` kept as ``log.N.lammps`` (:func:`_keep_log`), remembered."""
-        self.log_kept_as = _keep_log(self.run_dir)
-        if self.log_kept_as:
-            from rundir.atomic import atomic_write_json
-            record = self._record()
-            atomic_write_json(self.dir / "undo.json", dict(record, log=self.log_kept_as))
+        from rundir.atomic import atomic_write_json
+        kept_as = _keep_log(self.run_dir)
+        if kept_as:
+            atomic_write_json(self.dir / self.RECORD, dict(self._record(), log=kept_as))
 
-    def _record(self):
-        import json
-        with open(self.dir / "undo.json", encoding="utf-8") as fh:
-            return json.load(fh)
-
-    def ended(self, state):
-        """After the segment: a failed one that got no further than the run
-        had been is undone; any other end (complete, stopped, killed with
-        its checkpoints, or failed further on) is kept."""
+    # ---- after the segment
+    def settle(self, state=None):
+        """After the segment (or before a resume, for one whose workflow
+        died): undo it if it got no further than the run had been and did
+        not finish (a LAMMPS error, a rank killed, a disk full, the workflow
+        killed just after the cut); keep it otherwise (progress, with its own
+        checkpoints). True if it was undone. A record that is not one this
+        class wrote is discarded, never acted on."""
         from .runner import last_step
-        if not self.dir.is_dir():
+        try:
+            record = self._record()
+        except (OSError, ValueError):
+            self.discard()
             return False
-        undone = False
-        if state == "failed" and last_step(self.run_dir / files.THERMO_FILE) <= self._record()["last_step"]:
-            self.restore()
-            undone = True
+        undo = (state not in ("complete", "settled", "stopped")
+                and (record.get("restoring")
+                     or last_step(self.run_dir / files.THERMO_FILE) <= record["last_step"]))
+        if undo:
+            self.restore(record)
         self.discard()
-        return undone
+        return bool(undo)
 
-    def restore(self):
-        """Put the directory back as :meth:`save` found it. Marked in
-        ``undo.json`` first, so that a restore cut short is finished by
-        :meth:`recover` (each step may be done twice)."""
-        from rundir.atomic import atomic_write_bytes, atomic_write_json
-        record = dict(self._record(), restoring=True)
-        atomic_write_json(self.dir / "undo.json", record)
-        log = record.get("log")
-        if log and (self.run_dir / log).is_file():
+    def restore(self, record=None):
+        """Put the directory back as :meth:`save` found it. Marked in the
+        record first, so that a restore cut short is finished by the next
+        :meth:`settle` (each step may be done twice)."""
+        from rundir.atomic import atomic_write_json
+        try:
+            record = record or self._record()
+        except FileNotFoundError:      # nothing was cut yet
+            return
+        atomic_write_json(self.dir / self.RECORD, dict(record, restoring=True))
+        log = record["log"]
+        if log and _regular(self.run_dir / log):
             os.replace(self.run_dir / log, self.run_dir / files.LOG_FILE)
-        for p in list(self.run_dir.iterdir()):     # what the segment added
-            if p.name not in record["names"] and p.is_file() and p.name != files.LOCK:
+        for name in record["checkpoints"]:      # pruned by the segment
+            if not os.path.lexists(self.run_dir / name) and _regular(self.dir / name):
+                os.link(self.dir / name, self.run_dir / name, follow_symlinks=False)
+        for p in list(self.run_dir.iterdir()):   # what the segment added
+            if p.name not in record["names"] and p.name != files.LOCK and _regular(p):
                 p.unlink()
         for name, kept in record["files"].items():
             path, saved = self.run_dir / name, self.dir / name
             if kept["offset"] == 0:
-                atomic_write_bytes(path, saved.read_bytes())
+                if _regular(saved):            # not yet put back
+                    os.replace(saved, path)
                 continue
-            with os.fdopen(os.open(path, os.O_RDWR | os.O_NOFOLLOW), "r+b") as dst, \
-                    open(saved, "rb") as src:
+            with _open_nofollow(path, os.O_RDWR) as dst, _open_nofollow(saved, os.O_RDONLY) as src:
                 dst.truncate(kept["offset"])
                 dst.seek(kept["offset"])
                 shutil.copyfileobj(src, dst)
@@ -193,24 +234,53 @@ class ResumeUndo:
             if path.stat().st_size != kept["size"]:
                 raise OSError(f"{path}: restored to {path.stat().st_size} bytes, not {kept['size']}")
 
-    def recover(self):
-        """Before a resume: finish a restore that was cut short, and forget
-        the record of a resume killed with its workflow (its segment's
-        outputs are a run killed further on)."""
-        if self.dir.is_dir() and not self.dir.is_symlink():
-            try:
-                restoring = self._record().get("restoring")
-            except (OSError, ValueError):
-                restoring = False
-            if restoring:
-                self.restore()
-        self.discard()
-
     def discard(self):
-        if self.dir.is_symlink() or self.dir.is_file():
+        if self.dir.is_symlink() or (os.path.lexists(self.dir) and not self.dir.is_dir()):
             self.dir.unlink()
         elif self.dir.exists():
             shutil.rmtree(self.dir)
+
+    def _record(self):
+        """The record, checked: ValueError unless every name is one of this
+        class's and every number a count."""
+        import json
+        if self.dir.is_symlink() or not self.dir.is_dir():
+            raise FileNotFoundError(self.dir)
+        with _open_nofollow(self.dir / self.RECORD, os.O_RDONLY) as fh:
+            record = json.loads(fh.read().decode("utf-8"))
+
+        def count(v):
+            return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+        ok = (isinstance(record, dict)
+              and isinstance(record.get("files"), dict)
+              and all(n in self.WHOLE + self.OUTPUTS and isinstance(k, dict)
+                      and count(k.get("offset")) and count(k.get("size"))
+                      for n, k in record["files"].items())
+              and isinstance(record.get("names"), list)
+              and all(isinstance(n, str) and n not in ("", ".", "..") and "/" not in n
+                      and "\0" not in n for n in record["names"])
+              and isinstance(record.get("checkpoints"), list)
+              and all(isinstance(n, str) and self._CHECKPOINT.fullmatch(n) for n in record["checkpoints"])
+              and (record.get("log") is None
+                   or (isinstance(record["log"], str) and self._LOG.fullmatch(record["log"])))
+              and count(record.get("last_step"))
+              and isinstance(record.get("restoring", False), bool))
+        if not ok:
+            raise ValueError(f"{self.dir / self.RECORD}: not a record this tool wrote")
+        return record
+
+
+def _regular(path):
+    """A regular file at ``path`` itself (a link is not followed)."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _open_nofollow(path, flags):
+    """``path`` opened as a binary file, never through a link."""
+    return os.fdopen(os.open(path, flags | os.O_NOFOLLOW), "r+b" if flags & os.O_RDWR else "rb")
 
 
 def _create(path):
@@ -316,12 +386,11 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     the outputs back and return ``(extra_vars, nsteps, segment, plan)``
     for :func:`workflow.runner.run_lammps`. The caller holds the directory's
     lock. Nothing is cut or renamed before every check has passed; what is
-    cut is kept by ``undo`` (a :class:`ResumeUndo`, by default a new one)
-    until the caller says how the segment ended."""
+    cut is kept by ``undo`` (a :class:`ResumeUndo`, whose ``settle`` the
+    caller calls when the segment has ended), if given."""
     from .limits import DEFAULT_LIMITS
     limits = limits or DEFAULT_LIMITS
     run_dir = Path(run_dir).resolve()
-    undo = undo or ResumeUndo(run_dir)
     try:
         info = read_state(run_dir)
     except ValueError as exc:
@@ -399,7 +468,10 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     e_initial = rows["etotal_J"].iloc[0]
     met_before = int((rows.loc[rows["step"] <= step, "bonds_broken"] > 0).any())
     cut_outputs(run_dir, step, keep_snapshot=step % snapshot_every != 0, undo=undo)
-    undo.keep_log()
+    if undo is not None:
+        undo.keep_log()
+    else:
+        _keep_log(run_dir)
     extra_vars = dict(resume=1, restart_file=lammps_path("checkpoint", source.name), print_mode="append",
                       dump_append="yes", e_initial=repr(float(e_initial)),
                       met_before=met_before, first_step=step, nsteps=nsteps)

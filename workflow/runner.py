@@ -390,7 +390,9 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     write_state(run_dir, info, "running", detail=f"LAMMPS started {seg['started']}")
     reserve = run_dir / RESERVE_FILE
     try:
-        with open(reserve, "wb") as fh:
+        reserve.unlink(missing_ok=True)     # never written through a link
+        with os.fdopen(os.open(reserve, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW,
+                               0o644), "wb") as fh:
             fh.write(b"\0" * RESERVE_BYTES)
             fh.flush()
             os.fsync(fh.fileno())
