@@ -760,13 +760,28 @@ def read_thermo_ends(path, tail_bytes=65536):
         or not finite numbers (as :func:`read_thermo`).
     """
     path = Path(path)
+
+    def last_row(fh, size):
+        """The last complete data line, from windows growing back from the
+        end (a long unterminated tail, say NUL padding after a crash, does
+        not hide the rows before it)."""
+        window = tail_bytes
+        while True:
+            fh.seek(max(0, size - window))
+            chunk = fh.read()
+            lines = chunk[:chunk.rfind(b"\n") + 1].splitlines()
+            if size > window:
+                lines = lines[1:]        # the window may start mid-line
+            last = next((ln for ln in reversed(lines) if ln.strip() and not ln.startswith(b"#")), None)
+            if last is not None or window >= size:
+                return last
+            window *= 4
+
     try:
         with open(path, "rb") as fh:
             head = fh.read(tail_bytes)
             fh.seek(0, os.SEEK_END)
-            size = fh.tell()
-            fh.seek(max(0, size - tail_bytes))
-            tail = fh.read()
+            last = last_row(fh, fh.tell())
     except FileNotFoundError:
         return None, None
     lines = head[:head.rfind(b"\n") + 1].splitlines()
@@ -775,8 +790,6 @@ def read_thermo_ends(path, tail_bytes=65536):
     try:
         names = lines[0].decode("utf-8").lstrip("#").split()
         data = [ln for ln in lines[1:] if ln.strip() and not ln.startswith(b"#")]
-        tail = tail[:tail.rfind(b"\n") + 1].splitlines()
-        last = next((ln for ln in reversed(tail) if ln.strip() and not ln.startswith(b"#")), None)
         rows = [data[0].decode("utf-8"), last.decode("utf-8")] if data and last else []
     except UnicodeDecodeError as exc:
         raise _not_utf8(path, exc) from None

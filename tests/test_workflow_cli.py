@@ -85,6 +85,9 @@ def test_thermo_ends_without_the_rows_between(tmp_path):
                          bonds_left=100.0, bonds_broken=0.0)
     assert last["step"] == 39900 and last["bonds_broken"] == 399.0 and last["ke_J"] == -389.0
     assert last_step(th) == 39900
+    with open(th, "ab") as fh:               # a long unterminated tail (NUL padding)
+        fh.write(b"\0" * 5000)
+    assert read_thermo_ends(th, tail_bytes=256)[1]["step"] == 39900
     th.write_text("# step time_s ke_J pe_J etotal_J bonds_left bonds_broken\n0 0 10 0 10 100 0\n"
                   "100 1e-6 nan 0 9 97 3\n")
     with pytest.raises(RunFileError, match=r"thermo.txt: last row '100 1e-6 nan 0 9 97 3': 7 finite"):
