@@ -86,7 +86,7 @@ def test_nan_energy_stops(workdir):
     j = data.index("\n", i)
     (out / "system.data").write_text(data[:i] + "1 1e999 0 0" + data[j:])
     cmd = lammps_command(out, 1, extra_vars={"thermo_every": 1, "check_every": 1})
-    done = launch(cmd, timeout=60)
+    done = launch(cmd, cwd=out, timeout=60)     # started in the run directory, as the workflow does
     assert done.returncode == 3, done.describe()
     assert "impact.in: STOPPED (NaN) at step 1" in (out / "log.lammps").read_text()
 
