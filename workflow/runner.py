@@ -80,11 +80,12 @@ def last_step(path):
 class Progress:
     """Progress lines from thermo.txt: simulated time, steps/s, breaks, ETA."""
 
-    def __init__(self, thermo, nsteps, dt, stream=sys.stdout, every=10.0):
+    def __init__(self, thermo, nsteps, dt, stream=sys.stdout, every=10.0, start_step=0):
         self.thermo, self.nsteps, self.dt = Path(thermo), nsteps, dt
         self.stream, self.every = stream, every
         self.t0 = time.monotonic()
-        self.first = (self.t0, 0)   # (wall, step) the rate is measured from
+        # (wall, step) the rate is measured from: a resumed segment's own steps
+        self.first = (self.t0, start_step)
         self.last_print = -1e9
         self.last_step = None
 
@@ -103,13 +104,11 @@ class Progress:
         if not force and now - self.last_print < self.every:
             return
         try:
-            first, last = read_thermo_ends(self.thermo)
+            last = read_thermo_ends(self.thermo)[1]
         except ValueError:      # a damaged file: the run's end will say more
             return
         if last is None:
             return
-        if self.last_step is None and self.first[1] == 0 and first["step"] > 0:
-            self.first = (self.t0, last["step"])    # a resumed run
         if force or last["step"] != self.last_step:
             print(self.line(now, last), file=self.stream, flush=True)
             self.last_step = last["step"]
@@ -405,7 +404,8 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
 
     (run_dir / STOP_FILE).unlink(missing_ok=True)
     (run_dir / OUTCOME_FILE).unlink(missing_ok=True)     # an earlier segment's
-    prog = Progress(run_dir / THERMO_FILE, nsteps, dt, stream=stream, every=progress_every)
+    prog = Progress(run_dir / THERMO_FILE, nsteps, dt, stream=stream, every=progress_every,
+                    start_step=(segment or {}).get("from_step", 0))
 
     def poll():
         prog.poll()
