@@ -354,7 +354,7 @@ def _load_thermo(run_dir):
         return read_thermo(run_dir / files.THERMO_FILE), run_dir / files.THERMO_FILE
     if (run_dir / files.LOG_FILE).exists():
         return read_log_thermo(run_dir / files.LOG_FILE), run_dir / files.LOG_FILE
-    raise FileNotFoundError(f"{run_dir / 'thermo.txt'}: file is missing (and no log.lammps to fall back on)")
+    raise FileNotFoundError(f"{run_dir / files.THERMO_FILE}: file is missing (and no {files.LOG_FILE} to fall back on)")
 
 
 def _check_bond_ids(path, bonds, ids, what):

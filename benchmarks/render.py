@@ -946,8 +946,8 @@ def _accuracy_report(saved, png_rel):
          f"({saved['total_s'] / 60:.0f} min in all, with the additions below). "
          + stamp_line(saved["stamp"]), ""]
     if saved.get("added"):
-        L += ["Settings added to this sweep afterwards, on the same machine: "
-              + "; ".join(saved["added"]) + ".", ""]
+        L += ["Added to or kept in this record: " + "; ".join(saved["added"]) + ".", ""]
+    L += _earlier_scenes(saved)
     L += [
          "Ensembles: members differ only by `[numerics] perturbation = 1e-6` "
          "(seeded random displacements of 1e-6 l0) and `seed` (1000 + member). Each member runs "
@@ -1179,7 +1179,9 @@ def _readme_styles(rec, accuracy):
                      "one rank, the mean of an ensemble run two members at a time): " + "; ".join(
                          f"{c['cost_s'] / c['nsteps'] * 1e6:.3g} us per step, "
                          f"{c['cost_s'] / (c['nsteps'] * c['natoms']):.3g} s per element-step on the "
-                         f"{SCENE_NAME[scene]} ({c['natoms']:,} elements, {c['members']} members)"
+                         f"{SCENE_NAME[scene]} ({c['natoms']:,} elements, {c['members']} members"
+                         + (f"; {measured(accuracy['results'][scene]['stamp'])}"
+                            if isinstance(accuracy["results"][scene].get("stamp"), dict) else "") + ")"
                          for scene, c in impacts) + ".")
         out.append(line)
     return out
@@ -1258,6 +1260,17 @@ def _readme_stress(rec):
     return out
 
 
+def _earlier_scenes(rec):
+    """A sentence for the scenes of an accuracy record kept from an earlier
+    record (their own stamp), or nothing."""
+    kept = [(SCENE_NAME.get(scene, scene), res["stamp"]) for scene, res in rec["results"].items()
+            if isinstance(res.get("stamp"), dict)]
+    if not kept:
+        return []
+    return ["The " + " and the ".join(f"{name}'s numbers come from an earlier record ({measured(st)})"
+                                       for name, st in kept) + "."]
+
+
 def _readme_accuracy(rec):
     results, out = rec["results"], []
     rows = []
@@ -1288,8 +1301,9 @@ def _readme_accuracy(rec):
             + join(lambda r: f"{r[2]['largest_fraction']['diff']:+.2g}") + " in the largest fraction (spreads "
             + join(lambda r: f"{r[3]['largest_fraction']['std']:.2g}") + ") and "
             + join(lambda r: f"{r[2]['ke_ratio']['diff']:+.2g}") + " in the final kinetic-energy ratio (spreads "
-            + join(lambda r: f"{r[3]['ke_ratio']['std']:.2g}") + "). Interpretation and the other settings: "
-            "`docs/accuracy_findings.md`.")
+            + join(lambda r: f"{r[3]['ke_ratio']['std']:.2g}") + "). "
+            + "".join(s_ + " " for s_ in _earlier_scenes(rec))
+            + "Interpretation and the other settings: `docs/accuracy_findings.md`.")
     paper = results.get("paper")
     if paper and rec.get("physics"):
         base = rec.get("base_numerics") or {}

@@ -38,12 +38,17 @@ if [ ! -x $VENV/bin/python ] || [ "$(cat $STAMP 2>/dev/null)" != "$want" ]; then
     # pip takes 45 s (it compiles one file at a time). Compiled here, not on
     # first import: with PYTHONDONTWRITEBYTECODE set (as on the CI machine)
     # every process would compile pandas and matplotlib again, and the
-    # suite took 50 % longer. uv reads pip's index and find-links settings
-    # from these variables and the system's certificates. Without uv (no
-    # wheel for this platform, an index uv cannot reach), pip.
-    if $VENV/bin/python -m pip install -q "uv==$UV_VERSION" 2>/dev/null \
-        && UV_NATIVE_TLS=1 \
-           UV_INDEX_URL="${PIP_INDEX_URL:-}" UV_FIND_LINKS="${PIP_FIND_LINKS:-}" \
+    # suite took 50 % longer. uv is given pip's index, extra index and
+    # find-links (from the environment or pip's configuration) and the
+    # system's certificates (or pip's). Without uv (no wheel for this
+    # platform, an index uv cannot reach), pip.
+    pipconf() { $VENV/bin/python -m pip config get "$1" 2>/dev/null | tr '\n' ' ' || true; }
+    index=${PIP_INDEX_URL:-$(pipconf global.index-url)}
+    extra=${PIP_EXTRA_INDEX_URL:-$(pipconf global.extra-index-url)}
+    links=${PIP_FIND_LINKS:-$(pipconf global.find-links)}
+    if $VENV/bin/python -m pip install -q "uv==$UV_VERSION" \
+        && env UV_NATIVE_TLS=1 UV_INDEX_URL="$index" UV_EXTRA_INDEX_URL="$extra" \
+           UV_FIND_LINKS="$links" ${PIP_CERT:+"SSL_CERT_FILE=$PIP_CERT"} \
            $VENV/bin/python -m uv pip install -q --compile-bytecode \
                --python $VENV/bin/python -r requirements.txt; then
         installer="$VENV/bin/python -m uv pip install -q --python $VENV/bin/python"

@@ -381,6 +381,54 @@ def _keep_log(run_dir):
     return f"log.{n}.lammps"
 
 
+def _extend_source(run_dir, info, state, extend, num, atoms, limits, driver):
+    """``(final.restart, its step, the steps planned)`` to run a finished
+    run ``extend`` seconds longer, every bound checked first."""
+    if state not in FINAL_STATES:
+        raise SceneError(f"--extend: the run is {state}, not finished; resume "
+                         "it first (without --extend)")
+    final = run_dir / files.FINAL_RESTART
+    if not final.is_file() or final.stat().st_size == 0:
+        raise SceneError(f"--extend: {final} is missing or empty")
+    step = _run_int(info, "steps", 0, MAX_RUN_STEPS)
+    holds = restart_contents(final, driver)
+    if holds != (atoms, step):
+        raise SceneError(f"--extend: {final} " + ("is not a restart file LAMMPS reads" if holds is None
+                         else f"holds {holds[0]} elements at step {holds[1]}, not this run's "
+                              f"{atoms} at its last step {step} (another run's?)"))
+    dt, snapshot_every = num.dt, num.snapshot_every
+    room = min(limits.max_steps, MAX_RUN_STEPS) - step
+    longest = room // snapshot_every * snapshot_every * dt
+    if not (math.isfinite(extend) and 0 < extend <= longest):
+        raise SceneError(f"--extend {extend:g}: must be in (0, {longest:.4g}] s (the run is at "
+                         f"step {step} of dt = {dt:.4g} s; at most "
+                         f"{min(limits.max_steps, MAX_RUN_STEPS):,} steps)")
+    extra = math.ceil(extend / (dt * snapshot_every) * (1 - 1e-12)) * snapshot_every
+    return final, step, step + extra    # from where it ended (a settled run ended early)
+
+
+def _newest_checkpoint(run_dir, atoms, driver):
+    """The newest checkpoint LAMMPS reads to its end (a ``.part`` that does
+    is renamed complete; one that does not is set aside ``.unreadable``), or
+    None. One that reads but holds another element count or step than its
+    name and the scene say is refused: another run's."""
+    promote_checkpoints(run_dir)
+    for step, path, complete in sorted(checkpoints(run_dir), reverse=True):
+        holds = restart_contents(path, driver)
+        if holds is None:
+            # truncated (killed while writing, or disk full): kept, not used
+            path.rename(path.with_name(path.name + ".unreadable"))
+            continue
+        if holds != (atoms, step):
+            raise SceneError(f"{path}: holds {holds[0]} elements at step {holds[1]}, not this "
+                             f"run's {atoms} at step {step} (a checkpoint of another run?); "
+                             "move it out of the directory to resume from an earlier one")
+        if not complete:
+            path = path.rename(path.with_name(f"checkpoint.{step}.restart"))
+        return path
+    return None
+
+
 def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     """Check the directory (:func:`regenerate`), choose the checkpoint, cut
     the outputs back and return ``(extra_vars, nsteps, segment, plan)``
@@ -407,50 +455,15 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
                          "with `python -m workflow run`)")
     generated = regenerate(run_dir, limits)
     num = generated.numerics
-    dt, nsteps, snapshot_every = num.dt, num.nsteps, num.snapshot_every
+    nsteps, snapshot_every = num.nsteps, num.snapshot_every
+    atoms = generated.derived["system"]["atoms"]
     if extend is not None:
-        if state not in FINAL_STATES:
-            raise SceneError(f"--extend: the run is {state}, not finished; resume "
-                             "it first (without --extend)")
-        final = run_dir / files.FINAL_RESTART
-        if not final.is_file() or final.stat().st_size == 0:
-            raise SceneError(f"--extend: {final} is missing or empty")
-        step = _run_int(info, "steps", 0, MAX_RUN_STEPS)
-        holds, atoms = restart_contents(final, driver), generated.derived["system"]["atoms"]
-        if holds != (atoms, step):
-            raise SceneError(f"--extend: {final} " + ("is not a restart file LAMMPS reads" if holds is None
-                             else f"holds {holds[0]} elements at step {holds[1]}, not this run's "
-                                  f"{atoms} at its last step {step} (another run's?)"))
-        room = min(limits.max_steps, MAX_RUN_STEPS) - step
-        longest = room // snapshot_every * snapshot_every * dt
-        if not (math.isfinite(extend) and 0 < extend <= longest):
-            raise SceneError(f"--extend {extend:g}: must be in (0, {longest:.4g}] s (the run is at "
-                             f"step {step} of dt = {dt:.4g} s; at most "
-                             f"{min(limits.max_steps, MAX_RUN_STEPS):,} steps)")
-        extra = math.ceil(extend / (dt * snapshot_every) * (1 - 1e-12)) * snapshot_every
-        nsteps = step + extra    # from where it ended (a settled run ended early)
-        source = final
+        source, step, nsteps = _extend_source(run_dir, info, state, extend, num, atoms, limits, driver)
     else:
         if state in FINAL_STATES:
             raise SceneError(f"{run_dir}: the run is already {state}; use --extend "
                              "DURATION to run it longer")
-        promote_checkpoints(run_dir)
-        candidates = sorted(checkpoints(run_dir), reverse=True)
-        source = None
-        atoms = generated.derived["system"]["atoms"]
-        for step, path, complete in candidates:
-            holds = restart_contents(path, driver)
-            if holds is not None:
-                if holds != (atoms, step):       # read, but another run's (or renamed)
-                    raise SceneError(f"{path}: holds {holds[0]} elements at step {holds[1]}, not this "
-                                     f"run's {atoms} at step {step} (a checkpoint of another run?); "
-                                     "move it out of the directory to resume from an earlier one")
-                if not complete:
-                    path = path.rename(path.with_name(f"checkpoint.{step}.restart"))
-                source = path
-                break
-            # truncated (killed while writing, or disk full): kept, not used
-            path.rename(path.with_name(path.name + ".unreadable"))
+        source = _newest_checkpoint(run_dir, atoms, driver)
         if source is None:
             if state == "stopped":
                 raise SceneError(f"{run_dir}: the run stopped (a stability check) before its "
