@@ -75,7 +75,7 @@ def execute(study, scheduler, force=False, job=None, stream=sys.stdout):
                       f"{c['members'] - c['pending']} finished before; {scheduler.slots} "
                       f"slots ({scheduler.mode}, {scheduler.ranks} rank(s) per member, "
                       f"engine {scheduler.engine_name})")
-        study.write("running")
+        study.write("running", tables=False)
         try:
             if job is None:
                 run_members(study, scheduler, study.spec.members())

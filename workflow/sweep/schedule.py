@@ -25,6 +25,7 @@ one that finishes.
     (the LAMMPS Python module on the group's communicator).
 """
 from collections import deque
+import itertools
 import os
 from pathlib import Path
 import queue
@@ -187,12 +188,20 @@ class LocalPool:
         # handler is printed and dropped ("Exception ignored in
         # _releaseLock"), so SIGINT waits until the first wait below
         unmask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        # a few members per worker in the pool's queue, one more as each ends:
+        # submitting all of 100,000 at once took seconds before the first ran
+        waiting = iter(todo)
+        futures = {}
+
+        def submit(n):
+            new = {pool.submit(_pool_run, ctx, m, self.ranks): m for m in itertools.islice(waiting, n)}
+            futures.update(new)
+            return set(new)
         try:
-            futures = {pool.submit(_pool_run, ctx, m, self.ranks): m for m in todo}
+            pending = submit(2 * self.jobs + 2)
         except BaseException:
             signal.pthread_sigmask(signal.SIG_SETMASK, unmask)
             raise
-        pending = set(futures)
         interrupted, error, signals = False, None, 0
         while pending:
             try:
@@ -232,6 +241,9 @@ class LocalPool:
                     for g in pending:
                         g.cancel()
                     pending = {g for g in pending if not g.cancelled()}
+                futures.pop(f, None)
+            if done and not (interrupted or error or self._stop.is_set()):
+                pending |= submit(len(done))
         if error:
             _raise(error)
         if interrupted:

@@ -250,11 +250,16 @@ class Study:
         out["members"] = len(names)
         return out
 
-    def write(self, state="running", figures=False):
-        """Tables and status.json (figures too when asked)."""
-        table = member_table(self.spec, self.rows)
-        points = aggregate(self.spec, table)
-        write_tables(self.out, self.spec, table, points)
+    def write(self, state="running", figures=False, tables=True):
+        """Tables and status.json (figures too when asked); ``tables=False``:
+        status.json only (a study's start: the tables an earlier call wrote
+        at its end still hold, and rebuilding 100,000 rows took seconds
+        before the first member ran)."""
+        table = points = None
+        if tables:
+            table = member_table(self.spec, self.rows)
+            points = aggregate(self.spec, table)
+            write_tables(self.out, self.spec, table, points)
         c = self.counts()
         wall = time.monotonic() - self.started
         times = [self.rows[n].get("member_wall_s") or 0.0 for n in self.ran]
