@@ -346,8 +346,8 @@ def _resume(args):
             raise
         state = read_state(run_dir)["state"]
         if undo.settle(state):
-            print(f"error: the resumed run failed before it got further than the run had been; "
-                  f"{run_dir} is left as it was before this resume", file=sys.stderr)
+            print(f"error: the resumed run ended {state} before it got further than the run had "
+                  f"been; {run_dir} is left as it was before this resume", file=sys.stderr)
             return status
         return _finish(args, run_dir, status, state)
 
