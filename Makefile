@@ -29,7 +29,7 @@ build: $(BUILD)/lmp deps-python
 # make test-long runs everything, the fuzz tests with all their examples
 # (before an issue is resolved)
 # The styles build while the Python environment installs (a fresh clone:
-# 23 s instead of 33 s before the suite).
+# 30 s before the suite instead of about 35 s one after the other).
 test:
 	@$(MAKE) --no-print-directory -j 2 build bytecode
 	$(PY) -m pytest -q -n 3 --dist worksteal -m "not slow" tests
