@@ -89,6 +89,23 @@ def test_sweep_file_errors(data, words):
 
 
 # ---------------------------------------------------------------- tables
+def test_tables_are_the_text_pandas_writes():
+    """members.csv and points.csv are written a column at a time; the text
+    is what pandas' to_csv(float_format="%.10g") gives, for every kind of
+    value a table holds."""
+    from workflow.sweep.table import _csv
+    df = pd.DataFrame({
+        "name": ["p000_m000", "a,b", 'say "hi"', "two\nlines", None],
+        "x": [1.0, 0.1 + 0.2, float("nan"), float("inf"), -1e-300],
+        "n": np.array([0, 1, -5, 2**40, 7], dtype=np.int64),
+        "ok": [True, False, True, True, False],
+        "mixed": [1, 2.5, None, "text", float("nan")],
+        "listed": [[1, 2], {"a": 1}, "", "x", None]})
+    assert _csv(df) == df.to_csv(index=False, float_format="%.10g", lineterminator="\n")
+    assert _csv(df.iloc[:0]) == df.iloc[:0].to_csv(index=False, float_format="%.10g",
+                                                   lineterminator="\n")
+
+
 def test_aggregate_against_hand_computed():
     spec = parse_sweep(_sweep(members=3, axes={"impact.speed": [2000.0, 3000.0]}))
     m = spec.members()

@@ -235,8 +235,35 @@ def aggregate(spec, table):
     return pd.DataFrame(rows)
 
 
+#: characters that make a CSV field quoted (csv.QUOTE_MINIMAL, as pandas)
+_QUOTED = (",", '"', "\n", "\r")
+
+
+def _field(text):
+    return '"' + text.replace('"', '""') + '"' if any(ch in text for ch in _QUOTED) else text
+
+
+def _column_fields(series):
+    """A column's CSV fields: floats as %.10g (NaN empty), bools True/False,
+    integers as they are, anything else its text (None and NaN empty)."""
+    values = series.to_numpy().tolist()
+    if series.dtype == np.float64:
+        return ["" if v != v else "%.10g" % v for v in values]
+    if series.dtype == bool:
+        return ["True" if v else "False" for v in values]
+    if pd.api.types.is_integer_dtype(series.dtype):
+        return [str(v) for v in values]
+    return ["" if v is None or (isinstance(v, float) and v != v) else _field(str(v)) for v in values]
+
+
 def _csv(df):
-    return df.to_csv(index=False, float_format="%.10g", lineterminator="\n")
+    """``df`` as CSV text, the bytes ``df.to_csv(index=False,
+    float_format="%.10g")`` gives, a column at a time: 100,000 members in
+    2.7 s instead of 8.1 s (docs/decisions.md 5.2.53)."""
+    columns = [_column_fields(df[c]) for c in df.columns]
+    lines = [",".join(_field(str(c)) for c in df.columns)]
+    lines += [",".join(fields) for fields in zip(*columns)]
+    return "\n".join(lines) + "\n"
 
 
 def write_tables(out, spec, table, points):
