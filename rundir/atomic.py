@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json",
-           "set_default_mode"]
+           "create_new", "set_default_mode"]
 
 
 def set_default_mode(path):
@@ -20,6 +20,12 @@ def set_default_mode(path):
     mask = os.umask(0)
     os.umask(mask)
     os.chmod(path, 0o666 & ~mask)
+
+
+def create_new(path):
+    """A binary file newly created at ``path`` for writing: never through a
+    link, never over a file that is there (FileExistsError)."""
+    return os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644), "wb")
 
 
 def atomic_write_bytes(path, data: bytes):

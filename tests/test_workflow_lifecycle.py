@@ -70,6 +70,14 @@ def wait_for_step(out, step, timeout=60):
     pytest.fail(f"{out}: the run did not reach step {step}")
 
 
+def kill_one_rank(out):
+    """SIGKILL to one of the two LAMMPS ranks running ``out``."""
+    ranks = [p for p in live_processes(out)
+             if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
+    assert len(ranks) == 2, ranks
+    os.kill(ranks[-1], signal.SIGKILL)
+
+
 def no_process_left(out, timeout=15):
     deadline = time.monotonic() + timeout
     while live_processes(out):
@@ -158,10 +166,7 @@ def test_sigkill_of_one_rank_fails_the_run_cleanly(long_scene, tmp_path):
     proc = start(long_scene, out, np_=2)
     wait_for_step(out, 0)
     wait_for_step(out, int(checkpoint_step(out) * MOMENTS.uniform(1.1, 1.8)))
-    ranks = [p for p in live_processes(out)
-             if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
-    assert len(ranks) == 2, ranks
-    os.kill(ranks[-1], signal.SIGKILL)
+    kill_one_rank(out)
     text = proc.communicate(timeout=60)[0]
     assert proc.returncode == ExitStatus.LAMMPS_FAILED, text
     assert "Traceback" not in text
@@ -201,10 +206,7 @@ def test_a_resume_that_fails_leaves_the_directory_as_it_was(long_scene, tmp_path
         assert time.monotonic() < deadline and proc.poll() is None
         time.sleep(0.02)
     wait_for_step(out, first[0] + 2 * checkpoint_step(out) // 10)
-    ranks = [p for p in live_processes(out)
-             if b"lmp" in Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0]]
-    assert len(ranks) == 2, ranks
-    os.kill(ranks[-1], signal.SIGKILL)
+    kill_one_rank(out)
     text = proc.communicate(timeout=60)[0]
     assert proc.returncode == ExitStatus.LAMMPS_FAILED, text
     assert "is left as it was before this resume" in text and "Traceback" not in text

@@ -1430,24 +1430,15 @@ def _(ctx):
     return simple(ctx, ctx.wf("resume", renamed, "--no-analysis"), ok=default_ok(ctx, renamed))
 
 
-@case("rundirs", "analysis of a run whose dump.atoms is another run's")
-def _(ctx):
-    d = copy_fixture(ctx, "complete")
-    other = copy_fixture(ctx, "stopped", dest="other")
-    shutil.copy(other / "dump.atoms", d / "dump.atoms")
-    ctx.settle()
-    return simple(ctx, ctx.an(d, "--no-figures"), names=["dump.atoms", "run.json", "steps", "atoms"],
-                  ok=ok_analysis(ctx, d))
-
-
-@case("rundirs", "analysis of a run whose thermo.txt is another run's")
-def _(ctx):
-    d = copy_fixture(ctx, "complete")
-    other = copy_fixture(ctx, "stopped", dest="other")
-    shutil.copy(other / "thermo.txt", d / "thermo.txt")
-    ctx.settle()
-    return simple(ctx, ctx.an(d, "--no-figures"), names=["thermo.txt", "steps", "step"],
-                  ok=ok_analysis(ctx, d))
+for _name, _names in [("dump.atoms", ["dump.atoms", "run.json", "steps", "atoms"]),
+                      ("thermo.txt", ["thermo.txt", "steps", "step"])]:
+    @case("rundirs", f"analysis of a run whose {_name} is another run's")
+    def _(ctx, _name=_name, _names=_names):
+        d = copy_fixture(ctx, "complete")
+        other = copy_fixture(ctx, "stopped", dest="other")
+        shutil.copy(other / _name, d / _name)
+        ctx.settle()
+        return simple(ctx, ctx.an(d, "--no-figures"), names=_names, ok=ok_analysis(ctx, d))
 
 
 @case("rundirs", "resume of a killed run given another run's checkpoint")

@@ -135,7 +135,7 @@ class ResumeUndo:
         """Keep the bytes beyond each ``{name: offset}`` of ``cuts`` before
         they are cut away; the outputs in ``moved`` are moved here whole
         (they are to be deleted)."""
-        from rundir.atomic import atomic_write_json
+        from rundir.atomic import atomic_write_json, create_new
         from .runner import last_step
         self.discard()
         self.dir.mkdir()
@@ -147,7 +147,7 @@ class ResumeUndo:
             path = self.run_dir / name
             if not _regular(path):
                 continue
-            with _open_nofollow(path, os.O_RDONLY) as src, _create(self.dir / name) as dst:
+            with _open_nofollow(path, os.O_RDONLY) as src, create_new(self.dir / name) as dst:
                 src.seek(offset)
                 shutil.copyfileobj(src, dst)
                 dst.flush()
@@ -281,11 +281,6 @@ def _regular(path):
 def _open_nofollow(path, flags):
     """``path`` opened as a binary file, never through a link."""
     return os.fdopen(os.open(path, flags | os.O_NOFOLLOW), "r+b" if flags & os.O_RDWR else "rb")
-
-
-def _create(path):
-    """A new file at ``path`` for writing, never through a link."""
-    return os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644), "wb")
 
 
 def _run_int(info, key, lo, hi):

@@ -20,7 +20,7 @@ import tempfile
 import threading
 import time
 
-from rundir.atomic import atomic_write_bytes
+from rundir.atomic import atomic_write_bytes, create_new
 from rundir.exits import ExitStatus
 from rundir.files import OUTCOME_FILE, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO_FILE
 from rundir.state import RunLock, read_state, write_state
@@ -390,8 +390,7 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     reserve = run_dir / RESERVE_FILE
     try:
         reserve.unlink(missing_ok=True)     # never written through a link
-        with os.fdopen(os.open(reserve, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW,
-                               0o644), "wb") as fh:
+        with create_new(reserve) as fh:
             fh.write(b"\0" * RESERVE_BYTES)
             fh.flush()
             os.fsync(fh.fileno())

@@ -26,6 +26,7 @@ status, ``complete``, and for every numeric statistic ``S`` of the members
 that are ``done``: ``S.mean``, ``S.se`` (standard error of the mean,
 ``std/sqrt(n)``), ``S.std`` (spread, ddof 1), ``S.min``, ``S.max``.
 """
+import csv
 import io
 import json
 import math
@@ -235,14 +236,6 @@ def aggregate(spec, table):
     return pd.DataFrame(rows)
 
 
-#: characters that make a CSV field quoted (csv.QUOTE_MINIMAL, as pandas)
-_QUOTED = (",", '"', "\n", "\r")
-
-
-def _field(text):
-    return '"' + text.replace('"', '""') + '"' if any(ch in text for ch in _QUOTED) else text
-
-
 def _column_fields(series):
     """A column's CSV fields: floats as %.10g (NaN empty), bools True/False,
     integers as they are, anything else its text (None and NaN empty)."""
@@ -253,17 +246,19 @@ def _column_fields(series):
         return ["True" if v else "False" for v in values]
     if pd.api.types.is_integer_dtype(series.dtype):
         return [str(v) for v in values]
-    return ["" if v is None or (isinstance(v, float) and v != v) else _field(str(v)) for v in values]
+    return ["" if v is None or (isinstance(v, float) and v != v) else str(v) for v in values]
 
 
 def _csv(df):
     """``df`` as CSV text, the bytes ``df.to_csv(index=False,
-    float_format="%.10g")`` gives, a column at a time: 100,000 members in
-    2.7 s instead of 8.1 s (docs/decisions.md 5.2.53)."""
-    columns = [_column_fields(df[c]) for c in df.columns]
-    lines = [",".join(_field(str(c)) for c in df.columns)]
-    lines += [",".join(fields) for fields in zip(*columns)]
-    return "\n".join(lines) + "\n"
+    float_format="%.10g")`` gives: the fields formatted a column at a time,
+    then quoted and joined by the csv module as pandas does. 100,000
+    members in 2.7 s instead of 8.1 s (docs/decisions.md 5.2.53)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow([str(c) for c in df.columns])
+    writer.writerows(zip(*(_column_fields(df[c]) for c in df.columns)))
+    return buf.getvalue()
 
 
 def write_tables(out, spec, table, points):
