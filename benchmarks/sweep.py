@@ -77,18 +77,33 @@ def coordinator(work, members_per_point=100, points=1000):
         one = _one_member(work)
         rows = [member_row(m, spec.keys, "done", derived=one["derived"], summary=one["summary"],
                            wall_s=1.0) for m in members]     # as the members send them
+        half = len(rows) // 2
         t0 = time.perf_counter()
-        for row in rows:
+        for row in rows[:half]:
             study.add_row(row)
         t_rows = time.perf_counter() - t0
         t0 = time.perf_counter()
-        study.write("running")
-        t_write = time.perf_counter() - t0
+        study.write("running")         # the first: every pending line made
+        t_first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        study.add_row(rows[half])
+        t_rows += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        study.write("running")         # as while members finish
+        t_rewrite = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for row in rows[half + 1:]:
+            study.add_row(row)
+        t_rows += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        study.write("complete")        # the end of a call: members.parquet too
+        t_end = time.perf_counter() - t0
     finally:
         study.close()
     n = len(members)
     return dict(members=n, points=points, parse_s=t_parse, open_s=t_open,
-                row_us=1e6 * t_rows / n, rows_per_s=n / t_rows, tables_write_s=t_write,
+                row_us=1e6 * t_rows / n, rows_per_s=n / t_rows, first_write_s=t_first,
+                tables_write_s=t_rewrite, end_write_s=t_end,
                 sweep_json_bytes=(work / "coordinator" / "sweep.json").stat().st_size,
                 members_csv_bytes=(work / "coordinator" / "members.csv").stat().st_size)
 
@@ -201,10 +216,19 @@ def section(record, out_dir):
               f"process, no LAMMPS): the sweep file read and validated in {c['parse_s']:.2f} s, the "
               f"directory opened (sweep.json, {c['sweep_json_bytes'] / 1e6:.1f} MB) in "
               f"{c['open_s']:.2f} s; a finished member's row recorded in {c['row_us']:.1f} µs "
-              f"({c['rows_per_s']:,.0f} members per second of coordinator time); the whole tables "
-              f"rewritten ({c['members_csv_bytes'] / 1e6:.1f} MB of members.csv) in "
-              f"{c['tables_write_s']:.2f} s, which the coordinator does at most every 5 s or every "
-              f"20 times that cost (docs/decisions.md 5.2.44). {stamp_line(c['stamp'])}"]
+              f"({c['rows_per_s']:,.0f} members per second of coordinator time: its line of "
+              f"members.csv formatted, its point marked for new statistics); the tables "
+              + (f"written while members finish ({c['members_csv_bytes'] / 1e6:.1f} MB of "
+                 f"members.csv: the lines joined, the statistics of the points whose members "
+                 f"arrived made again) in {c['tables_write_s']:.2f} s, the first time (every "
+                 f"pending member's line made) in {c['first_write_s']:.2f} s, at the end of a "
+                 f"call with members.parquet in {c['end_write_s']:.2f} s; the coordinator writes "
+                 f"them at most every 5 s or every 20 times that cost (docs/decisions.md 5.2.54). "
+                 if "first_write_s" in c else
+                 f"rewritten whole ({c['members_csv_bytes'] / 1e6:.1f} MB of members.csv) in "
+                 f"{c['tables_write_s']:.2f} s, which the coordinator does at most every 5 s or "
+                 f"every 20 times that cost (docs/decisions.md 5.2.44). ")
+              + stamp_line(c['stamp'])]
     s = record.get("start")
     if s:
         ok = "within" if s["first_start_s"] <= 5.0 else "**outside**"

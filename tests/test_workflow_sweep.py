@@ -2,6 +2,7 @@
 and its aggregate against hand-computed numbers, and real sweeps of tiny
 scenes: under mpirun -np 2 through mpi4py, killed (SIGKILL to the process
 group) and resumed, with a failing and a stopped member."""
+import io
 import json
 import math
 import os
@@ -89,21 +90,102 @@ def test_sweep_file_errors(data, words):
 
 
 # ---------------------------------------------------------------- tables
-def test_tables_are_the_text_pandas_writes():
-    """members.csv and points.csv are written a column at a time; the text
-    is what pandas' to_csv(float_format="%.10g") gives, for every kind of
-    value a table holds."""
-    from workflow.sweep.table import _csv
-    df = pd.DataFrame({
+def test_table_cells_are_the_text_pandas_writes():
+    """members.csv and points.csv are formatted a cell at a time by the
+    value's type; for columns of one type with None for missing, as the
+    tables hold, that is the text of pandas' to_csv(float_format="%.10g")."""
+    from workflow.sweep.table import _csv_lines, cell_text
+    columns = {
         "name": ["p000_m000", "a,b", 'say "hi"', "two\nlines", None],
         "x": [1.0, 0.1 + 0.2, float("nan"), float("inf"), -1e-300],
-        "n": np.array([0, 1, -5, 2**40, 7], dtype=np.int64),
+        "maybe": [2.5, None, 1e22, None, 3.0],
+        "n": [0, 1, -5, 2**40, 7],
         "ok": [True, False, True, True, False],
-        "mixed": [1, 2.5, None, "text", float("nan")],
-        "listed": [[1, 2], {"a": 1}, "", "x", None]})
-    assert _csv(df) == df.to_csv(index=False, float_format="%.10g", lineterminator="\n")
-    assert _csv(df.iloc[:0]) == df.iloc[:0].to_csv(index=False, float_format="%.10g",
-                                                   lineterminator="\n")
+        "ok_or_none": [True, None, False, None, True],
+        "listed": ["[1, 2]", '{"a": 1}', "", "x", None]}
+    df = pd.DataFrame(columns)
+    rows = [list(columns)] + [[cell_text(columns[c][i]) for c in columns] for i in range(5)]
+    assert "".join(_csv_lines(rows)) == df.to_csv(index=False, float_format="%.10g",
+                                                  lineterminator="\n")
+    # where pandas differs: a float in a column of text (repr there, %.10g here)
+    assert cell_text(0.1 + 0.2) == "0.3" and cell_text(np.float64(2.0)) == "2"
+    assert cell_text(np.bool_(True)) == "True" and cell_text(float("nan")) == ""
+
+
+def _random_rows(spec, rng):
+    """Rows of finished members of ``spec`` as members send them: done
+    ones with summaries (one with a key the others lack, one whose
+    statistic is text), failed and stopped ones without."""
+    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
+                          "projectile_ke_per_target_mass": 5e5, "reduced_ke": 1.6e6},
+               "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}}
+    rows = []
+    for i, m in enumerate(spec.members()):
+        status = "done" if i in (3, 11) else ["done", "done", "failed", "stopped"][rng.integers(4)]
+        summary = None
+        if status == "done":
+            summary = {"largest_fraction": float(rng.random()), "n_fragments": int(rng.integers(1, 99)),
+                       "validation": {"ok": bool(rng.integers(2))}}
+            if i % 7 == 3:
+                summary["late_key"] = float(rng.random())
+            if i == 11:
+                summary["n_fragments"] = "many"     # a column of numbers no more
+        rows.append(member_row(m, spec.keys, status, derived=derived, summary=summary,
+                               wall_s=float(rng.random()), error="boom" if status == "failed" else None,
+                               limit="max_wall_time" if status == "stopped" else None))
+    return rows
+
+
+def test_tables_kept_up_to_date_are_the_tables_made_at_once():
+    """Rows added one at a time in any order, written between additions,
+    some replaced: members.csv and points.csv are the text made from the
+    final rows at once, and that of pandas from the whole table."""
+    from workflow.sweep.table import Tables
+    spec = parse_sweep(_sweep(members=6, axes={"impact.speed": [2000.0, 3000.0, 4000.0, 5000.0]}))
+    rng = np.random.default_rng(5)
+    rows = _random_rows(spec, rng)
+    live = Tables(spec)
+    writes = 0
+    for k in rng.permutation(len(rows)):
+        live.add(rows[k])
+        if rng.random() < 0.4:
+            once = Tables(spec, dict(live.rows))      # the rows in the order they came
+            assert live.members_csv() == once.members_csv()
+            assert live.points_csv() == once.points_csv()
+            writes += 1
+    live.add(dict(rows[0]))      # the same row again
+    assert writes > 3 and len(live.rows) == len(rows)
+    table = member_table(spec, live.rows)
+    assert live.members_csv() == table.to_csv(index=False, float_format="%.10g", lineterminator="\n")
+    points = pd.read_csv(io.StringIO(live.points_csv()))
+    assert "n_fragments.mean" not in points    # a text value made it no statistic
+    assert "late_key.mean" in points and "largest_fraction.mean" in points
+    for p, group in table.groupby("point"):
+        done = group[group["status"] == "done"]
+        got = points.set_index("point").loc[p]
+        assert got["n_done"] == len(done) and got["n_pending"] == 0
+        if len(done) > 1:
+            assert got["largest_fraction.std"] == pytest.approx(done["largest_fraction"].std(), rel=1e-9)
+        if len(done):
+            assert got["largest_fraction.mean"] == pytest.approx(done["largest_fraction"].mean(), rel=1e-9)
+
+
+def test_tables_follow_a_spec_that_grows():
+    """A Q* search adds points as it goes: the tables then hold the new
+    members as pending, and their rows once they come."""
+    from workflow.sweep.table import Tables
+    small = parse_sweep(_sweep(members=2, axes={"impact.speed": [2000.0]}))
+    big = parse_sweep(_sweep(members=2, axes={"impact.speed": [2000.0, 3000.0]}))
+    rows = _random_rows(big, np.random.default_rng(1))
+    live = Tables(small)
+    live.add(rows[0])
+    assert live.members_csv().count("\n") == 3
+    live.set_spec(big)
+    assert live.members_csv().count("pending") == 3
+    for r in rows[1:]:
+        live.add(r)
+    assert live.members_csv() == Tables(big, {r["name"]: r for r in rows}).members_csv()
+    assert len(pd.read_csv(io.StringIO(live.points_csv()))) == 2
 
 
 def test_aggregate_against_hand_computed():
@@ -125,7 +207,7 @@ def test_aggregate_against_hand_computed():
     # Q = 0.5 m_p v^2 / M_t = 0.5 * 1 * 4e6 / 4; Q_R = 0.5 mu v^2 / M_tot, mu = 4/5
     assert table["Q_J_kg"][0] == 5e5 and table["Q_R_J_kg"][0] == pytest.approx(0.5 * 0.8 * 4e6 / 5)
     assert table["largest_over_target"][0] == pytest.approx(0.2 * 5 / 4)
-    pts = aggregate(spec, table)
+    pts = aggregate(spec, rows)
     a, b = pts.iloc[0], pts.iloc[1]
     assert a["largest_fraction.mean"] == pytest.approx(0.5)
     # std = sqrt((0.09 + 0.01 + 0.16) / 2) = sqrt(0.13); se = std / sqrt(3)

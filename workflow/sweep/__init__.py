@@ -18,8 +18,9 @@ __all__ = ["execute", "Study", "SweepSpec", "Member", "Point", "parse_sweep", "e
 
 #: Seconds between rewrites of the tables while members finish, at least;
 #: and at least WRITE_COST_FACTOR times the last rewrite took, so that the
-#: rewrites (whole tables: they grow with the members) hold the coordinator
-#: at most 1/WRITE_COST_FACTOR of its time.
+#: rewrites (the lines are kept, but the file is copied whole: 0.5 s at
+#: 100,000 members) hold the coordinator at most 1/WRITE_COST_FACTOR of
+#: its time.
 WRITE_EVERY_S = 5.0
 WRITE_COST_FACTOR = 20.0
 
@@ -87,7 +88,7 @@ def execute(study, scheduler, force=False, job=None, stream=sys.stdout):
             except Exception:
                 pass
             raise
-        _, _, status = study.write("complete", figures=True)
+        status = study.write("complete", figures=True)
         scheduler.say(f"{study.kind} done: {status['done']} done, {status['failed']} failed, "
                       f"{status['stopped']} stopped; tables in {study.out}")
         return status

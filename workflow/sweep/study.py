@@ -11,8 +11,11 @@ Layout of ``DIR``:
 ``members/<name>/``
     One complete run directory per member (:mod:`workflow.sweep.member`),
     finished once its ``member.json`` exists.
-``members.csv``, ``members.parquet``, ``points.csv``
-    The tables (:mod:`workflow.sweep.table`), rewritten after every member.
+``members.csv``, ``points.csv``
+    The tables (:mod:`workflow.sweep.table`), rewritten as members finish
+    (at most every few seconds: ``workflow.sweep.WRITE_EVERY_S``).
+``members.parquet``
+    members.csv's table as of the end of the last call.
 ``status.json``
     ``state`` (``running``, ``complete``: every member finished, or
     ``incomplete``: the sweep ended early), the counts by status, the wall
@@ -34,7 +37,7 @@ from ..errors import SceneError
 from ..limits import DEFAULT_LIMITS
 from ..rundir import check_out
 from .member import MemberContext, read_marker
-from .table import aggregate, member_table, write_tables
+from .table import Tables
 
 __all__ = ["Study", "OUTPUTS"]
 
@@ -72,7 +75,8 @@ class Study:
         self.spec, self.kind, self.limits = spec, kind, limits
         self.member_figures = member_figures
         self.figures = figures      # the study's own fig_*.png
-        self.rows = {}
+        self.tables = Tables(spec)
+        self.rows = self.tables.rows     # name -> row of a finished member
         self.ran = set()      # members run by this invocation (not read back)
         self.lock = None
         self.started = time.monotonic()
@@ -154,7 +158,7 @@ class Study:
             if m.name in present:
                 row = self.finished(m)
                 if row is not None:
-                    self.rows[m.name] = row
+                    self.tables.add(row)
 
     def extend(self, spec):
         """Go on with ``spec``, which holds more members (a Q* search adds a
@@ -167,6 +171,7 @@ class Study:
                                  "it, another --out, or --force to start again")
         new = [m for m in spec.members() if m.name not in {x.name for x in self.spec.members()}]
         self.spec = spec
+        self.tables.set_spec(spec)
         self.record(spec.members())
         self._read_finished(new)
 
@@ -236,7 +241,7 @@ class Study:
 
     # ---- outputs
     def add_row(self, row, ran=True):
-        self.rows[row["name"]] = row
+        self.tables.add(row)
         if ran:
             self.ran.add(row["name"])
 
@@ -251,15 +256,13 @@ class Study:
         return out
 
     def write(self, state="running", figures=False, tables=True):
-        """Tables and status.json (figures too when asked); ``tables=False``:
-        status.json only (a study's start: the tables an earlier call wrote
-        at its end still hold, and rebuilding 100,000 rows took seconds
-        before the first member ran)."""
-        table = points = None
+        """The tables and status.json (figures too when asked); returns the
+        status dict. ``tables=False``: status.json only (a study's start: the
+        tables an earlier call wrote at its end still hold). members.parquet
+        is written at the end of a call (``state`` not ``running``): it is
+        made from a DataFrame of every row, which costs seconds at 100,000."""
         if tables:
-            table = member_table(self.spec, self.rows)
-            points = aggregate(self.spec, table)
-            write_tables(self.out, self.spec, table, points)
+            self.tables.write(self.out, parquet=state != "running")
         c = self.counts()
         wall = time.monotonic() - self.started
         times = [self.rows[n].get("member_wall_s") or 0.0 for n in self.ran]
@@ -279,11 +282,11 @@ class Study:
             else:
                 from .figures import write_figures
                 status["figures"] = write_figures(
-                    self.out, self.spec, table, points,
+                    self.out, self.spec, self.tables.frame(), self.tables.points_frame(),
                     note=None if c["pending"] == 0 else
                     f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
             atomic_write_json(self.out / "status.json", status)    # with the figures it drew
-        return table, points, status
+        return status
 
     def _remove_old_figures(self):
         """The figures an earlier call drew (status.json names them), which

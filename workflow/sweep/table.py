@@ -2,8 +2,8 @@
 definition of their columns, the row of one member, the statistics of a
 point, and the distribution exponents fitted per member.
 
-``members.csv`` / ``members.parquet``: one row per member, columns in the
-order of :func:`member_columns`:
+``members.csv`` (and ``members.parquet``, written at the end of a call):
+one row per member, columns in the order of :func:`member_columns`:
 
 * ``name``, ``point``, ``member`` (index in the point);
 * the sweep's parameters (one column per swept key, ``members`` when the
@@ -25,7 +25,11 @@ order of :func:`member_columns`:
 status, ``complete``, and for every numeric statistic ``S`` of the members
 that are ``done``: ``S.mean``, ``S.se`` (standard error of the mean,
 ``std/sqrt(n)``), ``S.std`` (spread, ddof 1), ``S.min``, ``S.max``.
+
+:class:`Tables` keeps both up to date as members finish; a cell is
+written by :func:`cell_text`.
 """
+from collections import Counter
 import csv
 import io
 import json
@@ -41,7 +45,7 @@ from .. import reproducible as exact
 __all__ = ["MARKER", "ID_COLUMNS", "DERIVED_COLUMNS", "DISTRIBUTION_COLUMNS",
            "STATUS_COLUMNS", "STATUSES", "STAT_SUFFIXES", "summary_scalars",
            "impact_energies", "speed_mass_fit", "member_row", "member_columns",
-           "member_table", "aggregate", "write_tables", "param_text"]
+           "member_table", "aggregate", "Tables", "cell_text", "write_parquet", "param_text"]
 
 #: Written last into a member's run directory: the member is finished.
 MARKER = "member.json"
@@ -155,6 +159,230 @@ def member_columns(keys, summary_keys=()):
             + list(DISTRIBUTION_COLUMNS) + list(STATUS_COLUMNS))
 
 
+def _float_text(value):
+    return "" if value != value else "%.10g" % value
+
+
+#: How a cell of each type is written (the rest as str, None empty).
+_CELL = {type(None): lambda v: "", bool: lambda v: "True" if v else "False",
+         np.bool_: lambda v: "True" if v else "False", float: _float_text,
+         np.float64: _float_text, int: str, str: str}
+
+
+def cell_text(value):
+    """One CSV field of a table, by the value's type: floats as %.10g (NaN
+    empty), bools ``True``/``False``, integers as they are, None empty,
+    anything else its text. The text pandas' ``to_csv(float_format=
+    "%.10g")`` gives for the tables' columns (each of one type, with None for
+    missing); pandas differs only in a column that mixes text and floats,
+    where it writes the floats' repr."""
+    how = _CELL.get(type(value))
+    if how is None:
+        how = _float_text if isinstance(value, float) else str
+    return how(value)
+
+
+class _Echo:
+    """A file whose write returns what it is given: ``csv.writer`` over it
+    returns each row's line."""
+    @staticmethod
+    def write(text):
+        return text
+
+
+_LINE = csv.writer(_Echo(), lineterminator="\n")
+
+
+def _csv_lines(rows):
+    """The CSV lines (with their newline) of ``rows``, lists of fields,
+    quoted and joined by the csv module as pandas does."""
+    return [_LINE.writerow(fields) for fields in rows]
+
+
+_NUMBER_TYPES = frozenset((type(None), bool, int, float, np.bool_, np.float64, np.int64))
+
+
+def _is_number(value):
+    return type(value) in _NUMBER_TYPES or isinstance(value, (int, float, np.bool_, np.integer))
+
+
+def _point_statistics(x, ok):
+    """mean, se, std, min, max of each column of ``x`` (members x
+    statistics) over its entries where ``ok``: NaN where too few."""
+    m = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(ok, x, 0.0).sum(axis=0) / m
+        dev = np.where(ok, x - mean, 0.0)
+        std = np.sqrt((dev * dev).sum(axis=0) / (m - 1))
+    std = np.where(m > 1, std, math.nan)
+    lo = np.where(m > 0, np.where(ok, x, np.inf).min(axis=0, initial=np.inf), math.nan)
+    hi = np.where(m > 0, np.where(ok, x, -np.inf).max(axis=0, initial=-np.inf), math.nan)
+    mean = np.where(m > 0, mean, math.nan)
+    se = np.where(m > 1, std / np.sqrt(np.maximum(m, 1)), math.nan)
+    return mean, se, std, lo, hi
+
+
+class Tables:
+    """members.csv and points.csv of a study, kept up to date a member at
+    a time (:meth:`add`), so that a rewrite joins text already made.
+
+    A finished member's line is formatted once, when it arrives; a pending
+    member's line the first time the table is written. A point's row of
+    statistics is computed again only when one of its members arrived.
+    Every line is formatted again only when the columns change: a member
+    brings a summary key none before had, or a column of numbers gets a
+    text value (a statistic no more). At 100,000 members the rewrite took
+    10.5 s when it rebuilt the tables in pandas (docs/decisions.md 5.2.54).
+
+    Columns: :func:`member_columns` with the summary keys in the order the
+    rows first brought them; statistics: the columns other than identity,
+    parameters and per-member settings whose every value is a number, a
+    bool or None, and at least one is not None."""
+
+    def __init__(self, spec, rows=None):
+        self.rows = {}              # name -> row of a finished member
+        self._summary_keys = []
+        self._text_in = Counter()   # column -> rows where it is not a number
+        self._valued = Counter()    # column -> rows where it is not None
+        self._pending_kind = None   # (text_in, valued) of a pending row
+        self._line = {}             # name -> members.csv line, finished and pending
+        self._point_row = {}        # point name -> points.csv row (dict)
+        self._stats = None          # statistics' columns the rows were made with
+        self.set_spec(spec)
+        for row in (rows or {}).values():
+            self.add(row)
+
+    # ---- members
+    def set_spec(self, spec):
+        """Go on with ``spec`` (a Q* search adds points as it goes)."""
+        self.spec = spec
+        self._members = spec.members()
+        self._point_of = {m.name: m.point for m in self._members}
+        self._by_point = {}
+        for m in self._members:
+            self._by_point.setdefault(m.point, []).append(m.name)
+        self._fixed = set(member_columns(spec.keys))
+        columns = member_columns(spec.keys, self._summary_keys)
+        if columns != getattr(self, "_columns", None):
+            self._columns, self._line = columns, {}
+        self._point_row = {}
+
+    def add(self, row):
+        """Record a finished member's row (it replaces an earlier one)."""
+        name = row["name"]
+        new = [k for k in row if k not in self._fixed and k not in self._summary_keys]
+        if new:
+            self._summary_keys += new
+            self._columns = member_columns(self.spec.keys, self._summary_keys)
+            self._line = {}
+        old = self.rows.get(name)
+        if old is not None:
+            self._count(old, -1)
+        self.rows[name] = row
+        self._count(row, +1)
+        self._line[name] = self._format(row)
+        self._point_row.pop(self._point_of.get(name, row.get("point")), None)
+
+    def _count(self, row, sign):
+        for k, v in row.items():
+            if v is not None:
+                self._valued[k] += sign
+                if not _is_number(v):
+                    self._text_in[k] += sign
+
+    def _format(self, row):
+        get = row.get
+        return _LINE.writerow([cell_text(get(c)) for c in self._columns])
+
+    def _unformatted(self):
+        """The rows whose line is not made yet (pending members, or every
+        member after the columns changed)."""
+        return [self.rows.get(m.name) or member_row(m, self.spec.keys, "pending")
+                for m in self._members if m.name not in self._line]
+
+    def members_csv(self):
+        """members.csv's text: every member of the spec in order."""
+        todo = self._unformatted()
+        lines = _csv_lines([cell_text(r.get(c)) for c in self._columns] for r in todo)
+        self._line.update(zip((r["name"] for r in todo), lines))
+        head = _csv_lines([[str(c) for c in self._columns]])[0]
+        return head + "".join(self._line[m.name] for m in self._members)
+
+    def frame(self):
+        """members.csv as a DataFrame (figures, members.parquet)."""
+        return member_table(self.spec, self.rows)
+
+    # ---- points
+    def stat_columns(self):
+        """The columns of members.csv that points.csv gives statistics of."""
+        text = {c for c, n in self._text_in.items() if n}
+        valued = {c for c, n in self._valued.items() if n}
+        if any(m.name not in self.rows for m in self._members):
+            if self._pending_kind is None:     # alike in every pending member
+                m = next(m for m in self._members if m.name not in self.rows)
+                r = member_row(m, self.spec.keys, "pending")
+                self._pending_kind = ({k for k, v in r.items() if not _is_number(v)},
+                                      {k for k, v in r.items() if v is not None})
+            text |= self._pending_kind[0]
+            valued |= self._pending_kind[1]
+        skip = _NOT_STATS | set(self.spec.keys) | {"member"}
+        return [c for c in self._columns if c not in skip and c in valued and c not in text]
+
+    def points_rows(self):
+        """points.csv's rows (dicts), each point's made again only when one
+        of its members arrived since."""
+        stats = self.stat_columns()
+        if stats != self._stats:
+            self._stats, self._point_row = stats, {}
+        keys = list(self.spec.keys)
+        out = []
+        for p in self.spec.points:
+            row = self._point_row.get(p.name)
+            if row is None:
+                row = self._point_row[p.name] = self._make_point_row(p, keys, stats)
+            out.append(row)
+        return out
+
+    def _make_point_row(self, point, keys, stats):
+        names = self._by_point.get(point.name, [])
+        status = [self.rows[n]["status"] if n in self.rows else "pending" for n in names]
+        row = {"point": point.name}
+        params = dict(point.params)
+        for k in keys:
+            row[k] = param_text(params.get(k))
+        row["members"] = point.members
+        for s in STATUSES:
+            row[f"n_{s}"] = status.count(s)
+        row["complete"] = row["n_pending"] == 0
+        done = [self.rows[n] for n, s in zip(names, status) if s == "done"]
+        x = np.array([[math.nan if r.get(c) is None else float(r[c]) for c in stats]
+                      for r in done], float).reshape(len(done), len(stats))
+        for j, values in enumerate(zip(*_point_statistics(x, np.isfinite(x)))):
+            for suffix, v in zip(STAT_SUFFIXES, values):
+                row[f"{stats[j]}.{suffix}"] = float(v)
+        row["n_used"] = len(done)
+        return row
+
+    def points_csv(self):
+        """points.csv's text."""
+        rows = self.points_rows()
+        columns = list(rows[0]) if rows else []
+        return "".join(_csv_lines([columns] + [[cell_text(r[c]) for c in columns] for r in rows]))
+
+    def points_frame(self):
+        """points.csv as a DataFrame."""
+        return pd.DataFrame(self.points_rows())
+
+    def write(self, out, parquet=True):
+        """members.csv and points.csv in ``out``, atomically; members.parquet
+        too when ``parquet`` (it is made from a DataFrame of every row: at
+        the end of a call, not while members finish)."""
+        atomic_write_text(out / "members.csv", self.members_csv())
+        atomic_write_text(out / "points.csv", self.points_csv())
+        if parquet:
+            write_parquet(out / "members.parquet", self.frame())
+
+
 def member_table(spec, rows):
     """members.csv as a DataFrame: every member of ``spec`` in order, the
     finished from ``rows`` (name -> row), the others ``pending``."""
@@ -170,100 +398,14 @@ def member_table(spec, rows):
     return pd.DataFrame(out, columns=cols)
 
 
-def _stat_columns(df):
-    cols = []
-    for c in df.columns:
-        if c in _NOT_STATS:
-            continue
-        s = df[c]
-        if s.dtype == bool or pd.api.types.is_numeric_dtype(s):
-            cols.append(c)
-        elif s.dtype == object and s.map(lambda v: v is None or isinstance(v, (bool, int, float))
-                                         and not isinstance(v, str)).all() \
-                and s.notna().any():
-            cols.append(c)
-    return cols
+def aggregate(spec, rows):
+    """points.csv as a DataFrame (see the module notes) of the finished
+    members ``rows`` (name -> row)."""
+    return Tables(spec, rows).points_frame()
 
 
-def aggregate(spec, table):
-    """points.csv as a DataFrame (see the module notes).
-
-    Vectorised over the statistics: one float matrix of the members' values
-    (non-finite as missing), each point's done members a block of its rows.
-    Per point and statistic with pandas it took 6.3 s for 100 points of 10
-    members, which a sweep of 1,000 points rewrote every few seconds
-    (docs/decisions.md 5.2.48)."""
-    keys = list(spec.keys)
-    stats = [c for c in _stat_columns(table.drop(columns=keys)) if c != "member"]
-    values = np.empty((len(table), len(stats)))
-    for j, c in enumerate(stats):
-        values[:, j] = pd.to_numeric(table[c].astype(float), errors="coerce").to_numpy(float)
-    finite = np.isfinite(values)
-    status = table["status"].to_numpy(object)
-    rows_of = table.groupby("point", sort=False).indices
-    rows = []
-    for p in spec.points:
-        idx = rows_of.get(p.name, np.empty(0, int))
-        st = status[idx]
-        row = {"point": p.name}
-        params = dict(p.params)
-        for k in keys:
-            row[k] = param_text(params.get(k))
-        row["members"] = p.members
-        for s in STATUSES:
-            row[f"n_{s}"] = int(np.count_nonzero(st == s))
-        row["complete"] = bool(row["n_pending"] == 0)
-        done = idx[st == "done"]
-        x, ok = values[done], finite[done]
-        m = ok.sum(axis=0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = np.where(ok, x, 0.0).sum(axis=0) / m
-            dev = np.where(ok, x - mean, 0.0)
-            std = np.sqrt((dev * dev).sum(axis=0) / (m - 1))
-        std = np.where(m > 1, std, math.nan)
-        lo = np.where(m > 0, np.where(ok, x, np.inf).min(axis=0, initial=np.inf), math.nan)
-        hi = np.where(m > 0, np.where(ok, x, -np.inf).max(axis=0, initial=-np.inf), math.nan)
-        mean = np.where(m > 0, mean, math.nan)
-        se = np.where(m > 1, std / np.sqrt(np.maximum(m, 1)), math.nan)
-        for j, c in enumerate(stats):
-            row[f"{c}.mean"] = float(mean[j])
-            row[f"{c}.se"] = float(se[j])
-            row[f"{c}.std"] = float(std[j])
-            row[f"{c}.min"] = float(lo[j])
-            row[f"{c}.max"] = float(hi[j])
-        row["n_used"] = len(done)
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def _column_fields(series):
-    """A column's CSV fields: floats as %.10g (NaN empty), bools True/False,
-    integers as they are, anything else its text (None and NaN empty)."""
-    values = series.to_numpy().tolist()
-    if series.dtype == np.float64:
-        return ["" if v != v else "%.10g" % v for v in values]
-    if series.dtype == bool:
-        return ["True" if v else "False" for v in values]
-    if pd.api.types.is_integer_dtype(series.dtype):
-        return [str(v) for v in values]
-    return ["" if v is None or (isinstance(v, float) and v != v) else str(v) for v in values]
-
-
-def _csv(df):
-    """``df`` as CSV text, the bytes ``df.to_csv(index=False,
-    float_format="%.10g")`` gives: the fields formatted a column at a time,
-    then quoted and joined by the csv module as pandas does. 100,000
-    members in 2.7 s instead of 8.1 s (docs/decisions.md 5.2.53)."""
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow([str(c) for c in df.columns])
-    writer.writerows(zip(*(_column_fields(df[c]) for c in df.columns)))
-    return buf.getvalue()
-
-
-def write_tables(out, spec, table, points):
-    """members.csv, members.parquet and points.csv in ``out``, atomically."""
-    atomic_write_text(out / "members.csv", _csv(table))
+def write_parquet(path, table):
+    """members.parquet of the DataFrame ``table``, atomically."""
     buf = io.BytesIO()
     pq = table.copy()
     for c in pq.columns:    # parquet wants one type per column
@@ -272,5 +414,4 @@ def write_tables(out, spec, table, points):
             if len(kinds) > 1 or kinds & {list, dict}:
                 pq[c] = pq[c].map(lambda v: None if v is None else str(v))
     pq.to_parquet(buf, index=False)
-    atomic_write_bytes(out / "members.parquet", buf.getvalue())
-    atomic_write_text(out / "points.csv", _csv(points))
+    atomic_write_bytes(path, buf.getvalue())
