@@ -700,8 +700,8 @@ void BondHarmonicBreak::read_restart(FILE *fp)
     utils::sfread(FLERR, &record, sizeof(int), 1, fp, nullptr, error);
     // an earlier version's path: skipped, the input names the file again
     if (record > 0) {
-      std::vector<char> path(record);
-      utils::sfread(FLERR, path.data(), sizeof(char), record, fp, nullptr, error);
+      std::vector<char> skipped(record);
+      utils::sfread(FLERR, skipped.data(), sizeof(char), record, fp, nullptr, error);
     }
   }
   MPI_Bcast(&record, 1, MPI_INT, 0, world);

@@ -56,7 +56,7 @@ char *put_general(char *p, char *end, double v)
 
 FixHarmonicBreak::FixHarmonicBreak(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), forward_first(nullptr), forward_second(nullptr), reverse_values(nullptr),
-    counts(nullptr), nmax_counts(0), bonds_broken(0), longest_breakup(0.0), record_fp(nullptr), record_expected(false), flush_every(0), ncalls(0.0)
+    counts(nullptr), nmax_counts(0), broken_total(0), longest_breakup(0.0), record_fp(nullptr), record_expected(false), flush_every(0), ncalls(0.0)
 {
   if (narg != 3) error->all(FLERR, std::string("Illegal fix HARMONIC/BREAK command: takes no arguments"));
   vector_flag = 1;
@@ -100,7 +100,7 @@ bool FixHarmonicBreak::bond_style_active() const
 
 void FixHarmonicBreak::set_bond_state(bigint broken, double longest)
 {
-  bonds_broken = broken;
+  broken_total = broken;
   longest_breakup = longest;
 }
 
@@ -432,7 +432,7 @@ double FixHarmonicBreak::compute_vector(int n)
 {
   if (!bond_style_active())
     error->all(FLERR, std::string("Fix HARMONIC/BREAK needs bond_style harmonic/break"));
-  if (n == 0) return (double) bonds_broken;
+  if (n == 0) return (double) broken_total;
   return (double) atom->nbonds;
 }
 

@@ -58,7 +58,7 @@ class FixHarmonicBreak : public Fix {
   // what the bond style tells its fix: the bonds broken so far (the fix's
   // vector) and the longest breakup length (the ghost cut-off checked at set-up)
   void set_bond_state(bigint broken, double longest_breakup);
-  void set_bonds_broken(bigint broken) { bonds_broken = broken; }    // after a step's breaks
+  void set_bonds_broken(bigint broken) { broken_total = broken; }    // after a step's breaks
   // one int per atom (owned + ghost), zeroed: this step's break counts
   int *zeroed_counts(int nall);
   // the ghosts' values of ``per_atom`` added onto their owners
@@ -72,7 +72,7 @@ class FixHarmonicBreak : public Fix {
   int *reverse_values;                    // reverse: one value per atom
   int *counts;                            // zeroed_counts(), nmax_counts long
   int nmax_counts;
-  bigint bonds_broken;
+  bigint broken_total;
   double longest_breakup;
 
   std::string record_path;    // empty: no record
