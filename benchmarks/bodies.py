@@ -372,6 +372,171 @@ def _stamp(entry):
                if entry["rows"] and "load_average" in entry["rows"][0] else "") + ".")
 
 
+def _volumes_doc(e):
+    """Section of docs/bodies.md: elements x site volume against the analytic volume."""
+    out = ["## Volumes", "", "Elements times the site volume against the analytic volume, mean and largest "
+           "absolute error over five sizes (1 to 1.29 units; a sphere of radius 1, an ellipsoid of "
+           "semi-axes 1, 0.7, 0.45, a cylinder of radius 0.6 and height 1.5), at 4 to 32 lattice "
+           "spacings per unit.", "", "| shape | lattice | spacings per unit | elements | mean error | "
+           "largest error |", "|---|---|---|---|---|---|"]
+    for r in e["rows"]:
+        out.append(f"| {r['shape']} | {r['lattice']} | {r['spacings_per_size']} | {r['elements']:,} | "
+                   f"{100 * r['mean_abs_error']:.2f} % | {100 * r['max_abs_error']:.2f} % |")
+    out += ["", "The curved shapes converge faster than one spacing over the size; the cylinder's flat ends "
+            "fall between planes of sites, an error of up to half a spacing at each end (a block given "
+            "by `elements` is exact by construction). " + _stamp(e), ""]
+    return out
+
+
+def _generation_doc(e):
+    """Section of docs/bodies.md: the time to generate a million elements."""
+    out = ["## Generating a million elements", "", "| lattice | elements | bonds | build_system (s) | "
+           "whole plan incl. the data file's text (s) |", "|---|---|---|---|---|"]
+    for r in e["rows"]:
+        out.append(f"| {r['lattice']} | {r['elements']:,} | {r['bonds']:,} | {r['build_system_s']:.1f} | "
+                   f"{r['plan_s']:.1f} |")
+    out += ["", "The lattice, types, placement and centre-of-mass frame take seconds; the rest is "
+            "`workflow/datafile.py` formatting the data file with `numpy.savetxt` (row by row). "
+            + _stamp(e), ""]
+    return out
+
+
+def _wave_speed_doc(e):
+    """Section of docs/bodies.md: the longitudinal front speed on both lattices."""
+    out = ["## Longitudinal wave speed", "", "A block struck face on by a plate of the same lattice at "
+           "20 m/s (nothing breaks); the front along the block's axis is where each element first reaches "
+           "a fraction of the plateau v/2, fitted against depth.", "",
+           "| lattice | elements | cross-section (cells) | l0 sqrt(k/m) (m/s) | leading edge, 10 % | "
+           "25 % | 50 % | bar speed (m/s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in e["rows"]:
+        out.append(f"| {r['lattice']} | {r['elements']:,} | {r['cross_section_cells']} | {r['c_model']:.0f} | "
+                   + " | ".join(f"{r[f'c_at_{f}']:.0f} ({100 * r[f'rel_error_at_{f}']:+.1f} %)"
+                                for f in ('0.1', '0.25', '0.5'))
+                   + f" | {r['c_bar']:.0f} |")
+    out += ["", "The leading edge travels at the derived speed on both lattices (within the dispersive "
+            "precursor of the discrete lattice, about 1 %). On the simple cubic "
+            "lattice every row of the block is an independent chain (no lateral coupling), and the "
+            "half-plateau point lags by the chain's dispersion. On the fcc lattice (Poisson's ratio 1/3 "
+            "along a cube axis) the free sides of the block release the front: behind a longitudinal "
+            "precursor the rest of the step arrives later, towards the bar speed `sqrt(2/3) l0 sqrt(k/m)`, "
+            "so the half-plateau point is not a wave speed there. The long-wave speed of the generated "
+            "bonds is checked exactly by `tests/test_workflow_shapes.py` (dynamical matrix). "
+            + _stamp(e), ""]
+    return out
+
+
+def _energy_doc(e):
+    """Section of docs/bodies.md: an unbreaking block's energy with inelastic contacts."""
+    out = ["## An unbreaking block with inelastic contacts", "", "No damping, `eta = 0.2`, every element "
+           "displaced by 1e-3 l0, 1e5 steps at the workflow's T_spring/50, overlap 0.2 (the accuracy "
+           "study's vibrating block).", "", "| lattice | elements | steps | energy at the end / start | "
+           "bonds broken |", "|---|---|---|---|---|"]
+    for r in e["rows"]:
+        out.append(f"| {r['lattice']} | {r['elements']} | {r['steps']:,} | {r['energy_end_over_start']:.3f} | "
+                   f"{r['bonds_broken']} |")
+    out += ["", "![energy](bodies_energy.png)", "", "The simple cubic block shears into diagonal contacts "
+            "(no restoring force against shear) and the inelastic contacts take its energy; the fcc "
+            "block's springs resist shear and its cores never meet. " + _stamp(e), ""]
+    return out
+
+
+def _weibull_cost_doc(e):
+    """Section of docs/bodies.md: loop time with 1 and with 32 bond types."""
+    out = ["## The cost of Weibull strengths", "", "A 46^3 block, 600 steps, one rank, the two cases "
+           "interleaved repeat by repeat.", "", "| bond types | LAMMPS loop time (s) | loop CPU time (s) |",
+           "|---|---|---|"]
+    for r in e["rows"]:
+        cpu = r.get("cpu_times")
+        out.append(f"| {r['bond_types']} | {', '.join(f'{x:.2f}' for x in r['loop_times'])} | "
+                   + (", ".join(f"{x:.2f}" for x in cpu) if cpu else "-") + " |")
+    one, many = e["rows"][0], e["rows"][1]
+    # CPU time where recorded: it discounts the other sessions' load
+    key = "cpu_times" if one.get("cpu_times") else "loop_times"
+    ratios = sorted(b / a for a, b in zip(one[key], many[key]))
+    out += ["", f"Paired ratios (32 types over 1, {key.replace('_', ' ')}): "
+            + ", ".join(f"{x:.2f}" for x in ratios) + f"; median {statistics.median(ratios):.2f}, "
+            f"fastest against fastest {min(many[key]) / min(one[key]):.2f}. The bond style looks its "
+            "coefficients up by type, so the types cost a table of 32 rows; without Weibull strengths "
+            "no type is added. " + _stamp(e), ""]
+    return out
+
+
+def _qstar_lines(rows):
+    """Q* of each target, interpolated in ln Q between the bracketing speeds."""
+    out = []
+    for target in ("block sc", "sphere sc", "sphere sc offset", "sphere fcc"):
+        sel = sorted((r for r in rows if r["target"] == target), key=lambda r: r["Q_J_kg"])
+        q = None
+        for a, b in zip(sel, sel[1:]):
+            if a["largest_fraction"] >= 0.5 > b["largest_fraction"]:
+                f = (a["largest_fraction"] - 0.5) / (a["largest_fraction"] - b["largest_fraction"])
+                q = math.exp(math.log(a["Q_J_kg"]) + f * (math.log(b["Q_J_kg"]) - math.log(a["Q_J_kg"])))
+        out.append(f"* {target}: " + (f"{q:.3g} J/kg" if q else "not bracketed by the speeds run"))
+    return out
+
+
+def _sc_plug_note(rows):
+    """Why the head-on simple cubic sphere keeps its mass, if it did at every speed."""
+    plug = [r for r in rows if r["target"] == "sphere sc"]
+    if not (plug and max(r["largest_fraction"] for r in plug) - min(r["largest_fraction"] for r in plug) < 0.01):
+        return []
+    return ["", f"The simple cubic sphere hit head on keeps {plug[0]['largest_fraction']:.3f} of the mass at "
+            "every speed: its rows of sites line up with the projectile's (a site at the sphere's "
+            "centre, the projectile on the line through it), and the projectile punches out the 3 x 3 "
+            "column ahead of it, whose lateral bonds offer no resistance to sliding (no shear "
+            "stiffness, docs/model.md section 1.1), in slabs of 9 elements. "
+            "The block's even N puts its rows between the projectile's; offset by half a spacing "
+            "(`impact.offset = [l0/2, l0/2]`, 'sphere sc offset') the sphere breaks as the block does. "
+            "The fcc sphere has no such plug, and breaks up at a lower specific energy than both "
+            "(one reading, not measured here: its springs carry shear stresses to the bonds, where on "
+            "the simple cubic lattice sliding and inelastic contacts take up part of the energy)."]
+
+
+def _outcome_doc(e):
+    """Section of docs/bodies.md: the largest fragment against specific energy, and Q*."""
+    out = ["## Outcome against specific energy: a block and a sphere on both lattices", "",
+           "Reference-case aluminium (`r0 = 0.45 l0`, `lbar = 1.016 l0`, `tau = 20 l0/vs`, `eta = 0.2`), "
+           "a 3x3x3 projectile head-on along +x; the target a 10x10x10 block (sc), or the sphere of the "
+           "same volume (radius 6.2 l0) on the sc or the fcc lattice; auto-stop on. `Q = m_p v^2 / "
+           "(2 M_t)`.", "", "![outcome](bodies_outcome.png)", "",
+           "| target | elements | speed (m/s) | Q (J/kg) | largest | second | fragments | median b/a |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(e["rows"], key=lambda r: (r["target"], r["speed"])):
+        ba = "-" if r["median_b_over_a"] is None else f"{r['median_b_over_a']:.2f}"
+        out.append(f"| {r['target']} | {r['elements']} | {r['speed']:.0f} | {r['Q_J_kg']:.3g} | "
+                   f"{r['largest_fraction']:.3f} | {r['second_fraction']:.3f} | {r['n_fragments']} | {ba} |")
+    out += ["", "Q* (the largest fragment at half the mass), by linear interpolation in ln Q between the "
+            "two speeds that bracket it:", ""]
+    out += _qstar_lines(e["rows"])
+    out += _sc_plug_note(e["rows"])
+    out += ["", "One member per point (fragmentation is chaotic: the accuracy study's spread of the largest "
+            "fraction on the reference case is 0.02); `workflow qstar` runs ensembles. " + _stamp(e), ""]
+    return out
+
+
+def _pictures_doc(e):
+    """Section of docs/bodies.md: the cost of drawing a snapshot."""
+    out = ["## Pictures", "", "Drawing one panel and saving it (matplotlib, Agg, 6 x 5 in at 110 dpi), "
+           "random positions: the cut through a plane (`analysis.pictures.slice_panel`, a slab of 5 % of "
+           "the spread) against a 3-D scatter of every element.", "",
+           "| elements | cut (s) | 3-D scatter (s) |", "|---|---|---|"]
+    for r in e["rows"]:
+        out.append(f"| {r['elements']:,} | {r['slice_s']:.2f} | {r['scatter3d_s']:.2f} |")
+    out += ["", "OVITO 3.17.2 (PyPI, in a separate environment) imports the 1e6-element `fragments.dump` "
+            "in 2.1 s, but rendered nothing on this machine: without a Vulkan loader it refuses to render "
+            "(also with Tachyon), and with Debian's `libvulkan1` and `mesa-vulkan-drivers` (software "
+            "Vulkan) a Tachyon render of 1e4 elements did not finish in 300 s under a load average of 15. "
+            "`fragments.dump` is there for OVITO on a desktop. " + _stamp(e), ""]
+    return out
+
+
+#: The record's parts in the order of docs/bodies.md, each with its section
+#: (``outcome_offset`` has none: its rows are in ``outcome``'s).
+_DOC_SECTIONS = (("volumes", _volumes_doc), ("generate", _generation_doc), ("wave", _wave_speed_doc),
+                ("energy", _energy_doc), ("weibull", _weibull_cost_doc), ("outcome", _outcome_doc),
+                ("render", _pictures_doc))
+
+
 def render_doc(record):
     """docs/bodies.md from the record: every number computed here."""
     out = ["# Bodies, lattices and strengths: measurements", "",
@@ -379,129 +544,9 @@ def render_doc(record):
            "`docs/bench/bodies.json`; the decisions they",
            "support are docs/decisions.md 5.2.25 to 5.2.33. Every run goes through the workflow on one rank",
            "with the spring-dashpot contact of docs/model.md section 2.4.", ""]
-    if "volumes" in record:
-        e = record["volumes"]
-        out += ["## Volumes", "", "Elements times the site volume against the analytic volume, mean and largest "
-                "absolute error over five sizes (1 to 1.29 units; a sphere of radius 1, an ellipsoid of "
-                "semi-axes 1, 0.7, 0.45, a cylinder of radius 0.6 and height 1.5), at 4 to 32 lattice "
-                "spacings per unit.", "", "| shape | lattice | spacings per unit | elements | mean error | "
-                "largest error |", "|---|---|---|---|---|---|"]
-        for r in e["rows"]:
-            out.append(f"| {r['shape']} | {r['lattice']} | {r['spacings_per_size']} | {r['elements']:,} | "
-                       f"{100 * r['mean_abs_error']:.2f} % | {100 * r['max_abs_error']:.2f} % |")
-        out += ["", "The curved shapes converge faster than one spacing over the size; the cylinder's flat ends "
-                "fall between planes of sites, an error of up to half a spacing at each end (a block given "
-                "by `elements` is exact by construction). " + _stamp(e), ""]
-    if "generate" in record:
-        e = record["generate"]
-        out += ["## Generating a million elements", "", "| lattice | elements | bonds | build_system (s) | "
-                "whole plan incl. the data file's text (s) |", "|---|---|---|---|---|"]
-        for r in e["rows"]:
-            out.append(f"| {r['lattice']} | {r['elements']:,} | {r['bonds']:,} | {r['build_system_s']:.1f} | "
-                       f"{r['plan_s']:.1f} |")
-        out += ["", "The lattice, types, placement and centre-of-mass frame take seconds; the rest is "
-                "`workflow/datafile.py` formatting the data file with `numpy.savetxt` (row by row). "
-                + _stamp(e), ""]
-    if "wave" in record:
-        e = record["wave"]
-        out += ["## Longitudinal wave speed", "", "A block struck face on by a plate of the same lattice at "
-                "20 m/s (nothing breaks); the front along the block's axis is where each element first reaches "
-                "a fraction of the plateau v/2, fitted against depth.", "",
-                "| lattice | elements | cross-section (cells) | l0 sqrt(k/m) (m/s) | leading edge, 10 % | "
-                "25 % | 50 % | bar speed (m/s) |", "|---|---|---|---|---|---|---|---|"]
-        for r in e["rows"]:
-            out.append(f"| {r['lattice']} | {r['elements']:,} | {r['cross_section_cells']} | {r['c_model']:.0f} | "
-                       + " | ".join(f"{r[f'c_at_{f}']:.0f} ({100 * r[f'rel_error_at_{f}']:+.1f} %)"
-                                    for f in ('0.1', '0.25', '0.5'))
-                       + f" | {r['c_bar']:.0f} |")
-        out += ["", "The leading edge travels at the derived speed on both lattices (within the dispersive "
-                "precursor of the discrete lattice, about 1 %). On the simple cubic "
-                "lattice every row of the block is an independent chain (no lateral coupling), and the "
-                "half-plateau point lags by the chain's dispersion. On the fcc lattice (Poisson's ratio 1/3 "
-                "along a cube axis) the free sides of the block release the front: behind a longitudinal "
-                "precursor the rest of the step arrives later, towards the bar speed `sqrt(2/3) l0 sqrt(k/m)`, "
-                "so the half-plateau point is not a wave speed there. The long-wave speed of the generated "
-                "bonds is checked exactly by `tests/test_workflow_shapes.py` (dynamical matrix). "
-                + _stamp(e), ""]
-    if "energy" in record:
-        e = record["energy"]
-        out += ["## An unbreaking block with inelastic contacts", "", "No damping, `eta = 0.2`, every element "
-                "displaced by 1e-3 l0, 1e5 steps at the workflow's T_spring/50, overlap 0.2 (the accuracy "
-                "study's vibrating block).", "", "| lattice | elements | steps | energy at the end / start | "
-                "bonds broken |", "|---|---|---|---|---|"]
-        for r in e["rows"]:
-            out.append(f"| {r['lattice']} | {r['elements']} | {r['steps']:,} | {r['energy_end_over_start']:.3f} | "
-                       f"{r['bonds_broken']} |")
-        out += ["", "![energy](bodies_energy.png)", "", "The simple cubic block shears into diagonal contacts "
-                "(no restoring force against shear) and the inelastic contacts take its energy; the fcc "
-                "block's springs resist shear and its cores never meet. " + _stamp(e), ""]
-    if "weibull" in record:
-        e = record["weibull"]
-        out += ["## The cost of Weibull strengths", "", "A 46^3 block, 600 steps, one rank, the two cases "
-                "interleaved repeat by repeat.", "", "| bond types | LAMMPS loop time (s) | loop CPU time (s) |",
-                "|---|---|---|"]
-        for r in e["rows"]:
-            cpu = r.get("cpu_times")
-            out.append(f"| {r['bond_types']} | {', '.join(f'{x:.2f}' for x in r['loop_times'])} | "
-                       + (", ".join(f"{x:.2f}" for x in cpu) if cpu else "-") + " |")
-        one, many = e["rows"][0], e["rows"][1]
-        key = "cpu_times" if one.get("cpu_times") else "loop_times"
-        ratios = sorted(b / a for a, b in zip(one[key], many[key]))
-        out += ["", f"Paired ratios (32 types over 1, {key.replace('_', ' ')}): "
-                + ", ".join(f"{x:.2f}" for x in ratios) + f"; median {statistics.median(ratios):.2f}, "
-                f"fastest against fastest {min(many[key]) / min(one[key]):.2f}. The bond style looks its "
-                "coefficients up by type, so the types cost a table of 32 rows; without Weibull strengths "
-                "no type is added. " + _stamp(e), ""]
-    if "outcome" in record:
-        e = record["outcome"]
-        out += ["## Outcome against specific energy: a block and a sphere on both lattices", "",
-                "Reference-case aluminium (`r0 = 0.45 l0`, `lbar = 1.016 l0`, `tau = 20 l0/vs`, `eta = 0.2`), "
-                "a 3x3x3 projectile head-on along +x; the target a 10x10x10 block (sc), or the sphere of the "
-                "same volume (radius 6.2 l0) on the sc or the fcc lattice; auto-stop on. `Q = m_p v^2 / "
-                "(2 M_t)`.", "", "![outcome](bodies_outcome.png)", "",
-                "| target | elements | speed (m/s) | Q (J/kg) | largest | second | fragments | median b/a |",
-                "|---|---|---|---|---|---|---|---|"]
-        for r in sorted(e["rows"], key=lambda r: (r["target"], r["speed"])):
-            ba = "-" if r["median_b_over_a"] is None else f"{r['median_b_over_a']:.2f}"
-            out.append(f"| {r['target']} | {r['elements']} | {r['speed']:.0f} | {r['Q_J_kg']:.3g} | "
-                       f"{r['largest_fraction']:.3f} | {r['second_fraction']:.3f} | {r['n_fragments']} | {ba} |")
-        out += ["", "Q* (the largest fragment at half the mass), by linear interpolation in ln Q between the "
-                "two speeds that bracket it:", ""]
-        for target in ("block sc", "sphere sc", "sphere sc offset", "sphere fcc"):
-            sel = sorted((r for r in e["rows"] if r["target"] == target), key=lambda r: r["Q_J_kg"])
-            q = None
-            for a, b in zip(sel, sel[1:]):
-                if a["largest_fraction"] >= 0.5 > b["largest_fraction"]:
-                    f = (a["largest_fraction"] - 0.5) / (a["largest_fraction"] - b["largest_fraction"])
-                    q = math.exp(math.log(a["Q_J_kg"]) + f * (math.log(b["Q_J_kg"]) - math.log(a["Q_J_kg"])))
-            out.append(f"* {target}: " + (f"{q:.3g} J/kg" if q else "not bracketed by the speeds run"))
-        plug = [r for r in e["rows"] if r["target"] == "sphere sc"]
-        if plug and max(r["largest_fraction"] for r in plug) - min(r["largest_fraction"] for r in plug) < 0.01:
-            out += ["", f"The simple cubic sphere hit head on keeps {plug[0]['largest_fraction']:.3f} of the mass at "
-                    "every speed: its rows of sites line up with the projectile's (a site at the sphere's "
-                    "centre, the projectile on the line through it), and the projectile punches out the 3 x 3 "
-                    "column ahead of it, whose lateral bonds offer no resistance to sliding (no shear "
-                    "stiffness, docs/model.md section 1.1), in slabs of 9 elements. "
-                    "The block's even N puts its rows between the projectile's; offset by half a spacing "
-                    "(`impact.offset = [l0/2, l0/2]`, 'sphere sc offset') the sphere breaks as the block does. "
-                    "The fcc sphere has no such plug, and breaks up at a lower specific energy than both "
-                    "(one reading, not measured here: its springs carry shear stresses to the bonds, where on "
-                    "the simple cubic lattice sliding and inelastic contacts take up part of the energy)."]
-        out += ["", "One member per point (fragmentation is chaotic: the accuracy study's spread of the largest "
-                "fraction on the reference case is 0.02); `workflow qstar` runs ensembles. " + _stamp(e), ""]
-    if "render" in record:
-        e = record["render"]
-        out += ["## Pictures", "", "Drawing one panel and saving it (matplotlib, Agg, 6 x 5 in at 110 dpi), "
-                "random positions: the cut through a plane (`analysis.pictures.slice_panel`, a slab of 5 % of "
-                "the spread) against a 3-D scatter of every element.", "",
-                "| elements | cut (s) | 3-D scatter (s) |", "|---|---|---|"]
-        for r in e["rows"]:
-            out.append(f"| {r['elements']:,} | {r['slice_s']:.2f} | {r['scatter3d_s']:.2f} |")
-        out += ["", "OVITO 3.17.2 (PyPI, in a separate environment) imports the 1e6-element `fragments.dump` "
-                "in 2.1 s, but rendered nothing on this machine: without a Vulkan loader it refuses to render "
-                "(also with Tachyon), and with Debian's `libvulkan1` and `mesa-vulkan-drivers` (software "
-                "Vulkan) a Tachyon render of 1e4 elements did not finish in 300 s under a load average of 15. "
-                "`fragments.dump` is there for OVITO on a desktop. " + _stamp(e), ""]
+    for part, doc in _DOC_SECTIONS:
+        if part in record:
+            out += doc(record[part])
     return "\n".join(out + materials_sources())
 
 

@@ -162,8 +162,8 @@ def _styles_verdicts(summary, ranks):
 
 # ---------------------------------------------------------------- report
 
-def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
-    ranks = sorted({c.ranks for c in cases})
+def _styles_intro(block, ref, stamp, repeats, command):
+    """The heading, how the runs were timed, and the scenes."""
     natoms, nbonds = block.n ** 3, 3 * block.n ** 2 * (block.n - 1)
     L = []
     L.append("## Styles against stock LAMMPS (`make bench-styles`)")
@@ -196,6 +196,12 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
              "(from a hash of the atom ID, the same on any number of ranks): bonds "
              "break and contacts form, as in the shattered part of an impact.")
     L.append("")
+    return L
+
+
+def _styles_case_table(cases, summary):
+    """Every case against its stock baseline (same scene, ranks and skin)."""
+    L = []
     L.append("| case | scene | ranks | loop min (s) | loop median (s) | "
              "s per element-step | / stock (min) | / stock (median) | loop CPU min (s) | "
              "/ stock (CPU) | "
@@ -214,7 +220,12 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
                  f"{s['broken']:,.0f} | "
                  f"{s['contacts']:,.0f} | {s['builds']:.0f} | {s['memory_mb']:.1f} |")
     L.append("")
-    one = ranks[0]
+    return L
+
+
+def _styles_targets(v, stamp, one):
+    """The verdicts on the ratio and speed-up targets (issue 2 item 6)."""
+    L = []
     L.append("**Against the targets.**")
     L.append("")
     r = v["ratio_min"]
@@ -233,6 +244,7 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
     if "hot_ratio_min" in v:
         L.append(f"* hot scene, {one} rank: new / stock {v['hot_ratio_min']:.2f}x "
                  f"(median {v['hot_ratio_median']:.2f}x).")
+    # a stock run slower on more ranks: the machine was busy, not the styles slow
     slow = [rr for rr, sp in v["speedup"].items() if sp["stock"] < 1.0]
     if slow:
         load = stamp.get("load", "?")
@@ -246,6 +258,12 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
              f"{SOURCE_S_PER_ELEMENT_STEP:g} s on a Pentium 166 MHz, "
              f"{SOURCE_S_PER_ELEMENT_STEP / pes:,.0f} times more.")
     L.append("")
+    return L
+
+
+def _styles_feature_costs(summary, v, one):
+    """What each feature adds to the stock loop, from the variant cases."""
+    L = []
     L.append("**What each feature costs** (quiet, 1 rank, extra loop time as a "
              "fraction of the stock run; from the minima):")
     L.append("")
@@ -271,6 +289,12 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
                  f"hardcore/inelastic's Pair time {v['skin_pair']:.3f} s against "
                  f"{new1['sections'].get('Pair', 0):.3f} s with the rule's skin.")
     L.append("")
+    return L
+
+
+def _styles_section_table(cases, summary, one):
+    """Median LAMMPS timer sections of the quiet cases on ``one`` rank."""
+    L = []
     L.append(f"Median time per section (s), quiet, {one} rank:")
     L.append("")
     names = ["Pair", "Bond", "Neigh", "Comm", "Output", "Modify", "Other"]
@@ -283,6 +307,12 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
     L.append("| **loop (median)** | " + " | ".join(
         f"{summary[c]['median']:.3f}" for c in quiet1) + " |")
     L.append("")
+    return L
+
+
+def _styles_repeats_table(cases, summary, repeats):
+    """The raw loop times, every case by repeat."""
+    L = []
     L.append("Loop times of every repeat (s):")
     L.append("")
     L.append("| case | scene | ranks | " + " | ".join(f"#{i + 1}" for i in range(repeats))
@@ -292,7 +322,17 @@ def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
         s = summary[case]
         L.append(f"| {case.label} | {case.kind} | {case.ranks} | " + " | ".join(
             f"{s['by_repeat'].get(i, float('nan')):.3f}" for i in range(repeats)) + " |")
-    return "\n".join(L) + "\n"
+    return L
+
+
+def _styles_report(block, ref, cases, summary, v, stamp, repeats, command):
+    one = min({c.ranks for c in cases})
+    return "\n".join(_styles_intro(block, ref, stamp, repeats, command)
+                     + _styles_case_table(cases, summary)
+                     + _styles_targets(v, stamp, one)
+                     + _styles_feature_costs(summary, v, one)
+                     + _styles_section_table(cases, summary, one)
+                     + _styles_repeats_table(cases, summary, repeats)) + "\n"
 
 
 # ==== scaling
@@ -370,9 +410,13 @@ def _mb(x):
     return x / 2 ** 20
 
 
-def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budget, ref, block, hot_n, ncpu):
-    one = ranks[0]
-    quiet_sizes = sizes
+def _scaling_scenes(sizes, hot_n):
+    """(scene, n) of the table rows: the quiet sizes, then the hot one."""
+    return [("quiet", n) for n in sizes] + [("hot", hot_n)]
+
+
+def _scaling_intro(pts, stamp, repeats, command, sizes, budget, ref, block):
+    """The heading, how the runs were timed, and the scenes and decks."""
     L = []
     L.append("## Cost and scaling, 1e3 to 1e6 elements (`make bench-scaling`)")
     L.append("")
@@ -395,9 +439,14 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
              f"contact: checked, see the table); *hot*: r.m.s. {block.sigma:g} m/s per "
              "component, bonds break and contacts form. Steps per size: "
              f"about {budget:.0e} element-steps per run (" + ", ".join(
-                 f"{n}^3: {next(p.steps for p in pts if p.n == n)}" for n in quiet_sizes) + ").")
+                 f"{n}^3: {next(p.steps for p in pts if p.n == n)}" for n in sizes) + ").")
     L.append("")
-    # ---- time table
+    return L
+
+
+def _scaling_time_table(summary, v, sizes, ranks, hot_n, ncpu):
+    """Time per element-step, new against stock, by size and ranks."""
+    L = []
     L.append("**Time per element-step** (s; quiet scene unless marked). \"Other work\" "
              "is the machine's busy CPU time during the fastest repeat less the run's "
              "own, per second of wall time: the cores other jobs took (of "
@@ -407,41 +456,50 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
              "(median) | (paired) | new median | stock median | % CPU new / stock | "
              "other work, cores (new / stock) | bonds broken | contacts |")
     L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for kind in ("quiet", "hot"):
-        for n in (quiet_sizes if kind == "quiet" else [hot_n]):
-            for r in ranks:
-                pa, a = _scaling_get(summary, n, kind, "new", r)
-                pb, b = _scaling_get(summary, n, kind, "stock", r)
-                if not (a and b):
-                    continue
-                rr = v["ratio"][(kind, n, r)]
-                tag = "" if kind == "quiet" else " (**hot**)"
-                L.append(f"| {n}^3 = {n ** 3:,}{tag} | {pa.steps} | {r} | {a['min']:.3g} | "
-                         f"{b['min']:.3g} | **{rr['min']:.2f}** | {rr['median']:.2f} | "
-                         f"{rr['paired']:.2f} | {a['median']:.3g} | {b['median']:.3g} | "
-                         f"{a['cpu']:.0f} / {b['cpu']:.0f} | {_f(a['foreign_best'])} / "
-                         f"{_f(b['foreign_best'])} | {a['broken']:,.0f} | "
-                         f"{a['contacts']:,.0f} |")
+    for kind, n in _scaling_scenes(sizes, hot_n):
+        for r in ranks:
+            pa, a = _scaling_get(summary, n, kind, "new", r)
+            pb, b = _scaling_get(summary, n, kind, "stock", r)
+            if not (a and b):
+                continue
+            rr = v["ratio"][(kind, n, r)]
+            tag = "" if kind == "quiet" else " (**hot**)"
+            L.append(f"| {n}^3 = {n ** 3:,}{tag} | {pa.steps} | {r} | {a['min']:.3g} | "
+                     f"{b['min']:.3g} | **{rr['min']:.2f}** | {rr['median']:.2f} | "
+                     f"{rr['paired']:.2f} | {a['median']:.3g} | {b['median']:.3g} | "
+                     f"{a['cpu']:.0f} / {b['cpu']:.0f} | {_f(a['foreign_best'])} / "
+                     f"{_f(b['foreign_best'])} | {a['broken']:,.0f} | "
+                     f"{a['contacts']:,.0f} |")
     L.append("")
-    # ---- efficiency
-    if len(ranks) > 1:
-        r2 = ranks[1]
-        L.append(f"**{r2}-rank parallel efficiency** T1 / ({r2} T{r2}) (per element-step "
-                 "times; from the minima, medians in brackets):")
-        L.append("")
-        L.append("| elements | scene | new | stock |")
-        L.append("|---|---|---|---|")
-        for kind in ("quiet", "hot"):
-            for n in (quiet_sizes if kind == "quiet" else [hot_n]):
-                en = v["efficiency"].get((kind, n, "new"))
-                es = v["efficiency"].get((kind, n, "stock"))
-                if en and es:
-                    L.append(f"| {n ** 3:,} | {kind} | {100 * en['min']:.0f} % "
-                             f"({100 * en['median']:.0f} %) | {100 * es['min']:.0f} % "
-                             f"({100 * es['median']:.0f} %) |")
-        L.append("")
-    # ---- memory
-    L.append(f"**Memory** (quiet, {one} rank unless stated; peak RSS = largest rank's "
+    return L
+
+
+def _scaling_efficiency_table(v, sizes, ranks, hot_n):
+    """Parallel efficiency on the second rank count (nothing on one)."""
+    if len(ranks) < 2:
+        return []
+    r2 = ranks[1]
+    L = []
+    L.append(f"**{r2}-rank parallel efficiency** T1 / ({r2} T{r2}) (per element-step "
+             "times; from the minima, medians in brackets):")
+    L.append("")
+    L.append("| elements | scene | new | stock |")
+    L.append("|---|---|---|---|")
+    for kind, n in _scaling_scenes(sizes, hot_n):
+        en = v["efficiency"].get((kind, n, "new"))
+        es = v["efficiency"].get((kind, n, "stock"))
+        if en and es:
+            L.append(f"| {n ** 3:,} | {kind} | {100 * en['min']:.0f} % "
+                     f"({100 * en['median']:.0f} %) | {100 * es['min']:.0f} % "
+                     f"({100 * es['median']:.0f} %) |")
+    L.append("")
+    return L
+
+
+def _scaling_memory_table(summary, sizes, ranks):
+    """Memory by size, ranks and styles, with the increment per added element."""
+    L = []
+    L.append(f"**Memory** (quiet, {ranks[0]} rank unless stated; peak RSS = largest rank's "
              "`/usr/bin/time` maximum resident set over the whole run, start-up and "
              "set-up included, LAMMPS = \"Per MPI rank memory "
              "allocation\", max over ranks, of the timed run):")
@@ -453,7 +511,7 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
     for r in ranks:
         for styles in ("new", "stock"):
             prev = None
-            for n in quiet_sizes:
+            for n in sizes:
                 _, s = _scaling_get(summary, n, "quiet", styles, r)
                 if not s:
                     continue
@@ -465,13 +523,17 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
                          f"{inc} | {_mb(s['rss_sum']):.1f} | {s['rss_sum'] / N:,.0f} |")
                 prev = (N, s["rss"])
     L.append("")
-    # ---- section breakdown
-    big = max(quiet_sizes)
+    return L
+
+
+def _scaling_section_table(summary, sizes, ranks):
+    """Where the time goes: LAMMPS timer sections of the fastest quiet repeats."""
+    L = []
     L.append("**Where the time goes** (s per element-step by LAMMPS timer section, "
              "quiet, fastest repeat):")
     L.append("")
     names = ["Pair", "Bond", "Neigh", "Comm", "Modify", "Output", "Other"]
-    cols = [(n, styles, r) for n in quiet_sizes for r in ranks for styles in ("new", "stock")]
+    cols = [(n, styles, r) for n in sizes for r in ranks for styles in ("new", "stock")]
     cols = [c for c in cols if _scaling_get(summary, c[0], "quiet", c[1], c[2])[1]]
     L.append("| section | " + " | ".join(f"{n}^3 {st} {r}r" for n, st, r in cols) + " |")
     L.append("|---|" + "---|" * len(cols))
@@ -482,13 +544,16 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
     L.append("| **loop** | " + " | ".join(
         f"{_scaling_get(summary, n, 'quiet', st, r)[1]['min']:.2e}" for n, st, r in cols) + " |")
     L.append("")
-    # ---- targets
-    L.append("**Against the targets** (issue 5 item 2):")
-    L.append("")
-    rq = {(n, r): v["ratio"][("quiet", n, r)] for n in quiet_sizes for r in ranks
+    return L
+
+
+def _scaling_ratio_targets(summary, v, sizes, ranks, hot_n):
+    """The new / stock target per rank count, and the hot scene's ratios."""
+    L = []
+    rq = {(n, r): v["ratio"][("quiet", n, r)] for n in sizes for r in ranks
           if ("quiet", n, r) in v["ratio"]}
     for r in ranks:
-        rs = {n: rq[(n, r)] for n in quiet_sizes if (n, r) in rq}
+        rs = {n: rq[(n, r)] for n in sizes if (n, r) in rq}
         if not rs:
             continue
         worst = max(max(x["min"], x["paired"]) for x in rs.values())
@@ -504,33 +569,47 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
                     "repeats: with a rank sharing a core, the 2-rank ratios measure "
                     "contention more than the styles; the 1-rank ratios are the "
                     "reliable ones)" if r > 1 and busy > 0.25 else "") + ".")
-    if ("hot", hot_n, one) in v["ratio"]:
+    if ("hot", hot_n, ranks[0]) in v["ratio"]:
         L.append(f"* hot scene at {hot_n ** 3:,}: new / stock " + ", ".join(
             f"{v['ratio'][('hot', hot_n, r)]['min']:.2f}x ({r}r)" for r in ranks
             if ("hot", hot_n, r) in v["ratio"]) + " (breaks and contacts cost extra; "
             "not the target's scene).")
-    if len(ranks) > 1:
-        eff = {n: v["efficiency"][("quiet", n, "new")] for n in quiet_sizes
-               if n ** 3 >= EFFICIENCY_FROM and ("quiet", n, "new") in v["efficiency"]}
-        effs = {n: v["efficiency"][("quiet", n, "stock")] for n in eff}
-        if eff:
-            lo = min(e["min"] for e in eff.values())
-            busy = [_scaling_get(summary, n, "quiet", st, ranks[1])[1]["foreign_best"]
-                    for n in eff for st in ("new", "stock")]
-            busy = [b for b in busy if b is not None]
-            L.append(f"* {ranks[1]}-rank parallel efficiency of the new styles from 1e5 "
-                     "elements up: " + ", ".join(
-                         f"{100 * eff[n]['min']:.0f} % at {n ** 3:,} (stock "
-                         f"{100 * effs[n]['min']:.0f} %)" for n in eff)
-                     + f"; target >= {100 * TARGET_EFFICIENCY:.0f} %: "
-                     f"{_ok(lo >= TARGET_EFFICIENCY)}.")
-            if busy and max(busy) > 0.25:
-                L.append(f"  **Caution:** other jobs took up to {max(busy):.2f} cores during "
-                         f"even the fastest {ranks[1]}-rank repeats, so on this "
-                         f"{ncpu}-core machine a rank shared its core and the "
-                         "efficiencies above are lower bounds set by the machine, not the "
-                         "code's; the new/stock ratio at equal ranks and the stock "
-                         "efficiency alongside are the fair comparison.")
+    return L
+
+
+def _scaling_efficiency_target(summary, v, sizes, ranks, ncpu):
+    """The parallel-efficiency target from 1e5 elements up (nothing on one rank)."""
+    if len(ranks) < 2:
+        return []
+    L = []
+    eff = {n: v["efficiency"][("quiet", n, "new")] for n in sizes
+           if n ** 3 >= EFFICIENCY_FROM and ("quiet", n, "new") in v["efficiency"]}
+    effs = {n: v["efficiency"][("quiet", n, "stock")] for n in eff}
+    if eff:
+        lo = min(e["min"] for e in eff.values())
+        busy = [_scaling_get(summary, n, "quiet", st, ranks[1])[1]["foreign_best"]
+                for n in eff for st in ("new", "stock")]
+        busy = [b for b in busy if b is not None]
+        L.append(f"* {ranks[1]}-rank parallel efficiency of the new styles from 1e5 "
+                 "elements up: " + ", ".join(
+                     f"{100 * eff[n]['min']:.0f} % at {n ** 3:,} (stock "
+                     f"{100 * effs[n]['min']:.0f} %)" for n in eff)
+                 + f"; target >= {100 * TARGET_EFFICIENCY:.0f} %: "
+                 f"{_ok(lo >= TARGET_EFFICIENCY)}.")
+        # a rank that lost its core bounds the efficiency from below, not the code
+        if busy and max(busy) > 0.25:
+            L.append(f"  **Caution:** other jobs took up to {max(busy):.2f} cores during "
+                     f"even the fastest {ranks[1]}-rank repeats, so on this "
+                     f"{ncpu}-core machine a rank shared its core and the "
+                     "efficiencies above are lower bounds set by the machine, not the "
+                     "code's; the new/stock ratio at equal ranks and the stock "
+                     "efficiency alongside are the fair comparison.")
+    return L
+
+
+def _scaling_memory_targets(v):
+    """The memory fits (fixed part + bytes per element) and the linearity target."""
+    L = []
     for styles in ("new", "stock"):
         m = v["memory"].get(styles)
         if not m:
@@ -548,6 +627,13 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
         bn, bs = v["memory"]["new"]["rss_fit"][1], v["memory"]["stock"]["rss_fit"][1]
         if bs > 0:
             L.append(f"* new / stock memory per element (slopes of RSS): {bn / bs:.2f}x.")
+    return L
+
+
+def _scaling_machine_notes(summary, sizes, one):
+    """The largest size against the source's machine, and this machine's load."""
+    L = []
+    big = max(sizes)
     _, s1 = _scaling_get(summary, big, "quiet", "new", one)
     _, t1 = _scaling_get(summary, big, "quiet", "stock", one)
     if s1 and t1:
@@ -560,7 +646,12 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
     L.append(f"* load average (1 min) at the start of the runs: {min(loads):.1f} to "
              f"{max(loads):.1f}; the machine is shared, so on 2 ranks a rank can lose its "
              "core to other work (\"% CPU\" below 100 in the table shows it).")
-    L.append("")
+    return L
+
+
+def _scaling_repeats_table(pts, summary, repeats):
+    """The raw times, every case by repeat, with the other work during each."""
+    L = []
     L.append("Time per element-step of every repeat (s), with the cores other work "
              "took during it in brackets:")
     L.append("")
@@ -571,6 +662,22 @@ def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budg
         L.append(f"| {p} | " + " | ".join(
             f"{s['by_repeat'].get(i, float('nan')):.3g} ({_f(s['foreign'].get(i))})"
             for i in range(repeats)) + " |")
+    return L
+
+
+def _scaling_report(pts, summary, v, stamp, repeats, command, sizes, ranks, budget, ref, block, hot_n, ncpu):
+    L = _scaling_intro(pts, stamp, repeats, command, sizes, budget, ref, block)
+    L += _scaling_time_table(summary, v, sizes, ranks, hot_n, ncpu)
+    L += _scaling_efficiency_table(v, sizes, ranks, hot_n)
+    L += _scaling_memory_table(summary, sizes, ranks)
+    L += _scaling_section_table(summary, sizes, ranks)
+    L += ["**Against the targets** (issue 5 item 2):", ""]
+    L += _scaling_ratio_targets(summary, v, sizes, ranks, hot_n)
+    L += _scaling_efficiency_target(summary, v, sizes, ranks, ncpu)
+    L += _scaling_memory_targets(v)
+    L += _scaling_machine_notes(summary, sizes, ranks[0])
+    L.append("")
+    L += _scaling_repeats_table(pts, summary, repeats)
     return "\n".join(L) + "\n"
 
 
@@ -937,10 +1044,9 @@ def _scene_table(scene, res, base=None):
     return L
 
 
-def _accuracy_report(saved, png_rel):
-    results, physics = saved["results"], saved.get("physics")
-    drift, waves, coll = saved["drift"], saved["waves"], saved["collisions"]
-    d = default_numerics()
+def _accuracy_intro(saved, d):
+    """The heading, what the record holds, and how the ensembles are compared;
+    ``d``: the workflow's defaults of the swept numerics."""
     L = ["## Run time against error (`make bench-accuracy`)", "",
          f"{saved.get('command', 'python -m benchmarks.accuracy')} "
          f"({saved['total_s'] / 60:.0f} min in all, with the additions below). "
@@ -969,47 +1075,64 @@ def _accuracy_report(saved, png_rel):
          + ", ".join(f"{k} = {v}" for k, v in saved.get("base_numerics", d).items()
                      if k != "auto_stop")
          + "). Interpretation: docs/accuracy_findings.md.", ""]
-    for scene in ("paper", "fine", "fine3"):
-        if scene in results:
-            L += _scene_table(scene, results[scene], saved.get("base_numerics"))
-    L += [f"![work-precision]({png_rel})", ""]
-    if physics and "paper" in results:
-        res = results["paper"]
-        L += ["#### Disruption of the reference case: numerics or model?", "",
-              "Physical and geometric settings (at the sweep's base numerics, the defaults "
-              "when it ran: "
-              + ", ".join(f"{k} = {v}" for k, v in (saved.get("base_numerics") or d).items()
-                          if k in ("contact_w0_dt", "contact_overlap"))
-              + ") against the numerical ones above:", "",
-              "| setting | largest_fraction | n_fragments | KE ratio | members |",
-              "|---|---|---|---|---|"]
-        rows = [(n, c) for n, c in res["compare"].items() if not twin_of(n, res)]
-        for name, c in rows + list(physics.items()):
-            L.append(f"| {name} | {c['largest_fraction']['mean']:.3f} ± "
-                     f"{c['largest_fraction']['std'] / math.sqrt(c['members']):.3f} "
-                     f"(spread {c['largest_fraction']['std']:.3f}) | "
-                     f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
-                     f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
-        L.append("")
-    L += ["#### Deterministic errors", "",
-          "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
-          "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
-          "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
-          "|---|---|---|---|---|---|"]
+    return L
+
+
+def _physics_table(res, physics, base):
+    """The reference case's physical and geometric settings against its
+    numerical ones (``res``); ``base``: the sweep's base numerics."""
+    L = ["#### Disruption of the reference case: numerics or model?", "",
+         "Physical and geometric settings (at the sweep's base numerics, the defaults "
+         "when it ran: "
+         + ", ".join(f"{k} = {v}" for k, v in base.items()
+                     if k in ("contact_w0_dt", "contact_overlap"))
+         + ") against the numerical ones above:", "",
+         "| setting | largest_fraction | n_fragments | KE ratio | members |",
+         "|---|---|---|---|---|"]
+    # a cost-only setting repeats its twin's physics: one row is enough
+    rows = [(n, c) for n, c in res["compare"].items() if not twin_of(n, res)]
+    for name, c in rows + list(physics.items()):
+        L.append(f"| {name} | {c['largest_fraction']['mean']:.3f} ± "
+                 f"{c['largest_fraction']['std'] / math.sqrt(c['members']):.3f} "
+                 f"(spread {c['largest_fraction']['std']:.3f}) | "
+                 f"{c['n_fragments']['mean']:.0f} ± {c['n_fragments']['std']:.0f} | "
+                 f"{c['ke_ratio']['mean']:.3f} | {c['members']} |")
+    L.append("")
+    return L
+
+
+def _drift_table(drift):
+    """Energy drift of an undamped, unbreaking block against the time step."""
+    L = ["#### Deterministic errors", "",
+         "Energy of an undamped, unbreaking 10x10x10 block (reference lattice, "
+         "excited by 1e-3 l0 displacements), 1e5 steps at dt = T_spring/x:", "",
+         "| steps per spring period x | contact eta | dt (s) | max abs(E-E0)/E0 | (E_end-E0)/E0 | bonds broken |",
+         "|---|---|---|---|---|---|"]
     for r in drift:
         L.append(f"| {r['steps_per_period']} | {r.get('eta', 0.2)} | {r['dt']:.3g} | {r['max_rel']:.2e} | "
                  f"{r['drift_rel']:+.2e} | {r['bonds_broken']} |")
-    L += ["", "Longitudinal wave along a 1-element-wide bar of 120 elements "
-          "(front at half its plateau particle speed, elements 20 to 100), "
-          "against c = l0 sqrt(k/m):", "",
-          "| steps per spring period | dt (s) | c model (m/s) | measured (m/s) | rel. error |",
-          "|---|---|---|---|---|"]
+    return L
+
+
+def _wave_table(waves):
+    """The longitudinal wave speed along a bar against the model's."""
+    L = ["", "Longitudinal wave along a 1-element-wide bar of 120 elements "
+         "(front at half its plateau particle speed, elements 20 to 100), "
+         "against c = l0 sqrt(k/m):", "",
+         "| steps per spring period | dt (s) | c model (m/s) | measured (m/s) | rel. error |",
+         "|---|---|---|---|---|"]
     for r in waves:
         L.append(f"| {r['steps_per_period']} | {r['dt']:.3g} | {r['c_model']:.1f} | "
                  f"{r['c_measured']:.1f} | {r['rel_error']:+.2e} |")
-    L += ["", "Two elements head on (eta = 0.2), contact stiffness as the workflow "
-          "sets it for the reference case (vmax = 1.5 x 3162 m/s): measured "
-          "restitution / deepest overlap as a fraction of d:", ""]
+    return L
+
+
+def _collision_table(coll):
+    """Two elements head on: restitution and deepest overlap by contact
+    numerics (rows) and speed (columns)."""
+    L = ["", "Two elements head on (eta = 0.2), contact stiffness as the workflow "
+         "sets it for the reference case (vmax = 1.5 x 3162 m/s): measured "
+         "restitution / deepest overlap as a fraction of d:", ""]
     speeds = sorted({r["speed"] for r in coll})
     L += ["| w0 dt | overlap | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
           "|---|---|" + "---|" * len(speeds)]
@@ -1020,6 +1143,22 @@ def _accuracy_report(saved, png_rel):
                  for v in speeds]
         L.append(f"| {kk[0]} | {kk[1]} | " + " | ".join(cells) + " |")
     L.append("")
+    return L
+
+
+def _accuracy_report(saved, png_rel):
+    results, physics = saved["results"], saved.get("physics")
+    d = default_numerics()
+    L = _accuracy_intro(saved, d)
+    for scene in ("paper", "fine", "fine3"):
+        if scene in results:
+            L += _scene_table(scene, results[scene], saved.get("base_numerics"))
+    L += [f"![work-precision]({png_rel})", ""]
+    if physics and "paper" in results:
+        L += _physics_table(results["paper"], physics, saved.get("base_numerics") or d)
+    L += _drift_table(saved["drift"])
+    L += _wave_table(saved["waves"])
+    L += _collision_table(saved["collisions"])
     return "\n".join(L)
 
 
