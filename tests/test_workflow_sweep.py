@@ -155,6 +155,16 @@ def test_tables_kept_up_to_date_are_the_tables_made_at_once():
             writes += 1
     live.add(dict(rows[0]))      # the same row again
     assert writes > 3 and len(live.rows) == len(rows)
+    # a done row replaced by a failed one: its summary keys go where no other row has them
+    late = next(r for r in rows if "late_key" in r and r["status"] == "done")
+    alone = dict(late, only_here=1.5)
+    live.add(alone)
+    assert "only_here" in live.members_csv().splitlines()[0]
+    live.add(dict(member_row(next(m for m in spec.members() if m.name == late["name"]),
+                             spec.keys, "failed", error="boom"), member_wall_s=0.5))
+    assert "only_here" not in live.members_csv().splitlines()[0]
+    assert live.members_csv() == Tables(spec, dict(live.rows)).members_csv()
+    live.add(late)
     table = member_table(spec, live.rows)
     assert live.members_csv() == table.to_csv(index=False, float_format="%.10g", lineterminator="\n")
     points = pd.read_csv(io.StringIO(live.points_csv()))
@@ -168,6 +178,29 @@ def test_tables_kept_up_to_date_are_the_tables_made_at_once():
             assert got["largest_fraction.std"] == pytest.approx(done["largest_fraction"].std(), rel=1e-9)
         if len(done):
             assert got["largest_fraction.mean"] == pytest.approx(done["largest_fraction"].mean(), rel=1e-9)
+
+
+def test_parquet_only_beside_the_tables_of_an_ended_call(tmp_path):
+    """members.parquet is the table at the end of a call; a write while a
+    call runs removes the one of an earlier call (a call killed then leaves
+    none, never one older than members.csv)."""
+    from workflow.sweep import Study
+    spec = parse_sweep(_sweep(members=2, axes={"impact.speed": [2000.0, 3000.0]}))
+    rows = _random_rows(spec, np.random.default_rng(2))
+    study = Study(tmp_path / "s", spec, "sweep").open()
+    try:
+        study.add_row(rows[0])
+        study.write("complete")
+        assert len(pd.read_parquet(study.out / "members.parquet")) == 4
+        study.add_row(rows[1])
+        study.write("running")
+        assert not (study.out / "members.parquet").exists()
+        assert (pd.read_csv(study.out / "members.csv")["status"] != "pending").sum() == 2
+        study.write("incomplete")
+        parquet = pd.read_parquet(study.out / "members.parquet")
+        assert list(parquet["status"] != "pending") == [True, True, False, False]
+    finally:
+        study.close()
 
 
 def test_tables_follow_a_spec_that_grows():

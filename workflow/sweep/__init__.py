@@ -55,8 +55,9 @@ def run_members(study, scheduler, members):
         if time.monotonic() - last[0] > every[0]:
             t0 = time.monotonic()
             study.write("running")
+            if last[0]:     # the first write makes every pending line: once
+                every[0] = max(WRITE_EVERY_S, WRITE_COST_FACTOR * (time.monotonic() - t0))
             last[0] = time.monotonic()
-            every[0] = max(WRITE_EVERY_S, WRITE_COST_FACTOR * (last[0] - t0))
     scheduler.map(study, members, on_row)
 
 

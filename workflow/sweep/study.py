@@ -15,7 +15,9 @@ Layout of ``DIR``:
     The tables (:mod:`workflow.sweep.table`), rewritten as members finish
     (at most every few seconds: ``workflow.sweep.WRITE_EVERY_S``).
 ``members.parquet``
-    members.csv's table as of the end of the last call.
+    members.csv's table at the end of a call (removed when a call records
+    its first member, so a call killed after that leaves none; members.csv
+    is the table to read while a call runs).
 ``status.json``
     ``state`` (``running``, ``complete``: every member finished, or
     ``incomplete``: the sweep ended early), the counts by status, the wall
@@ -37,7 +39,7 @@ from ..errors import SceneError
 from ..limits import DEFAULT_LIMITS
 from ..rundir import check_out
 from .member import MemberContext, read_marker
-from .table import Tables
+from .table import Tables, write_parquet
 
 __all__ = ["Study", "OUTPUTS"]
 
@@ -259,10 +261,19 @@ class Study:
         """The tables and status.json (figures too when asked); returns the
         status dict. ``tables=False``: status.json only (a study's start: the
         tables an earlier call wrote at its end still hold). members.parquet
-        is written at the end of a call (``state`` not ``running``): it is
-        made from a DataFrame of every row, which costs seconds at 100,000."""
+        is written at the end of a call (``state`` not ``running``) and
+        removed at a write while one runs: it is made from a DataFrame of
+        every row, which costs seconds at 100,000 members."""
+        frame = None
         if tables:
-            self.tables.write(self.out, parquet=state != "running")
+            self.tables.write(self.out)
+            if state == "running":
+                # members.csv is the table while a call runs: no parquet of
+                # an earlier call beside it (a killed call leaves none)
+                (self.out / "members.parquet").unlink(missing_ok=True)
+            else:
+                frame = self.tables.frame()
+                write_parquet(self.out / "members.parquet", frame)
         c = self.counts()
         wall = time.monotonic() - self.started
         times = [self.rows[n].get("member_wall_s") or 0.0 for n in self.ran]
@@ -282,7 +293,8 @@ class Study:
             else:
                 from .figures import write_figures
                 status["figures"] = write_figures(
-                    self.out, self.spec, self.tables.frame(), self.tables.points_frame(),
+                    self.out, self.spec, self.tables.frame() if frame is None else frame,
+                    self.tables.points_frame(),
                     note=None if c["pending"] == 0 else
                     f"NOT FINAL ({c['members'] - c['pending']} of {c['members']} members)")
             atomic_write_json(self.out / "status.json", status)    # with the figures it drew

@@ -174,8 +174,9 @@ def cell_text(value):
     empty), bools ``True``/``False``, integers as they are, None empty,
     anything else its text. The text pandas' ``to_csv(float_format=
     "%.10g")`` gives for the tables' columns (each of one type, with None for
-    missing); pandas differs only in a column that mixes text and floats,
-    where it writes the floats' repr."""
+    missing); pandas, which formats by the column's type, differs for a
+    float in a column with text or bools (its repr) and for an integer of
+    11 or more digits in a column with missing values (%.10g of it)."""
     how = _CELL.get(type(value))
     if how is None:
         how = _float_text if isinstance(value, float) else str
@@ -241,13 +242,13 @@ class Tables:
 
     def __init__(self, spec, rows=None):
         self.rows = {}              # name -> row of a finished member
-        self._summary_keys = []
+        self._summary_keys = []     # in the order the rows first brought them
         self._text_in = Counter()   # column -> rows where it is not a number
         self._valued = Counter()    # column -> rows where it is not None
-        self._pending_kind = None   # (text_in, valued) of a pending row
+        self._columns = None
         self._line = {}             # name -> members.csv line, finished and pending
-        self._point_row = {}        # point name -> points.csv row (dict)
-        self._stats = None          # statistics' columns the rows were made with
+        self._point_line = {}       # point name -> (points.csv row, its line)
+        self._stats = None          # statistics' columns the point rows were made with
         self.set_spec(spec)
         for row in (rows or {}).values():
             self.add(row)
@@ -262,26 +263,38 @@ class Tables:
         for m in self._members:
             self._by_point.setdefault(m.point, []).append(m.name)
         self._fixed = set(member_columns(spec.keys))
-        columns = member_columns(spec.keys, self._summary_keys)
-        if columns != getattr(self, "_columns", None):
+        self._pending_kind = None   # (text_in, valued) of a pending row
+        self._point_line = {}
+        self._set_summary_keys(self._summary_keys)
+
+    def _set_summary_keys(self, keys):
+        """The summary columns ``keys``: every line made again if they changed."""
+        keys = [k for k in keys if k not in self._fixed]
+        columns = member_columns(self.spec.keys, keys)
+        self._summary_keys, self._summary_set = keys, set(keys)
+        if columns != self._columns:
             self._columns, self._line = columns, {}
-        self._point_row = {}
 
     def add(self, row):
         """Record a finished member's row (it replaces an earlier one)."""
         name = row["name"]
-        new = [k for k in row if k not in self._fixed and k not in self._summary_keys]
-        if new:
-            self._summary_keys += new
-            self._columns = member_columns(self.spec.keys, self._summary_keys)
-            self._line = {}
         old = self.rows.get(name)
-        if old is not None:
-            self._count(old, -1)
         self.rows[name] = row
+        if old is not None:
+            # as member_table orders them: by the rows' order, the row in
+            # the place of the one it replaces, its keys no more if gone
+            self._count(old, -1)
+            keys = []
+            for r in self.rows.values():
+                keys += [k for k in r if k not in self._fixed and k not in keys]
+            self._set_summary_keys(keys)
+        else:
+            new = [k for k in row if k not in self._fixed and k not in self._summary_set]
+            if new:
+                self._set_summary_keys(self._summary_keys + new)
         self._count(row, +1)
         self._line[name] = self._format(row)
-        self._point_row.pop(self._point_of.get(name, row.get("point")), None)
+        self._point_line.pop(self._point_of.get(name, row.get("point")), None)
 
     def _count(self, row, sign):
         for k, v in row.items():
@@ -328,20 +341,27 @@ class Tables:
         skip = _NOT_STATS | set(self.spec.keys) | {"member"}
         return [c for c in self._columns if c not in skip and c in valued and c not in text]
 
-    def points_rows(self):
-        """points.csv's rows (dicts), each point's made again only when one
-        of its members arrived since."""
+    def _points(self):
+        """(row, line) of every point of points.csv, each point's made again
+        only when one of its members arrived since, or the statistics'
+        columns changed."""
         stats = self.stat_columns()
         if stats != self._stats:
-            self._stats, self._point_row = stats, {}
+            self._stats, self._point_line = stats, {}
         keys = list(self.spec.keys)
         out = []
         for p in self.spec.points:
-            row = self._point_row.get(p.name)
-            if row is None:
-                row = self._point_row[p.name] = self._make_point_row(p, keys, stats)
-            out.append(row)
+            made = self._point_line.get(p.name)
+            if made is None:
+                row = self._make_point_row(p, keys, stats)
+                made = self._point_line[p.name] = (row, _LINE.writerow([cell_text(v) for v in
+                                                                       row.values()]))
+            out.append(made)
         return out
+
+    def points_rows(self):
+        """points.csv's rows (dicts)."""
+        return [row for row, _ in self._points()]
 
     def _make_point_row(self, point, keys, stats):
         names = self._by_point.get(point.name, [])
@@ -365,22 +385,18 @@ class Tables:
 
     def points_csv(self):
         """points.csv's text."""
-        rows = self.points_rows()
-        columns = list(rows[0]) if rows else []
-        return "".join(_csv_lines([columns] + [[cell_text(r[c]) for c in columns] for r in rows]))
+        made = self._points()
+        head = _LINE.writerow(list(made[0][0]) if made else [])
+        return head + "".join(line for _, line in made)
 
     def points_frame(self):
         """points.csv as a DataFrame."""
         return pd.DataFrame(self.points_rows())
 
-    def write(self, out, parquet=True):
-        """members.csv and points.csv in ``out``, atomically; members.parquet
-        too when ``parquet`` (it is made from a DataFrame of every row: at
-        the end of a call, not while members finish)."""
+    def write(self, out):
+        """members.csv and points.csv in ``out``, atomically."""
         atomic_write_text(out / "members.csv", self.members_csv())
         atomic_write_text(out / "points.csv", self.points_csv())
-        if parquet:
-            write_parquet(out / "members.parquet", self.frame())
 
 
 def member_table(spec, rows):
