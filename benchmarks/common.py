@@ -204,6 +204,9 @@ def measured(stamp):
 #: kernel (issue 19): a run from an earlier record is one sample of its
 #: ensemble, but another machine's kernel gave other last bits, so another one
 REPRODUCIBLE_GENERATION = "e0c45d2"
+#: the records that report fragment statistics of generated scenes (the
+#: others measure costs)
+RECORDS_WITH_FRAGMENTS = ("accuracy", "bodies", "hardcore", "impact", "reproducibility", "stress")
 
 
 def stamp_line(stamp):

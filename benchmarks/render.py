@@ -21,7 +21,7 @@ from analysis.figures import fixed_layout, set_log
 from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
-from .common import REPRODUCIBLE_GENERATION, RECORDS, REPO, measured, read_record, stamp_line
+from .common import REPRODUCIBLE_GENERATION, RECORDS, RECORDS_WITH_FRAGMENTS, REPO, measured, read_record, stamp_line
 from .bodies import section as bodies_section
 from .sweep import section as sweep_section
 from .reproducibility import section as reproducibility_section
@@ -1474,6 +1474,30 @@ TITLES = {"styles": "Styles against stock LAMMPS", "scaling": "Cost and scaling,
           "sorting": "Atom sorting"}
 
 
+#: the parts of a record kept per part (bodies) that hold fragment statistics
+FRAGMENT_PARTS = ("outcome", "outcome_offset")
+
+
+def _older_records(recs):
+    """The records (or parts, ``bodies: wave``) measured before the
+    kernel-independent generation, and those of them with fragment
+    statistics."""
+    older, fragments = [], []
+    for name, rec in sorted(recs.items()):
+        if "stamp" in rec:
+            if not rec["stamp"].get("blas"):
+                older.append(name)
+                if name in RECORDS_WITH_FRAGMENTS:
+                    fragments.append(name)
+            continue
+        parts = [k for k, v in rec.items() if isinstance(v, dict) and "stamp" in v
+                 and not v["stamp"].get("blas")]
+        if parts:
+            older.append(f"{name} ({', '.join(parts)})")
+            fragments += [f"{name} {k}" for k in parts if k in FRAGMENT_PARTS]
+    return older, fragments
+
+
 def readme_block(recs, out):
     """The README's generated bullets: the headline numbers of the records
     (for a benchmark without one, where its section is)."""
@@ -1492,13 +1516,16 @@ def readme_block(recs, out):
         L += readme_lines(recs["hardcore"])
     if "impact" in recs:
         L += _readme_impact(recs["impact"])
-    older = sorted(n for n, r in recs.items() if "stamp" in r and not r["stamp"].get("blas"))
+    older, fragments = _older_records(recs)
     if older:
         L.append(f"* (records made before commit {REPRODUCIBLE_GENERATION}, whose scenes were generated "
                  "with the machine's own BLAS rounding, the kernel not recorded: "
-                 f"{', '.join(older)}. Their costs hold; their fragment statistics are one sample "
-                 "of the same ensembles, not the runs a new record would make; "
-                 "docs/reproducibility.md)")
+                 f"{', '.join(older)}. Their costs, volumes and wave speeds hold: the last bits of a "
+                 "generated scene do not change them (styles and scaling do not generate through "
+                 "the workflow at all)"
+                 + (f"; the fragment statistics of {', '.join(fragments)} are one sample of a run "
+                    "that the generation now starts in another last bit" if fragments else "")
+                 + "; docs/reproducibility.md)")
     quick = sorted(n for n, r in recs.items() if r.get("quick"))
     if quick:
         L.append(f"* (records of --quick checks, not measurements: {', '.join(quick)})")
