@@ -111,36 +111,54 @@ def future_contacts(com_positions, com_velocities, radii, masses=None, block=Non
         # whole rows only, as many as the budget and the block allow
         room = max(1, min(block, int((max_pairs - examined) // (n - start))))
         stop = min(start + room, n)
-        # each pair once: the columns after the row
-        a_x = X[None, start:, 0] - X[start:stop, None, 0]
-        reach = R[start:stop, None] + R[None, start:]
-        maybe = (np.abs(a_x) <= reach) | (a_x * (V[None, start:, 0] - V[start:stop, None, 0]) < 0.0)
-        maybe &= np.arange(start, n)[None, :] > np.arange(start, stop)[:, None]
+        a, b = _x_band_pairs(X, V, R, start, stop)
         examined += (stop - start) * (n - start)
-        done = stop
-        a, b = np.nonzero(maybe)
-        a += start
-        b += start
-        start = stop
-        p, w = X[b] - X[a], V[b] - V[a]
-        pw = np.einsum("ij,ij->i", p, w)
-        ww = np.einsum("ij,ij->i", w, w)
-        pp = np.einsum("ij,ij->i", p, p)
-        reach2 = (R[a] + R[b]) ** 2
-        closing = (pw < 0.0) & (ww > 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dmin2 = np.where(closing, pp - pw * pw / np.where(ww > 0, ww, 1.0), np.inf)
-        hit = (pp <= reach2) | (closing & (dmin2 < reach2))
-        if not hit.any():
-            continue
-        count += int(hit.sum())
-        # first time the spheres meet: |p + w t| = reach, the smaller root
-        qa, qb, qc = ww[hit], pw[hit], pp[hit] - reach2[hit]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(qc <= 0.0, 0.0, (-qb - np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))) / qa)
-        earliest = min(earliest, float(t.min()))
-        fastest = max(fastest, float(np.sqrt(qa.max())))
+        done = start = stop
+        hits, first, speed = _sphere_contacts(X, V, R, a, b)
+        if hits:
+            count += hits
+            earliest = min(earliest, first)
+            fastest = max(fastest, speed)
     complete = done >= n - 1 or n <= 1
     return dict(pairs=count, earliest_s=earliest if count else None,
                 max_approach_speed_m_s=fastest if count else None,
                 complete=bool(complete), checked=int(n if complete else done))
+
+
+def _x_band_pairs(X, V, R, start, stop):
+    """The pairs ``(a, b)`` (index arrays, ``a`` in rows ``start:stop``,
+    ``b > a``) that pass the test along x alone: x-bands overlapping now,
+    or closing."""
+    n = len(X)
+    # each pair once: the columns after the row
+    a_x = X[None, start:, 0] - X[start:stop, None, 0]
+    reach = R[start:stop, None] + R[None, start:]
+    maybe = (np.abs(a_x) <= reach) | (a_x * (V[None, start:, 0] - V[start:stop, None, 0]) < 0.0)
+    maybe &= np.arange(start, n)[None, :] > np.arange(start, stop)[:, None]
+    a, b = np.nonzero(maybe)
+    a += start
+    b += start
+    return a, b
+
+
+def _sphere_contacts(X, V, R, a, b):
+    """The full test of the module notes on the pairs ``(a, b)``: the number
+    of future contacts among them, the earliest time two spheres meet and
+    the largest approach speed of those pairs (``(0, inf, 0.0)`` without
+    one)."""
+    p, w = X[b] - X[a], V[b] - V[a]
+    pw = np.einsum("ij,ij->i", p, w)
+    ww = np.einsum("ij,ij->i", w, w)
+    pp = np.einsum("ij,ij->i", p, p)
+    reach2 = (R[a] + R[b]) ** 2
+    closing = (pw < 0.0) & (ww > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dmin2 = np.where(closing, pp - pw * pw / np.where(ww > 0, ww, 1.0), np.inf)
+    hit = (pp <= reach2) | (closing & (dmin2 < reach2))
+    if not hit.any():
+        return 0, np.inf, 0.0
+    # first time the spheres meet: |p + w t| = reach, the smaller root
+    qa, qb, qc = ww[hit], pw[hit], pp[hit] - reach2[hit]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(qc <= 0.0, 0.0, (-qb - np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))) / qa)
+    return int(hit.sum()), float(t.min()), float(np.sqrt(qa.max()))

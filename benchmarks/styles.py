@@ -111,47 +111,12 @@ def _g(x):
 def deck(block, case, ref, record="breaks.txt"):
     """The LAMMPS input of ``case`` on ``block`` (a string); ``ref`` is
     :func:`reference`."""
-    tau = ref["tau"] if case.tau is None else case.tau
-    f = ref["f"] if case.f is None else case.f
+    bond = _bond_lines(case, ref, record)
     lo, hi = -0.5, block.n - 0.5
-    stock_bond = ["bond_style      harmonic",
-                  f"bond_coeff      1 {_g(ref['k'] / 2)} {_g(ref['l0'])}    # E = K (r-r0)^2: K = k/2"]
-    styles = {
-        "new": [f"bond_style      harmonic/break file {record}",
-                f"bond_coeff      1 {_g(ref['k'])} {_g(ref['l0'])} {_g(ref['lbar'])} {_g(tau)} {_g(f)}"],
-        "stock": stock_bond,
-        "stock-soft": stock_bond,
-    }
-    styles["impulse"] = styles["new"]
-
-    pair = {
-        "new": [f"pair_style      hardcore/inelastic vmax {_g(ref['vmax'])} overlap {_g(ref['overlap'])}",
-                f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
-        "stock": [],      # pair_style zero with the contact cut-off, as set up below
-        "stock-soft": [f"pair_style      soft {_g(ref['d'])}",
-                       "pair_coeff      * * 0.0    # A = 0: the loop without a force"],
-        # perfectly hard cores, collisions resolved within each step
-        "impulse": ["pair_style      hardcore/impulse",
-                    f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
-    }
-    if case.styles not in styles:
-        raise ValueError(f"unknown styles {case.styles!r}")
     # a pair list sized for contacts (d + skin < l0): bonded neighbours at
     # rest are not in it; create_bonds above still used the rule's skin
     skin = ([f"neighbor        {_g(case.skin_over_l0 * ref['l0'])} bin"]
             if case.skin_over_l0 is not None else [])
-    if case.kind == "quiet":
-        a = block.displace_over_l0 * ref["l0"]
-        start = [f"# quiet: random displacement up to {block.displace_over_l0:g} l0 per component, at rest",
-                 f"displace_atoms  all random {_g(a)} {_g(a)} {_g(a)} {block.seed} units box"]
-    else:
-        start = [f"# hot: velocities uniform per component, r.m.s. {block.sigma:g} m/s, "
-                 "from a hash of the atom ID (the same on any number of ranks)"]
-        for c, (mult, shift) in zip("xyz", ((12.9898, 0.1), (78.233, 0.2), (37.719, 0.3))):
-            h = f"43758.5453*sin({mult}*id+{shift})"
-            start.append(f"variable        h{c} atom 2*({h}-floor({h}))-1")
-            start.append(f"variable        v{c} atom {_g(block.sigma * math.sqrt(3))}*v_h{c}")
-        start.append("velocity        all set v_vx v_vy v_vz")
     lines = [
         f"# bench-styles: {case} on a {block.n}^3 simple-cubic block",
         "units           si",
@@ -165,7 +130,7 @@ def deck(block, case, ref, record="breaks.txt"):
         "create_atoms    1 box",
         f"mass            1 {_g(ref['m'])}",
         f"comm_modify     vel yes cutoff {_g(ref['comm'])}",
-        *styles[case.styles],
+        *bond,
         # create_bonds needs a pair style, a neighbour cut-off beyond the
         # bond search and 1-2 special weights of 0; hardcore/inelastic
         # refuses the latter, so it comes after
@@ -177,8 +142,8 @@ def deck(block, case, ref, record="breaks.txt"):
         f"create_bonds    many all all 1 {_g(0.95 * ref['l0'])} {_g(1.05 * ref['l0'])}",
         "special_bonds   lj/coul 1.0 1.0 1.0",
         *skin,
-        *pair[case.styles],
-        *start,
+        *_pair_lines(case, ref),
+        *_start_lines(case.kind, block, ref),
         f"timestep        {_g(ref['dt'] if case.dt is None else case.dt)}",
         "fix             integrate all nve",
         "thermo_style    custom step atoms bonds ke pe",
@@ -194,6 +159,56 @@ def deck(block, case, ref, record="breaks.txt"):
         "run             0",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _bond_lines(case, ref, record):
+    """The bond style of ``case.styles`` (ValueError for an unknown one)."""
+    tau = ref["tau"] if case.tau is None else case.tau
+    f = ref["f"] if case.f is None else case.f
+    stock_bond = ["bond_style      harmonic",
+                  f"bond_coeff      1 {_g(ref['k'] / 2)} {_g(ref['l0'])}    # E = K (r-r0)^2: K = k/2"]
+    styles = {
+        "new": [f"bond_style      harmonic/break file {record}",
+                f"bond_coeff      1 {_g(ref['k'])} {_g(ref['l0'])} {_g(ref['lbar'])} {_g(tau)} {_g(f)}"],
+        "stock": stock_bond,
+        "stock-soft": stock_bond,
+    }
+    styles["impulse"] = styles["new"]
+    if case.styles not in styles:
+        raise ValueError(f"unknown styles {case.styles!r}")
+    return styles[case.styles]
+
+
+def _pair_lines(case, ref):
+    """The contact pair style of ``case.styles``, set after create_bonds."""
+    pair = {
+        "new": [f"pair_style      hardcore/inelastic vmax {_g(ref['vmax'])} overlap {_g(ref['overlap'])}",
+                f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
+        "stock": [],      # pair_style zero with the contact cut-off, from create_bonds on
+        "stock-soft": [f"pair_style      soft {_g(ref['d'])}",
+                       "pair_coeff      * * 0.0    # A = 0: the loop without a force"],
+        # perfectly hard cores, collisions resolved within each step
+        "impulse": ["pair_style      hardcore/impulse",
+                    f"pair_coeff      1 1 {_g(ref['d'])} {_g(ref['eta'])}"],
+    }
+    return pair[case.styles]
+
+
+def _start_lines(kind, block, ref):
+    """The start of scene ``kind``: quiet (displaced at random, at rest) or
+    hot (velocities from a hash of the atom ID)."""
+    if kind == "quiet":
+        a = block.displace_over_l0 * ref["l0"]
+        return [f"# quiet: random displacement up to {block.displace_over_l0:g} l0 per component, at rest",
+                f"displace_atoms  all random {_g(a)} {_g(a)} {_g(a)} {block.seed} units box"]
+    start = [f"# hot: velocities uniform per component, r.m.s. {block.sigma:g} m/s, "
+             "from a hash of the atom ID (the same on any number of ranks)"]
+    for c, (mult, shift) in zip("xyz", ((12.9898, 0.1), (78.233, 0.2), (37.719, 0.3))):
+        h = f"43758.5453*sin({mult}*id+{shift})"
+        start.append(f"variable        h{c} atom 2*({h}-floor({h}))-1")
+        start.append(f"variable        v{c} atom {_g(block.sigma * math.sqrt(3))}*v_h{c}")
+    start.append("velocity        all set v_vx v_vy v_vz")
+    return start
 
 
 # ---------------------------------------------------------------- running

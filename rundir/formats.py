@@ -191,123 +191,163 @@ def _scan_dump(path: Path, count_item: str, rows_item: str):
     """
     blocks = []
     with open(path, "rb") as fh:
-        lineno = 0
-
-        def text(raw):
-            try:
-                return raw.decode("utf-8")
-            except UnicodeDecodeError as exc:
-                raise _not_utf8(path, exc) from None
-
-        def next_line(what):
-            nonlocal lineno
-            line = fh.readline()
-            lineno += 1
-            if not line:
-                raise RunFileError(path, f"truncated: file ends where {what} was expected (line {lineno})")
-            return text(line)
-
-        def expect_item(name):
-            line = next_line(f"'ITEM: {name}'")
-            if not line.startswith(f"ITEM: {name}"):
-                raise RunFileError(path, f"line {lineno}: expected 'ITEM: {name}', found {_one_line(line)}")
-            return line
-
-        def read_count(what):
-            # one non-negative integer alone on its line, as LAMMPS writes it
-            line = next_line(what)
-            try:
-                value = int(line)
-            except ValueError:
-                raise RunFileError(path, f"line {lineno}: expected {what}, found {_one_line(line)}") from None
-            if not 0 <= value <= MAX_INT:
-                raise RunFileError(path, f"line {lineno}: {what} {value} is out of range 0..{MAX_INT}")
-            return value
-
-        def skip_rows(n_rows, step):
-            """Advance past ``n_rows`` lines; the offset of their end."""
-            nonlocal lineno
-            start = fh.tell()
-            found, tail = 0, b"\n"
-            while found < n_rows:
-                chunk = fh.read(_CHUNK)
-                if not chunk:
-                    raise RunFileError(path, f"truncated: snapshot at step {step} announces {n_rows} rows "
-                                             f"but has only {found} (line {lineno + found + 1})")
-                k = chunk.count(b"\n")
-                take = chunk if found + k < n_rows else None
-                if take is None:     # the last row ends in this chunk
-                    idx = -1
-                    for _ in range(n_rows - found):
-                        idx = chunk.index(b"\n", idx + 1)
-                    take = chunk[:idx + 1]
-                    fh.seek(fh.tell() - len(chunk) + idx + 1)
-                # a row that starts a new item: fewer rows than announced
-                # (tail: the end of the previous chunk, for a split "ITEM:")
-                hit = (tail + take).find(b"\nITEM:")
-                if hit >= 0:
-                    j = hit - len(tail) + 1
-                    before = found + (take[:j].count(b"\n") if j > 0 else 0)
-                    raise RunFileError(path, f"truncated: snapshot at step {step} announces {n_rows} rows "
-                                             f"but has only {before} (line {lineno + before + 1})")
-                found += take.count(b"\n")
-                tail = (tail + take)[-5:]
-            lineno += n_rows
-            return start, fh.tell()
-
+        scanner = _DumpScanner(path, fh)
         while True:
-            first = fh.readline()
-            lineno += 1
-            if not first:
+            block = scanner.snapshot(count_item, rows_item)
+            if block is None:
                 break
-            if not first.strip():
-                # LAMMPS writes no blank line; one at the very end is harmless
-                for line in fh:
-                    if line.strip():
-                        raise RunFileError(path, f"line {lineno}: blank line between snapshots")
-                break
-            first = text(first)
-            if not first.startswith("ITEM: TIMESTEP"):
-                raise RunFileError(path, f"line {lineno}: expected 'ITEM: TIMESTEP', found {_one_line(first)}")
-            step = read_count("a time step number")
-            expect_item(count_item)
-            n_rows = read_count("a row count")
-            header = expect_item("BOX BOUNDS")
-            if len(header.split()) not in (3, 6):
-                raise RunFileError(path, f"line {lineno}: only orthogonal boxes are read "
-                                         f"('ITEM: BOX BOUNDS' and three boundary flags), found {_one_line(header)}")
-            box = np.zeros((3, 2))
-            for d in range(3):
-                line = next_line("a box bounds line")
-                try:
-                    lo_hi = [float(v) for v in line.split()]
-                except ValueError:
-                    lo_hi = []
-                if len(lo_hi) != 2 or not np.all(np.isfinite(lo_hi)):
-                    raise RunFileError(path, f"line {lineno}: bad box bounds {_one_line(line)} "
-                                             "(two finite numbers expected)")
-                box[d] = lo_hi
-            header = expect_item(rows_item)
-            columns = tuple(header.split()[2:])
-            if not columns:
-                raise RunFileError(path, f"line {lineno}: no column names after 'ITEM: {rows_item}'")
-            if len(set(columns)) != len(columns):
-                raise RunFileError(path, f"line {lineno}: a column name is repeated in {_one_line(header)}")
-            start, end = skip_rows(n_rows, step)
-            if n_rows:
-                fh.seek(max(start, end - 4096))
-                last = fh.read(end - fh.tell()).rsplit(b"\n", 2)[-2]
-                fh.seek(end)
-                if len(last.split()) != len(columns):
-                    raise RunFileError(
-                        path,
-                        f"truncated: last row of the snapshot at step {step} (line {lineno}) "
-                        f"has {len(last.split())} fields, {len(columns)} expected",
-                    )
-            blocks.append(_DumpBlock(step, n_rows, box, columns, start, end))
+            blocks.append(block)
     if not blocks:
         raise RunFileError(path, "empty: no snapshot found")
     return blocks
+
+
+class _DumpScanner:
+    """One pass of :func:`_scan_dump` over an open dump: the file, and the
+    number of the line last read (for the messages). Its methods are called
+    per snapshot, never per data row: the rows are skipped a chunk at a
+    time."""
+
+    def __init__(self, path, fh):
+        self.path = path
+        self.fh = fh
+        self.lineno = 0
+
+    def text(self, raw):
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise _not_utf8(self.path, exc) from None
+
+    def next_line(self, what):
+        line = self.fh.readline()
+        self.lineno += 1
+        if not line:
+            raise RunFileError(self.path, f"truncated: file ends where {what} was expected "
+                                          f"(line {self.lineno})")
+        return self.text(line)
+
+    def expect_item(self, name):
+        line = self.next_line(f"'ITEM: {name}'")
+        if not line.startswith(f"ITEM: {name}"):
+            raise RunFileError(self.path, f"line {self.lineno}: expected 'ITEM: {name}', "
+                                          f"found {_one_line(line)}")
+        return line
+
+    def read_count(self, what):
+        # one non-negative integer alone on its line, as LAMMPS writes it
+        line = self.next_line(what)
+        try:
+            value = int(line)
+        except ValueError:
+            raise RunFileError(self.path, f"line {self.lineno}: expected {what}, "
+                                          f"found {_one_line(line)}") from None
+        if not 0 <= value <= MAX_INT:
+            raise RunFileError(self.path, f"line {self.lineno}: {what} {value} is out of range 0..{MAX_INT}")
+        return value
+
+    def snapshot(self, count_item, rows_item):
+        """The next snapshot's :class:`_DumpBlock`, the file left just past
+        its rows; None at the end of the file."""
+        first = self.fh.readline()
+        self.lineno += 1
+        if not first:
+            return None
+        if not first.strip():
+            # LAMMPS writes no blank line; one at the very end is harmless
+            for line in self.fh:
+                if line.strip():
+                    raise RunFileError(self.path, f"line {self.lineno}: blank line between snapshots")
+            return None
+        first = self.text(first)
+        if not first.startswith("ITEM: TIMESTEP"):
+            raise RunFileError(self.path, f"line {self.lineno}: expected 'ITEM: TIMESTEP', "
+                                          f"found {_one_line(first)}")
+        step = self.read_count("a time step number")
+        self.expect_item(count_item)
+        n_rows = self.read_count("a row count")
+        box = self.read_box()
+        columns = self.read_columns(rows_item)
+        start, end = self.skip_rows(n_rows, step)
+        if n_rows:
+            self.check_last_row(start, end, step, columns)
+        return _DumpBlock(step, n_rows, box, columns, start, end)
+
+    def read_box(self):
+        """The ``BOX BOUNDS`` item of an orthogonal box, as (3, 2) lo, hi."""
+        header = self.expect_item("BOX BOUNDS")
+        if len(header.split()) not in (3, 6):
+            raise RunFileError(self.path, f"line {self.lineno}: only orthogonal boxes are read "
+                                          f"('ITEM: BOX BOUNDS' and three boundary flags), "
+                                          f"found {_one_line(header)}")
+        box = np.zeros((3, 2))
+        for d in range(3):
+            line = self.next_line("a box bounds line")
+            try:
+                lo_hi = [float(v) for v in line.split()]
+            except ValueError:
+                lo_hi = []
+            if len(lo_hi) != 2 or not np.all(np.isfinite(lo_hi)):
+                raise RunFileError(self.path, f"line {self.lineno}: bad box bounds {_one_line(line)} "
+                                              "(two finite numbers expected)")
+            box[d] = lo_hi
+        return box
+
+    def read_columns(self, rows_item):
+        """The column names of the ``ITEM: ATOMS``/``ENTRIES`` line."""
+        header = self.expect_item(rows_item)
+        columns = tuple(header.split()[2:])
+        if not columns:
+            raise RunFileError(self.path, f"line {self.lineno}: no column names after 'ITEM: {rows_item}'")
+        if len(set(columns)) != len(columns):
+            raise RunFileError(self.path, f"line {self.lineno}: a column name is repeated in "
+                                          f"{_one_line(header)}")
+        return columns
+
+    def skip_rows(self, n_rows, step):
+        """Advance past ``n_rows`` lines; the offsets of their start and end."""
+        fh = self.fh
+        start = fh.tell()
+        found, tail = 0, b"\n"
+        while found < n_rows:
+            chunk = fh.read(_CHUNK)
+            if not chunk:
+                raise RunFileError(self.path, f"truncated: snapshot at step {step} announces {n_rows} rows "
+                                              f"but has only {found} (line {self.lineno + found + 1})")
+            k = chunk.count(b"\n")
+            take = chunk if found + k < n_rows else None
+            if take is None:     # the last row ends in this chunk
+                idx = -1
+                for _ in range(n_rows - found):
+                    idx = chunk.index(b"\n", idx + 1)
+                take = chunk[:idx + 1]
+                fh.seek(fh.tell() - len(chunk) + idx + 1)
+            # a row that starts a new item: fewer rows than announced
+            # (tail: the end of the previous chunk, for a split "ITEM:")
+            hit = (tail + take).find(b"\nITEM:")
+            if hit >= 0:
+                j = hit - len(tail) + 1
+                before = found + (take[:j].count(b"\n") if j > 0 else 0)
+                raise RunFileError(self.path, f"truncated: snapshot at step {step} announces {n_rows} rows "
+                                              f"but has only {before} (line {self.lineno + before + 1})")
+            found += take.count(b"\n")
+            tail = (tail + take)[-5:]
+        self.lineno += n_rows
+        return start, fh.tell()
+
+    def check_last_row(self, start, end, step, columns):
+        """A last row with as many fields as columns: a file cut in the
+        middle of a line is caught here (the rows are not parsed)."""
+        fh = self.fh
+        fh.seek(max(start, end - 4096))
+        last = fh.read(end - fh.tell()).rsplit(b"\n", 2)[-2]
+        fh.seek(end)
+        if len(last.split()) != len(columns):
+            raise RunFileError(
+                self.path,
+                f"truncated: last row of the snapshot at step {step} (line {self.lineno}) "
+                f"has {len(last.split())} fields, {len(columns)} expected",
+            )
 
 
 def _rows_to_array(path, block):
@@ -891,16 +931,9 @@ def read_log(path) -> LammpsLog:
             for lineno, line in enumerate(fh, 1):
                 if line.startswith("ERROR"):
                     errors.append(line.strip())
-                if block is not None:          # inside a thermo table
+                if block is not None:          # inside a thermo table (most lines: kept inline)
                     if line.startswith("Loop time of"):
-                        m = _LOG_LOOP.match(line)
-                        try:
-                            block.loop_time = float(m.group(1)) if m else float("nan")
-                        except ValueError:
-                            block.loop_time = float("nan")
-                        if m:
-                            block.nprocs, block.nsteps = int(m.group(2)), int(m.group(3))
-                            block.natoms = int(m.group(4)) if m.group(4) else None
+                        _close_block(block, line)
                         block, timing = None, block
                         continue
                     words = line.split()
@@ -927,33 +960,54 @@ def read_log(path) -> LammpsLog:
                 if m:
                     memory = float(m.group(3))
                     continue
-                if timing is not None:
-                    m = _LOG_CPU.match(line)
-                    if m:
-                        timing.cpu_percent = float(m.group(1))
-                        continue
-                    m = _LOG_SECTION.match(line)
-                    if m:
-                        cols = [c.strip() for c in m.group(2).split("|")]
-                        try:
-                            timing.sections[m.group(1)] = float(cols[1])
-                        except (IndexError, ValueError):
-                            pass
-                        continue
-                    m = _LOG_NLOCAL.match(line)
-                    if m:
-                        try:
-                            timing.atoms_per_rank = tuple(float(g) for g in m.groups())
-                        except ValueError:
-                            pass
-                        continue
-                    m = _LOG_BUILDS.match(line)
-                    if m:
-                        timing.neighbor_builds = int(m.group(1))
-                        timing = None
+                if timing is not None and _read_timing_line(timing, line):
+                    timing = None
     except UnicodeDecodeError as exc:
         raise _not_utf8(path, exc) from None
     return LammpsLog(version, runs, errors)
+
+
+def _close_block(block, line):
+    """Close ``block`` at its ``Loop time of`` line (a line that does not
+    match gives a loop time of nan)."""
+    m = _LOG_LOOP.match(line)
+    try:
+        block.loop_time = float(m.group(1)) if m else float("nan")
+    except ValueError:
+        block.loop_time = float("nan")
+    if m:
+        block.nprocs, block.nsteps = int(m.group(2)), int(m.group(3))
+        block.natoms = int(m.group(4)) if m.group(4) else None
+
+
+def _read_timing_line(timing, line):
+    """Take what ``line`` of the timing table after a run says into
+    ``timing`` (its :class:`RunBlock`); True at the table's last line
+    (neighbour list builds)."""
+    m = _LOG_CPU.match(line)
+    if m:
+        timing.cpu_percent = float(m.group(1))
+        return False
+    m = _LOG_SECTION.match(line)
+    if m:
+        cols = [c.strip() for c in m.group(2).split("|")]
+        try:
+            timing.sections[m.group(1)] = float(cols[1])
+        except (IndexError, ValueError):
+            pass
+        return False
+    m = _LOG_NLOCAL.match(line)
+    if m:
+        try:
+            timing.atoms_per_rank = tuple(float(g) for g in m.groups())
+        except ValueError:
+            pass
+        return False
+    m = _LOG_BUILDS.match(line)
+    if m:
+        timing.neighbor_builds = int(m.group(1))
+        return True
+    return False
 
 
 _LOG_NAMES = {"Step": "step", "Time": "time_s", "KinEng": "ke_J", "PotEng": "pe_J", "TotEng": "etotal_J"}
@@ -1074,6 +1128,21 @@ def read_data_file(path) -> DataFile:
             lines = fh.read().splitlines()
     except UnicodeDecodeError as exc:
         raise _not_utf8(path, exc) from None
+    counts, sections = _data_sections(path, lines)
+    if "atoms" not in counts:
+        raise RunFileError(path, "header lacks the 'N atoms' line")
+    n_bonds = counts.get("bonds", 0)
+    bonds = _data_bonds(path, sections, n_bonds)
+    type_masses = _data_masses(path, sections)
+    atom_ids, atom_types = _data_atoms(path, sections, counts["atoms"], type_masses)
+    velocities = _data_velocities(path, sections, counts["atoms"], atom_ids)
+    return DataFile(counts["atoms"], n_bonds, type_masses, np.sort(bonds[:, 2:4], axis=1), bonds[:, 1],
+                    atom_ids, atom_types, velocities)
+
+
+def _data_sections(path, lines):
+    """The header counts (``{'atoms': N, 'bonds': M}``) and the sections
+    (``{name: [(line number, words), ...]}``) of a data file's lines."""
     counts = {}
     sections = {}
     current = None
@@ -1099,47 +1168,62 @@ def read_data_file(path) -> DataFile:
                 counts[words[1]] = n
         else:
             sections[current].append((lineno, text.split()))
-    if "atoms" not in counts:
-        raise RunFileError(path, "header lacks the 'N atoms' line")
-    n_bonds = counts.get("bonds", 0)
+    return counts, sections
 
-    def table(name, width, kinds, what):
-        """Section ``name`` as an array of its first ``width`` fields
-        (``kinds``: ``int`` or ``float`` for each)."""
-        out = np.zeros((len(sections.get(name, [])), width))
-        for k, (lineno, words) in enumerate(sections.get(name, [])):
-            for j, kind in enumerate(kinds):
-                try:
-                    value = int(words[j]) if kind is int else float(words[j])
-                except ValueError:
-                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} is not "
-                                             f"{'an integer' if kind is int else 'a number'}") from None
-                if kind is int and not -MAX_INT <= value <= MAX_INT:
-                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {value} is out of range")
-                if kind is float and not np.isfinite(value):
-                    raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} "
-                                             "is not finite")
-                out[k, j] = value
-        return out
 
+def _data_table(path, sections, name, width, kinds, what):
+    """Section ``name`` as an array of its first ``width`` fields
+    (``kinds``: ``int`` or ``float`` for each; ``what``: their names, for
+    the messages)."""
+    out = np.zeros((len(sections.get(name, [])), width))
+    for k, (lineno, words) in enumerate(sections.get(name, [])):
+        for j, kind in enumerate(kinds):
+            try:
+                value = int(words[j]) if kind is int else float(words[j])
+            except ValueError:
+                raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} is not "
+                                         f"{'an integer' if kind is int else 'a number'}") from None
+            if kind is int and not -MAX_INT <= value <= MAX_INT:
+                raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {value} is out of range")
+            if kind is float and not np.isfinite(value):
+                raise RunFileError(path, f"line {lineno}: {name}: {what[j]} {_one_line(words[j])} "
+                                         "is not finite")
+            out[k, j] = value
+    return out
+
+
+def _data_bonds(path, sections, n_bonds):
+    """The ``Bonds`` section, ``id type atom1 atom2`` per row (int64)."""
     rows = sections.get("Bonds", [])
     if len(rows) != n_bonds or any(len(r) < 4 for _, r in rows):
         raise RunFileError(path, f"Bonds section has {len(rows)} complete lines, header announces {n_bonds} (truncated?)")
-    arr = table("Bonds", 4, (int, int, int, int), ("bond id", "bond type", "atom id", "atom id")).astype(np.int64)
+    arr = _data_table(path, sections, "Bonds", 4, (int, int, int, int),
+                      ("bond id", "bond type", "atom id", "atom id")).astype(np.int64)
     if len(arr) and (arr[:, 2:4] < 1).any():
         raise RunFileError(path, "Bonds: an atom id is below 1")
+    return arr
+
+
+def _data_masses(path, sections):
+    """The ``Masses`` section as ``{type: mass}``."""
     masses_rows = sections.get("Masses", [])
     if any(len(r) < 2 for _, r in masses_rows):
         raise RunFileError(path, "Masses section has a line without a mass")
-    m = table("Masses", 2, (int, float), ("atom type", "mass"))
+    m = _data_table(path, sections, "Masses", 2, (int, float), ("atom type", "mass"))
     if (m[:, 1] <= 0).any():
         raise RunFileError(path, f"Masses: mass {m[m[:, 1] <= 0, 1][0]!r} is not positive")
-    type_masses = {int(t): float(mass) for t, mass in m}
+    return {int(t): float(mass) for t, mass in m}
+
+
+def _data_atoms(path, sections, n_atoms, type_masses):
+    """The ids and types of the ``Atoms`` section, ascending id; every type
+    must have a mass."""
     atoms = sections.get("Atoms", [])
-    if len(atoms) != counts["atoms"] or any(len(r) < 6 for _, r in atoms):
+    if len(atoms) != n_atoms or any(len(r) < 6 for _, r in atoms):
         raise RunFileError(path, f"Atoms section has {len(atoms)} complete lines, header announces "
-                                 f"{counts['atoms']} (truncated?)")
-    a = table("Atoms", 3, (int, int, int), ("atom id", "molecule id", "atom type")).astype(np.int64)
+                                 f"{n_atoms} (truncated?)")
+    a = _data_table(path, sections, "Atoms", 3, (int, int, int),
+                    ("atom id", "molecule id", "atom type")).astype(np.int64)
     if len(a) and (a[:, 0] < 1).any():
         raise RunFileError(path, "Atoms: an atom id is below 1")
     order = np.argsort(a[:, 0])
@@ -1150,19 +1234,24 @@ def read_data_file(path) -> DataFile:
     missing = sorted(set(atom_types.tolist()) - set(type_masses))
     if missing:
         raise RunFileError(path, f"Masses section lacks atom type(s) {missing[:10]}")
-    velocities = None
+    return atom_ids, atom_types
+
+
+def _data_velocities(path, sections, n_atoms, atom_ids):
+    """The ``Velocities`` section in the order of ``atom_ids``, shape
+    (n_atoms, 3); None when the file has none."""
     vel = sections.get("Velocities")
-    if vel is not None:
-        if len(vel) != counts["atoms"] or any(len(r) < 4 for _, r in vel):
-            raise RunFileError(path, f"Velocities section has {len(vel)} complete lines, "
-                                     f"{counts['atoms']} expected (truncated?)")
-        varr = table("Velocities", 4, (int, float, float, float), ("atom id", "vx", "vy", "vz"))
-        vorder = np.argsort(varr[:, 0])
-        if not np.array_equal(varr[vorder, 0].astype(np.int64), atom_ids):
-            raise RunFileError(path, "Velocities ids do not match Atoms ids")
-        velocities = varr[vorder, 1:4]
-    return DataFile(counts["atoms"], n_bonds, type_masses, np.sort(arr[:, 2:4], axis=1), arr[:, 1],
-                    atom_ids, atom_types, velocities)
+    if vel is None:
+        return None
+    if len(vel) != n_atoms or any(len(r) < 4 for _, r in vel):
+        raise RunFileError(path, f"Velocities section has {len(vel)} complete lines, "
+                                 f"{n_atoms} expected (truncated?)")
+    varr = _data_table(path, sections, "Velocities", 4, (int, float, float, float),
+                       ("atom id", "vx", "vy", "vz"))
+    vorder = np.argsort(varr[:, 0])
+    if not np.array_equal(varr[vorder, 0].astype(np.int64), atom_ids):
+        raise RunFileError(path, "Velocities ids do not match Atoms ids")
+    return varr[vorder, 1:4]
 
 
 def read_outcome(path) -> dict:

@@ -375,100 +375,134 @@ class _Types:
 
 def place_bodies(scene, materials, types=None):
     """The bodies of ``scene`` as :class:`PlacedBody` objects (lab frame)."""
-    seed = scene.numerics.seed
     types = types if types is not None else _Types(scene.interfaces)
-    placed = []
-    for index, (name, spec) in enumerate(scene.bodies.items(), start=1):
-        mat = materials[spec.material]
-        pos, bonds, shape, cells, extent = _fill_body(name, spec, mat)
-        part = _parts(name, spec, pos)
-        mats = [materials[m] for m in spec.materials]
-        present = np.bincount(part, minlength=len(mats)) > 0
-        atype = np.zeros(len(mats), dtype=np.int64)
-        parts = []
-        for i, m in enumerate(mats):
-            if present[i]:
-                parts.append(types.atom(name, m))
-                atype[i] = parts[-1].index
-        # bond types: inside each material, then across each interface
-        pa, pb = part[bonds[:, 0]], part[bonds[:, 1]]
-        btype = np.zeros(len(bonds), dtype=np.int64)
-        table = []
-        weibull = {}
-        for i, m in enumerate(mats):
-            if present[i]:
-                ts = types.bulk(name, m)
-                table += ts
-                inside = (pa == i) & (pb == i)
-                if len(ts) == 1:
-                    btype[inside] = ts[0].index
-                else:
-                    weibull[i] = (ts[0].index, len(ts), inside)
-        if weibull:
-            # one uniform number per lattice bond of the body (flaws or not),
-            # stream separate from the flaws' and the perturbation's
-            u = np.random.default_rng([seed, 2000 + index]).random(len(bonds))
-            for i, (first, count, inside) in weibull.items():
-                q = np.minimum((u[inside] * count).astype(np.int64), count - 1)
-                btype[inside] = first + q
-        lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
-        for i in range(len(mats)):
-            for j in range(i + 1, len(mats)):
-                across = (lo == i) & (hi == j)
-                if across.any():
-                    t = types.interface(name, mats[i], mats[j])
-                    table.append(t)
-                    btype[across] = t.index
-        masses = np.array([m.m for m in mats])[part]
-        com = exact.weighted_sum(masses, pos) / exact.total(masses)
-        if exact.norm(com) <= COM_ROUNDOFF * mat.l0:
-            com = np.zeros(3)
-        else:
-            pos = pos - com
-        rot = rotation_matrix(spec.orientation)
-        local = exact.points_times(pos, rot.T)
-        local = local + perturbation_displacements(
-            len(local), scene.numerics.perturbation, mat.l0, seed, stream=index)
-        broken = flaw_mask(len(bonds), spec.flaws, seed, stream=index)
-        info = {}
-        if spec.shape.kind != "block" or spec.lattice != "sc" or spec.layers or spec.cavities:
-            info = dict(shape=shape.as_dict(), lattice=spec.lattice,
-                        site_volume=site_volume(spec.lattice, mat.l0),
-                        elements_by_material={p.material.name: int(np.sum(atype[part] == p.index))
-                                              for p in parts},
-                        volume_lattice=float(len(pos) * site_volume(spec.lattice, mat.l0)),
-                        cavities=[c.as_dict() for c in spec.cavities],
-                        layers=[dict(material=ly.material, **ly.shape.as_dict())
-                                for ly in spec.layers])
-            if np.any(com):
-                info["com_in_shape_frame"] = com.tolist()
-        placed.append(PlacedBody(
-            name=name, index=index, material=parts[0].material, n=cells,
-            rotation=rot, center=np.array(spec.center, dtype=float),
-            velocity=np.array(spec.velocity, dtype=float), local=local,
-            bonds=bonds[~broken], nbonds_lattice=len(bonds),
-            nflaws=int(broken.sum()), info=info, atom_types=atype[part],
-            bond_types=btype[~broken], parts=parts, bond_table=table, shape=shape,
-            lattice=spec.lattice, extent=extent, body_com=com, cavities=spec.cavities))
-    impact = scene.impact
-    if impact is not None:
-        by_name = {b.name: b for b in placed}
-        proj, target = by_name[impact.projectile], by_name[impact.target]
-        d = flight_direction(impact)
-        proj.velocity = target.velocity + impact.speed * d
-        if impact.placement == "line_of_flight":
-            _place_on_line(proj, target, impact,
-                           max(proj.material.l0, target.material.l0))
-        else:
-            closing = exact.dot(target.center - proj.center, d)
-            if not closing > 0:
-                raise bad("impact.azimuth_deg/elevation_deg",
-                          (impact.azimuth_deg, impact.elevation_deg),
-                          "the projectile moves away from the target (its "
-                          "velocity relative to the target must point towards "
-                          "the target's centre of mass)")
+    # body by body in the scene's order: the numbering of the types
+    placed = [_place_body(scene, index, name, spec, materials, types)
+              for index, (name, spec) in enumerate(scene.bodies.items(), start=1)]
+    if scene.impact is not None:
+        _aim_projectile(scene.impact, placed)
     _check_overlaps(placed)
     return placed
+
+
+def _place_body(scene, index, name, spec, materials, types):
+    """Body ``name`` (``index``, 1-based) as a :class:`PlacedBody`: filled,
+    typed, centred on its centre of mass, rotated, perturbed and flawed."""
+    seed = scene.numerics.seed
+    mat = materials[spec.material]
+    pos, bonds, shape, cells, extent = _fill_body(name, spec, mat)
+    part = _parts(name, spec, pos)
+    mats = [materials[m] for m in spec.materials]
+    present = np.bincount(part, minlength=len(mats)) > 0
+    parts, atype = _atom_types(types, name, mats, present)
+    btype, table = _bond_types(types, name, mats, present, part, bonds, seed, index)
+    masses = np.array([m.m for m in mats])[part]
+    com = exact.weighted_sum(masses, pos) / exact.total(masses)
+    if exact.norm(com) <= COM_ROUNDOFF * mat.l0:
+        com = np.zeros(3)
+    else:
+        pos = pos - com
+    rot = rotation_matrix(spec.orientation)
+    local = exact.points_times(pos, rot.T)
+    local = local + perturbation_displacements(
+        len(local), scene.numerics.perturbation, mat.l0, seed, stream=index)
+    broken = flaw_mask(len(bonds), spec.flaws, seed, stream=index)
+    info = _body_info(spec, mat, shape, parts, atype[part], len(pos), com)
+    return PlacedBody(
+        name=name, index=index, material=parts[0].material, n=cells,
+        rotation=rot, center=np.array(spec.center, dtype=float),
+        velocity=np.array(spec.velocity, dtype=float), local=local,
+        bonds=bonds[~broken], nbonds_lattice=len(bonds),
+        nflaws=int(broken.sum()), info=info, atom_types=atype[part],
+        bond_types=btype[~broken], parts=parts, bond_table=table, shape=shape,
+        lattice=spec.lattice, extent=extent, body_com=com, cavities=spec.cavities)
+
+
+def _atom_types(types, name, mats, present):
+    """The :class:`AtomType` of each material ``present`` in body ``name``,
+    and the global atom type by material index (0 where absent)."""
+    atype = np.zeros(len(mats), dtype=np.int64)
+    parts = []
+    for i, m in enumerate(mats):
+        if present[i]:
+            parts.append(types.atom(name, m))
+            atype[i] = parts[-1].index
+    return parts, atype
+
+
+def _bond_types(types, name, mats, present, part, bonds, seed, index):
+    """The global bond type of each lattice bond of body ``name`` and the
+    body's :class:`BondType` list: inside each material, then across each
+    interface."""
+    pa, pb = part[bonds[:, 0]], part[bonds[:, 1]]
+    btype = np.zeros(len(bonds), dtype=np.int64)
+    table = []
+    weibull = {}
+    for i, m in enumerate(mats):
+        if present[i]:
+            ts = types.bulk(name, m)
+            table += ts
+            inside = (pa == i) & (pb == i)
+            if len(ts) == 1:
+                btype[inside] = ts[0].index
+            else:
+                weibull[i] = (ts[0].index, len(ts), inside)
+    if weibull:
+        # one uniform number per lattice bond of the body (flaws or not),
+        # stream separate from the flaws' and the perturbation's
+        u = np.random.default_rng([seed, 2000 + index]).random(len(bonds))
+        for i, (first, count, inside) in weibull.items():
+            q = np.minimum((u[inside] * count).astype(np.int64), count - 1)
+            btype[inside] = first + q
+    lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
+    for i in range(len(mats)):
+        for j in range(i + 1, len(mats)):
+            across = (lo == i) & (hi == j)
+            if across.any():
+                t = types.interface(name, mats[i], mats[j])
+                table.append(t)
+                btype[across] = t.index
+    return btype, table
+
+
+def _body_info(spec, mat, shape, parts, element_types, n_sites, com):
+    """The description of a body that is not a plain simple-cubic block
+    (its shape, lattice, elements by material, cavities, layers; in
+    ``derived.json`` and the derivation); {} for a plain block."""
+    if spec.shape.kind == "block" and spec.lattice == "sc" and not spec.layers and not spec.cavities:
+        return {}
+    info = dict(shape=shape.as_dict(), lattice=spec.lattice,
+                site_volume=site_volume(spec.lattice, mat.l0),
+                elements_by_material={p.material.name: int(np.sum(element_types == p.index))
+                                      for p in parts},
+                volume_lattice=float(n_sites * site_volume(spec.lattice, mat.l0)),
+                cavities=[c.as_dict() for c in spec.cavities],
+                layers=[dict(material=ly.material, **ly.shape.as_dict())
+                        for ly in spec.layers])
+    if np.any(com):
+        info["com_in_shape_frame"] = com.tolist()
+    return info
+
+
+def _aim_projectile(impact, placed):
+    """Give the projectile its velocity relative to the target and, for
+    ``line_of_flight``, its place upstream; otherwise check that it moves
+    towards the target."""
+    by_name = {b.name: b for b in placed}
+    proj, target = by_name[impact.projectile], by_name[impact.target]
+    d = flight_direction(impact)
+    proj.velocity = target.velocity + impact.speed * d
+    if impact.placement == "line_of_flight":
+        _place_on_line(proj, target, impact,
+                       max(proj.material.l0, target.material.l0))
+    else:
+        closing = exact.dot(target.center - proj.center, d)
+        if not closing > 0:
+            raise bad("impact.azimuth_deg/elevation_deg",
+                      (impact.azimuth_deg, impact.elevation_deg),
+                      "the projectile moves away from the target (its "
+                      "velocity relative to the target must point towards "
+                      "the target's centre of mass)")
 
 
 def atom_types(placed):

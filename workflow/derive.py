@@ -41,109 +41,143 @@ def _check_lattice(spec, mat):
 
 
 def _from_table(spec, lattice="sc"):
-    path = f"materials.{spec.name}"
-    v = spec.values
-    row = TABLE[v["table"]]
-    src = row["sources"]
-    steps = [f"material {spec.name}: table entry {v['table']!r} "
-             f"({row['note']}; {'sources below' if src else TABLE_SOURCE})"]
+    """A material from its table entry and the scene's values, equation by
+    equation (docs/model.md), the derivation in its ``steps``."""
+    d = _TableDerivation(spec)
+    v = d.v
+    l0 = v["l0"]
+    m, k, vs = d.mass_and_spring(l0, lattice)
+    ratio = d.core_ratio()
+    r0 = ratio * l0
+    d.steps.append(f"    r0 = {ratio:.6g} * {l0:g} = {r0:.6g} m")
+    bratio = d.breakup_ratio()
+    lbar = bratio * l0
+    d.steps.append(f"    lbar = {bratio:.6g} * {l0:g} = {lbar:.6g} m")
+    tau = d.damping(l0, vs, k, m)
+    d.steps.append(f"eta = {v['eta']:g}, f = {v['f']:g}")
+    return Material(spec.name, m=m, k=k, l0=l0, r0=r0, lbar=lbar, tau=tau,
+                    eta=v["eta"], f=v["f"], steps=d.steps, lattice=lattice)
 
-    def figure(key, label):
+
+class _TableDerivation:
+    """The derivation of a table material under way: the scene's values
+    ``v``, the table's ``row``, and the ``steps`` written so far (each
+    method appends its equations' own)."""
+
+    def __init__(self, spec):
+        self.path = f"materials.{spec.name}"
+        self.v = spec.values
+        self.row = TABLE[self.v["table"]]
+        self.src = self.row["sources"]
+        self.steps = [f"material {spec.name}: table entry {self.v['table']!r} "
+                      f"({self.row['note']}; {'sources below' if self.src else TABLE_SOURCE})"]
+
+    def figure(self, key, label):
         """A figure from the scene, else the table (with its source)."""
-        if key in v:
-            return v[key]
-        value = row.get(key)
-        if value is not None and key in src:
-            steps.append(f"    {label} = {value:g} from the table: {src[key]}")
+        if key in self.v:
+            return self.v[key]
+        value = self.row.get(key)
+        if value is not None and key in self.src:
+            self.steps.append(f"    {label} = {value:g} from the table: {self.src[key]}")
         return value
 
-    l0 = v["l0"]
-    rho = figure("density", "density")
-    m = element_mass(rho, l0, lattice)
-    if lattice == "sc":
-        steps.append(f"(2),(4) m = rho l0^3 = {rho:g} * {l0:g}^3 = {m:.6g} kg")
-    else:
-        steps.append(f"(2) fcc: m = rho l0^3 / sqrt(2) (4 sites per cubic cell of edge sqrt(2) l0)"
-                     f" = {rho:g} * {l0:g}^3 / sqrt(2) = {m:.6g} kg")
-    if "E" in v or ("vs" not in v and row.get("vs") is None):
-        E = figure("E", "E")
-        k = spring_from_modulus(E, l0, lattice)
-        vs = sound_speed(m, k, l0)
+    def mass_and_spring(self, l0, lattice):
+        """Element mass, spring constant and sound speed ``(m, k, vs)``:
+        eqs. (2)-(4), from E or from vs."""
+        v, steps = self.v, self.steps
+        rho = self.figure("density", "density")
+        m = element_mass(rho, l0, lattice)
         if lattice == "sc":
-            steps.append(f"k = E l0 (sc: C11 = k/l0 = E) = {E:g} * {l0:g} = {k:.6g} N/m; "
-                         f"(3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
+            steps.append(f"(2),(4) m = rho l0^3 = {rho:g} * {l0:g}^3 = {m:.6g} kg")
         else:
-            steps.append(f"k = (3 sqrt(2)/4) E l0 (fcc: E[100] = 4k/(3a), a = sqrt(2) l0) = "
-                         f"{k:.6g} N/m; (3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
-    else:
-        vs = figure("vs", "vs")
-        k = spring_constant(m, vs, l0)
-        steps.append(f"(3) k = m (vs/l0)^2 = {m:.6g} * ({vs:g}/{l0:g})^2 = {k:.6g} N/m")
-    if lattice == "fcc":
-        mod = lattice_moduli(k, l0, lattice)
-        steps.append(f"    fcc moduli: C11 = 2k/a = {mod['C11']:.4g} Pa, C12 = C44 = k/a = "
-                     f"{mod['C12']:.4g} Pa, bulk (C11 + 2 C12)/3 = {mod['K']:.4g} Pa; "
-                     f"vs = sqrt(C11/rho) along a cube axis")
+            steps.append(f"(2) fcc: m = rho l0^3 / sqrt(2) (4 sites per cubic cell of edge sqrt(2) l0)"
+                         f" = {rho:g} * {l0:g}^3 / sqrt(2) = {m:.6g} kg")
+        if "E" in v or ("vs" not in v and self.row.get("vs") is None):
+            E = self.figure("E", "E")
+            k = spring_from_modulus(E, l0, lattice)
+            vs = sound_speed(m, k, l0)
+            if lattice == "sc":
+                steps.append(f"k = E l0 (sc: C11 = k/l0 = E) = {E:g} * {l0:g} = {k:.6g} N/m; "
+                             f"(3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
+            else:
+                steps.append(f"k = (3 sqrt(2)/4) E l0 (fcc: E[100] = 4k/(3a), a = sqrt(2) l0) = "
+                             f"{k:.6g} N/m; (3) vs = l0 sqrt(k/m) = {vs:.6g} m/s")
+        else:
+            vs = self.figure("vs", "vs")
+            k = spring_constant(m, vs, l0)
+            steps.append(f"(3) k = m (vs/l0)^2 = {m:.6g} * ({vs:g}/{l0:g})^2 = {k:.6g} N/m")
+        if lattice == "fcc":
+            mod = lattice_moduli(k, l0, lattice)
+            steps.append(f"    fcc moduli: C11 = 2k/a = {mod['C11']:.4g} Pa, C12 = C44 = k/a = "
+                         f"{mod['C12']:.4g} Pa, bulk (C11 + 2 C12)/3 = {mod['K']:.4g} Pa; "
+                         f"vs = sqrt(C11/rho) along a cube axis")
+        return m, k, vs
 
-    if "r0_over_l0" in v:
-        ratio = v["r0_over_l0"]
-        steps.append(f"(6) r0/l0 = {ratio:g} (given by r0_over_l0)")
-        eps = figure("eps", "eps")
-        if eps is not None:
-            pbar = v.get("Pbar", PBAR_DEFAULT)
-            if pbar < eps:
-                steps.append(f"    eq. (6) would give 0.5 sqrt(1 - {pbar:g}/{eps:g})"
-                             f" = {core_ratio(pbar, eps):.6g}")
-    else:
-        eps = figure("eps", "eps")
+    def core_ratio(self):
+        """r0/l0: given, or eq. (6) from Pbar and eps."""
+        v, steps = self.v, self.steps
+        if "r0_over_l0" in v:
+            ratio = v["r0_over_l0"]
+            steps.append(f"(6) r0/l0 = {ratio:g} (given by r0_over_l0)")
+            eps = self.figure("eps", "eps")
+            if eps is not None:
+                pbar = v.get("Pbar", PBAR_DEFAULT)
+                if pbar < eps:
+                    steps.append(f"    eq. (6) would give 0.5 sqrt(1 - {pbar:g}/{eps:g})"
+                                 f" = {core_ratio(pbar, eps):.6g}")
+            return ratio
+        eps = self.figure("eps", "eps")
         if eps is None:
-            raise SceneError(f"{path}: table entry {v['table']!r} has no eps; "
+            raise SceneError(f"{self.path}: table entry {v['table']!r} has no eps; "
                              "give eps (Pa) or r0_over_l0")
         pbar = v.get("Pbar", PBAR_DEFAULT)
         if not pbar < eps:
-            raise bad(f"{path}.Pbar", pbar, f"must be < eps = {eps:g} Pa for eq. (6)")
+            raise bad(f"{self.path}.Pbar", pbar, f"must be < eps = {eps:g} Pa for eq. (6)")
         ratio = core_ratio(pbar, eps)
         steps.append(f"(6) r0/l0 = 0.5 sqrt(1 - Pbar/eps) = 0.5 sqrt(1 - "
                      f"{pbar:g}/{eps:g}) = {ratio:.6g}")
-    r0 = ratio * l0
-    steps.append(f"    r0 = {ratio:.6g} * {l0:g} = {r0:.6g} m")
+        return ratio
 
-    lam = v["lambda"] if "lambda" in v else row["lam"]
-    tf = figure("Tf", "Tf")
-    if "lambda" not in v and row["lam"] is not None and "lam" in src:
-        steps.append(f"    lambda = {row['lam']:g} from the table: {src['lam']}")
-    if "lbar_over_l0" in v:
-        bratio = v["lbar_over_l0"]
-        steps.append(f"(7) lbar/l0 = {bratio:g} (given by lbar_over_l0)")
-        if lam is not None and tf is not None:
-            steps.append(f"    eq. (7) would give 1 + {lam:g} * {tf:g} = "
-                         f"{breakup_ratio(lam, tf):.6g}")
-    else:
+    def breakup_ratio(self):
+        """lbar/l0: given, or eq. (7) from lambda and Tf."""
+        v, row, steps = self.v, self.row, self.steps
+        lam = v["lambda"] if "lambda" in v else row["lam"]
+        tf = self.figure("Tf", "Tf")
+        if "lambda" not in v and row["lam"] is not None and "lam" in self.src:
+            steps.append(f"    lambda = {row['lam']:g} from the table: {self.src['lam']}")
+        if "lbar_over_l0" in v:
+            bratio = v["lbar_over_l0"]
+            steps.append(f"(7) lbar/l0 = {bratio:g} (given by lbar_over_l0)")
+            if lam is not None and tf is not None:
+                steps.append(f"    eq. (7) would give 1 + {lam:g} * {tf:g} = "
+                             f"{breakup_ratio(lam, tf):.6g}")
+            return bratio
         if tf == 0 and lam is None:    # eq. (7) gives 1 whatever lambda (ice: Tf = 0 C)
             lam = 0.0
         if lam is None or tf is None:
-            raise SceneError(f"{path}: table entry {v['table']!r} lacks "
+            raise SceneError(f"{self.path}: table entry {v['table']!r} lacks "
                              f"{'lambda' if lam is None else 'Tf'}; give it, "
                              "or lbar_over_l0")
         bratio = breakup_ratio(lam, tf)
         steps.append(f"(7) lbar/l0 = 1 + lambda Tf = 1 + {lam:g} * {tf:g} = {bratio:.6g}")
-    lbar = bratio * l0
-    steps.append(f"    lbar = {bratio:.6g} * {l0:g} = {lbar:.6g} m")
+        return bratio
 
-    if "tau" in v:
-        tau = v["tau"]
-        steps.append(f"tau = {tau:g} s (given)")
-    elif "tau_over_l0_vs" in v:
-        tau = v["tau_over_l0_vs"] * l0 / vs
-        steps.append(f"tau = {v['tau_over_l0_vs']:g} l0/vs = {v['tau_over_l0_vs']:g}"
-                     f" * {l0:g}/{vs:g} = {tau:.6g} s")
-    else:
-        tau = pair_damping_tau(v["Q"], k, m)
-        steps.append(f"tau = 2 Q / sqrt(2k/m) = 2 * {v['Q']:g} / sqrt(2 * {k:.6g}"
-                     f" / {m:.6g}) = {tau:.6g} s")
-    steps.append(f"eta = {v['eta']:g}, f = {v['f']:g}")
-    return Material(spec.name, m=m, k=k, l0=l0, r0=r0, lbar=lbar, tau=tau,
-                    eta=v["eta"], f=v["f"], steps=steps, lattice=lattice)
+    def damping(self, l0, vs, k, m):
+        """The damping time tau: given, in units of l0/vs, or from the
+        quality factor Q."""
+        v, steps = self.v, self.steps
+        if "tau" in v:
+            tau = v["tau"]
+            steps.append(f"tau = {tau:g} s (given)")
+        elif "tau_over_l0_vs" in v:
+            tau = v["tau_over_l0_vs"] * l0 / vs
+            steps.append(f"tau = {v['tau_over_l0_vs']:g} l0/vs = {v['tau_over_l0_vs']:g}"
+                         f" * {l0:g}/{vs:g} = {tau:.6g} s")
+        else:
+            tau = pair_damping_tau(v["Q"], k, m)
+            steps.append(f"tau = 2 Q / sqrt(2k/m) = 2 * {v['Q']:g} / sqrt(2 * {k:.6g}"
+                         f" / {m:.6g}) = {tau:.6g} s")
+        return tau
 
 
 def _direct(spec, lattice="sc"):

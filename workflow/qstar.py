@@ -246,11 +246,9 @@ def _finite(v):
 def run_qstar(args, base, source, limits, scheduler, base_dir=None):
     """``python -m workflow qstar``: the search over ensembles, qstar.json,
     fig_qstar.png; every rank but the coordinator serves members."""
-    from rundir.atomic import atomic_write_json
     from .runner import find_driver, find_mpirun
-    from .sweep import Study, execute, run_members
+    from .sweep import Study, execute
     from .sweep.spec import _expand, parse_key
-    from .sweep.figures import write_qstar_figure
     parse_key(args.axis, "--axis")
     x0 = _axis_value(base, args.axis)
     find_driver()
@@ -258,45 +256,84 @@ def run_qstar(args, base, source, limits, scheduler, base_dir=None):
     spec0 = _expand("Q* search", base, source, [], 1e-6, limits, False, base_dir)
     study = Study(args.out, spec0, "qstar", limits, member_figures=args.figures,
                   figures=not args.no_figures)
-    raw = []     # (name, {axis: x}, members)
-    result = {}
-    limit_hit = []
+    job = _SearchJob(args, x0, base, source, limits, base_dir)
+    execute(study, scheduler, force=args.force, job=job)
+    return ExitStatus.OK
 
-    def job(study, sched):
+
+class _SearchJob:
+    """The search as the study's job (:func:`workflow.sweep.execute`): each
+    point added to the study as the search asks for it and its members
+    run; then the estimates, qstar.json and fig_qstar.png."""
+
+    def __init__(self, args, x0, base, source, limits, base_dir):
+        self.args, self.x0 = args, x0
+        self.base, self.source, self.limits, self.base_dir = base, source, limits, base_dir
+        self.raw = []          # (name, {axis: x}, members) of each point, in order
+        self.limit_hit = []    # why a next value of the axis was refused
+
+    def __call__(self, study, sched):
+        from rundir.atomic import atomic_write_json
+        from .sweep.figures import write_qstar_figure
+        args = self.args
+
         def evaluate(x):
-            name = f"q{len(raw):02d}"
-            try:
-                spec = _expand(study.spec.title, base, source,
-                               raw + [(name, {args.axis: x}, args.members)], 1e-6, limits, False,
-                               base_dir)
-            except SceneError as exc:
-                limit_hit.append(str(exc))
-                raise AxisOutOfRange(str(exc)) from None
-            raw.append((name, {args.axis: x}, args.members))
-            study.extend(spec)
-            members = [m for m in study.spec.members() if m.point == name]
-            run_members(study, sched, members)
-            rows = [study.rows[m.name] for m in members if m.name in study.rows]
-            done = [r for r in rows if r["status"] == "done"]
-            q = next((r["Q_J_kg"] for r in rows if r.get("Q_J_kg") is not None), math.nan)
-            p = QPoint(x, q, np.array([r["largest_over_target"] for r in done], float), name)
-            sched.say(f"Q* search: {args.axis} = {x:.6g}, Q = {q:.4g} J/kg: largest/target "
-                      f"{p.mean:.3f} ({len(done)} of {len(rows)} members)")
-            return p
-        points, bracketed = search(evaluate, x0, args.factor, args.refine, args.max_points)
+            return self.evaluate(study, sched, x)
+        points, bracketed = search(evaluate, self.x0, args.factor, args.refine, args.max_points)
+        rp = self.bracket_reduced(study, evaluate, points, bracketed)
+        est, est_r = estimate(points), estimate(rp)
+        ci, ci_r = bootstrap(points, n=args.bootstrap), bootstrap(rp, n=args.bootstrap)
+        result = self.result(study, points, rp, bracketed, est, est_r, ci, ci_r)
+        atomic_write_json(study.out / "qstar.json", result)
+        if study.figures:
+            write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
+        else:
+            (study.out / "fig_qstar.png").unlink(missing_ok=True)
+        sched.say(_conclusion(result, est.qstar, ci, est_r.qstar, ci_r, study.out / "qstar.json"))
 
-        def reduced():
-            """Stewart & Leinhardt's variables: M_lr / M_tot against Q_R."""
-            rp = []
-            for (name, _, _), p in zip(raw, points):
-                rows = [r for r in study.rows.values() if r["point"] == name]
-                done = [r for r in rows if r["status"] == "done"]
-                qr = next((r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None),
-                          math.nan)
-                rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done],
-                                                   float), name))
-            return rp
-        rp = reduced()
+    def evaluate(self, study, sched, x):
+        """Run the ensemble at axis value ``x``: its :class:`QPoint`
+        (AxisOutOfRange when the scene refuses the value)."""
+        from .sweep import run_members
+        from .sweep.spec import _expand
+        args = self.args
+        name = f"q{len(self.raw):02d}"
+        try:
+            spec = _expand(study.spec.title, self.base, self.source,
+                           self.raw + [(name, {args.axis: x}, args.members)], 1e-6, self.limits,
+                           False, self.base_dir)
+        except SceneError as exc:
+            self.limit_hit.append(str(exc))
+            raise AxisOutOfRange(str(exc)) from None
+        self.raw.append((name, {args.axis: x}, args.members))
+        study.extend(spec)
+        members = [m for m in study.spec.members() if m.point == name]
+        run_members(study, sched, members)
+        rows = [study.rows[m.name] for m in members if m.name in study.rows]
+        done = [r for r in rows if r["status"] == "done"]
+        q = next((r["Q_J_kg"] for r in rows if r.get("Q_J_kg") is not None), math.nan)
+        p = QPoint(x, q, np.array([r["largest_over_target"] for r in done], float), name)
+        sched.say(f"Q* search: {args.axis} = {x:.6g}, Q = {q:.4g} J/kg: largest/target "
+                  f"{p.mean:.3f} ({len(done)} of {len(rows)} members)")
+        return p
+
+    def reduced(self, study, points):
+        """Stewart & Leinhardt's variables: M_lr / M_tot against Q_R."""
+        rp = []
+        for (name, _, _), p in zip(self.raw, points):
+            rows = [r for r in study.rows.values() if r["point"] == name]
+            done = [r for r in rows if r["status"] == "done"]
+            qr = next((r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None),
+                      math.nan)
+            rp.append(QPoint(p.x, qr, np.array([r["largest_fraction"] for r in done],
+                                               float), name))
+        return rp
+
+    def bracket_reduced(self, study, evaluate, points, bracketed):
+        """The reduced points (:meth:`reduced`), more energies run (added
+        to ``points``) until their means cross 0.5 too."""
+        args = self.args
+        rp = self.reduced(study, points)
         # M_lr = 0.5 M_tot is a larger remnant than 0.5 M_t: bracket it too
         while bracketed and estimate(rp).pair is None and len(points) < args.max_points:
             if all(p.mean <= TARGET for p in rp if math.isfinite(p.mean)):
@@ -307,49 +344,53 @@ def run_qstar(args, base, source, limits, scheduler, base_dir=None):
                 points.append(evaluate(x))
             except AxisOutOfRange:
                 break
-            rp = reduced()
-        est, est_r = estimate(points), estimate(rp)
-        qstar, qr_star = est.qstar, est_r.qstar
-        low, high, used = bootstrap(points, n=args.bootstrap)
-        low_r, high_r, used_r = bootstrap(rp, n=args.bootstrap)
+            rp = self.reduced(study, points)
+        return rp
 
-        def fit(e, pts):
-            return dict(between=[raw[i][0] for i in e.pair] if e.pair else [],
-                        bracket_J_kg=[pts[i].q for i in e.pair] if e.pair else [],
-                        monotone_mean={raw[i][0]: float(m) for i, m in zip(e.order, e.monotone)})
-        final = bool(bracketed and math.isfinite(qstar))
-        result.update(
+    def result(self, study, points, rp, bracketed, est, est_r, ci, ci_r):
+        """The content of qstar.json: the estimates ``est`` (M_lr / M_t
+        against Q) and ``est_r`` (reduced), their intervals ``ci`` and
+        ``ci_r`` (:func:`bootstrap`), every point."""
+        args, raw = self.args, self.raw
+        (low, high, used), (low_r, high_r, used_r) = ci, ci_r
+        final = bool(bracketed and math.isfinite(est.qstar))
+        result = dict(
             final=final, bracketed=bracketed, axis=args.axis, members_per_point=args.members,
             criterion="M_lr / M_t = 0.5 (largest fragment, half the target mass), "
                       "Q = 0.5 m_p v^2 / M_t",
             criterion_R="M_lr / M_tot = 0.5, Q_R = 0.5 mu v^2 / M_tot (Stewart & Leinhardt)",
-            qstar_J_kg=_finite(qstar), ci_low_J_kg=_finite(low), ci_high_J_kg=_finite(high),
-            qstar_R_J_kg=_finite(qr_star), ci_R_low_J_kg=_finite(low_r),
+            qstar_J_kg=_finite(est.qstar), ci_low_J_kg=_finite(low), ci_high_J_kg=_finite(high),
+            qstar_R_J_kg=_finite(est_r.qstar), ci_R_low_J_kg=_finite(low_r),
             ci_R_high_J_kg=_finite(high_r), confidence=CONFIDENCE,
             bootstrap_resamples=args.bootstrap, bootstrap_used=used, bootstrap_used_R=used_r,
             fit=dict(method="isotonic (non-increasing in Q) regression of the ensemble means, "
                             "weighted by members; crossing of 0.5 interpolated linearly in ln Q",
-                     **fit(est, points), R=fit(est_r, rp)),
+                     **_fit_record(est, points, raw), R=_fit_record(est_r, rp, raw)),
             points=[_point_record(p, raw[i][0], args.axis,
                                   [r for r in study.rows.values() if r["point"] == raw[i][0]])
                     for i, p in enumerate(points)])
         if not final:
             result["reason"] = (("no crossing of 0.5 found within --max-points energies"
-                                 + (f" (the next value is out of range: {limit_hit[-1]})"
-                                    if limit_hit else ""))
+                                 + (f" (the next value is out of range: {self.limit_hit[-1]})"
+                                    if self.limit_hit else ""))
                                 if not bracketed else "the means do not cross 0.5")
-        atomic_write_json(study.out / "qstar.json", result)
-        if study.figures:
-            write_qstar_figure(study.out / "fig_qstar.png", result, points, rp)
-        else:
-            (study.out / "fig_qstar.png").unlink(missing_ok=True)
-        if final:
-            rd = (f"Q*_RD = {qr_star:.4g} J/kg ({low_r:.4g} - {high_r:.4g})"
-                  if math.isfinite(qr_star) else "Q*_RD not found")
-            sched.say(f"Q* = {qstar:.4g} J/kg ({100 * CONFIDENCE:.0f} % interval {low:.4g} - "
-                      f"{high:.4g}); {rd}; {study.out / 'qstar.json'}")
-        else:
-            sched.say(f"Q* not found: {result['reason']}; see {study.out / 'qstar.json'}")
+        return result
 
-    execute(study, scheduler, force=args.force, job=job)
-    return ExitStatus.OK
+
+def _fit_record(e, pts, raw):
+    """qstar.json's account of the estimate ``e`` of the points ``pts``
+    (``raw``: the points as the search ran them, for their names)."""
+    return dict(between=[raw[i][0] for i in e.pair] if e.pair else [],
+                bracket_J_kg=[pts[i].q for i in e.pair] if e.pair else [],
+                monotone_mean={raw[i][0]: float(m) for i, m in zip(e.order, e.monotone)})
+
+
+def _conclusion(result, qstar, ci, qr_star, ci_r, path):
+    """The line that says what the search found (``path``: qstar.json)."""
+    if not result["final"]:
+        return f"Q* not found: {result['reason']}; see {path}"
+    (low, high, _), (low_r, high_r, _) = ci, ci_r
+    rd = (f"Q*_RD = {qr_star:.4g} J/kg ({low_r:.4g} - {high_r:.4g})"
+          if math.isfinite(qr_star) else "Q*_RD not found")
+    return (f"Q* = {qstar:.4g} J/kg ({100 * CONFIDENCE:.0f} % interval {low:.4g} - "
+            f"{high:.4g}); {rd}; {path}")

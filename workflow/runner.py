@@ -371,8 +371,42 @@ def run_lammps(run_dir, np_, nsteps=None, *, seed=None, progress_every=10.0,
 
 def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
          extra_vars, segment, mpirun):
+    """:func:`run_lammps` with the lock held: run.json and the reserve
+    before LAMMPS starts, the run under its signals, how it ended."""
     cmd = lammps_command(run_dir, np_, driver=driver, extra_vars=extra_vars,
                          mpirun=mpirun)
+    info, seg = _record_start(run_dir, cmd, np_, nsteps, dt, seed, segment)
+    reserve = _reserve_space(run_dir, info)
+    print("running: " + " ".join(shlex.quote(c) for c in cmd), file=stream, flush=True)
+
+    (run_dir / STOP_FILE).unlink(missing_ok=True)
+    (run_dir / OUTCOME_FILE).unlink(missing_ok=True)     # an earlier segment's
+    prog = Progress(run_dir / THERMO_FILE, nsteps, dt, stream=stream, every=progress_every,
+                    start_step=(segment or {}).get("from_step", 0))
+    done, signame = _launch_watched(run_dir, cmd, prog, info, stream)
+    status, tail = done.returncode, done.output
+    prog.poll(force=True)
+    if seg["kind"] in ("resume", "extend"):
+        _one_header(run_dir / THERMO_FILE)
+    promote_checkpoints(run_dir, ended=status in (0, 9))
+    steps = last_step(run_dir / THERMO_FILE)
+    end, message, limit = run_end(run_dir, tail)
+    _record_outputs(run_dir, info, seg, done, steps, end, message)
+
+    state, code, fields, message = end_state(run_dir, end, message, limit, status, signame)
+    written = _write_end(run_dir, info, state, code, fields, message, reserve, stream)
+    if written is None:
+        return ExitStatus.FILESYSTEM
+    state, code, message = written
+    reserve.unlink(missing_ok=True)
+    _say_end(run_dir, info, state, message, status, tail, stream)
+    return code
+
+
+def _record_start(run_dir, cmd, np_, nsteps, dt, seed, segment):
+    """run.json at the start of a segment (``running``, the segments
+    before it kept for a resume): ``(info, seg)``, the fields to record
+    and this segment's entry in ``info['segments']``."""
     previous = read_state(run_dir) if segment else {"state": None}
     info = {k: v for k, v in previous.items() if k not in ("detail",)}
     segments = info.get("segments", [])
@@ -387,6 +421,12 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
     for key in ("error", "limit", "signal"):    # of an earlier segment
         info.pop(key, None)
     write_state(run_dir, info, "running", detail=f"LAMMPS started {seg['started']}")
+    return info, seg
+
+
+def _reserve_space(run_dir, info):
+    """Write the reserve (RESERVE_BYTES kept for the last word); its path.
+    Without room for it the run fails before LAMMPS starts (OSError)."""
     reserve = run_dir / RESERVE_FILE
     try:
         reserve.unlink(missing_ok=True)     # never written through a link
@@ -399,13 +439,13 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
         write_state(run_dir, info, "failed", error="no space for the run's outputs")
         raise OSError(exc.errno, f"{exc.strerror} (no room for the run's outputs)",
                       str(run_dir)) from None
-    print("running: " + " ".join(shlex.quote(c) for c in cmd), file=stream, flush=True)
+    return reserve
 
-    (run_dir / STOP_FILE).unlink(missing_ok=True)
-    (run_dir / OUTCOME_FILE).unlink(missing_ok=True)     # an earlier segment's
-    prog = Progress(run_dir / THERMO_FILE, nsteps, dt, stream=stream, every=progress_every,
-                    start_step=(segment or {}).get("from_step", 0))
 
+def _launch_watched(run_dir, cmd, prog, info, stream):
+    """Run ``cmd`` under :func:`launch` with progress, checkpoints promoted
+    as they come and signals handled: ``(done, the name of the signal
+    received or None)``."""
     def poll():
         prog.poll()
         promote_checkpoints(run_dir)
@@ -420,22 +460,26 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
             write_state(run_dir, info, "failed", error=str(exc))
             raise
         signame = sigs.received
-    status, tail, wall = done.returncode, done.output, done.wall_s
-    prog.poll(force=True)
-    if seg["kind"] in ("resume", "extend"):
-        _one_header(run_dir / THERMO_FILE)
-    promote_checkpoints(run_dir, ended=status in (0, 9))
-    steps = last_step(run_dir / THERMO_FILE)
-    end, message, limit = run_end(run_dir, tail)
-    seg.update(wall_time_s=wall, exit_status=status, end=end,
+    return done, signame
+
+
+def _record_outputs(run_dir, info, seg, done, steps, end, message):
+    """What the segment did, into its entry ``seg`` and the run's ``info``
+    (wall time summed over the segments)."""
+    segments = info["segments"]
+    seg.update(wall_time_s=done.wall_s, exit_status=done.returncode, end=end,
                max_rss_bytes=done.max_rss_bytes, cpu_s=done.cpu_s)   # the largest rank's peak
     info.update(wall_time_s=sum(s["wall_time_s"] for s in segments
                                 if isinstance(s.get("wall_time_s"), (int, float))),
                 steps=steps, end=end, end_message=message,
-                exit_status=status, lammps_version=lammps_version(run_dir / files.LOG_FILE),
+                exit_status=done.returncode, lammps_version=lammps_version(run_dir / files.LOG_FILE),
                 checkpoints=[p.name for _, p, ok in checkpoints(run_dir) if ok])
 
-    state, code, fields, message = end_state(run_dir, end, message, limit, status, signame)
+
+def _write_end(run_dir, info, state, code, fields, message, reserve, stream):
+    """run.json at the end: ``(state, code, message)`` as written, a full
+    disk turning them into a failure (the reserve freed for that word);
+    None when run.json cannot be written at all (said on ``stream``)."""
     try:
         write_state(run_dir, info, state, detail=message, **fields)
     except OSError:
@@ -449,8 +493,12 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
         except OSError as exc:
             print(f"error: cannot write {run_dir / RUN_JSON}: {exc.strerror or exc}",
                   file=stream, flush=True)
-            return ExitStatus.FILESYSTEM
-    reserve.unlink(missing_ok=True)
+            return None
+    return state, code, message
+
+
+def _say_end(run_dir, info, state, message, status, tail, stream):
+    """How the run ended, on ``stream`` (nothing for a complete run)."""
     if state == "settled":
         print(message, file=stream, flush=True)
     elif state == "killed":
@@ -461,4 +509,3 @@ def _run(run_dir, np_, nsteps, dt, seed, progress_every, stream, driver, lock,
         print(f"run {state} (exit status {status}): {message}", file=stream)
         if state == "failed":
             print("last output:\n" + "".join(tail), file=stream, end="", flush=True)
-    return code
