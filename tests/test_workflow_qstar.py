@@ -123,3 +123,24 @@ def test_bracketing_stops_at_the_end_of_the_range():
         return evaluate(x)
     points, bracketed = search(limited, 10.0, factor=2.0, refine=3)
     assert not bracketed and calls == [10.0, 20.0, 40.0, 80.0]
+
+
+def test_a_point_where_no_member_finishes_ends_the_search(tmp_path):
+    """The next speed needs more steps than --max-steps allows: its only
+    member fails at planning, the point has no Q and no mean. The search
+    ends there with a non-final qstar.json that says why (it was an
+    internal error: NaN is no JSON)."""
+    import json
+    from commands import workflow
+    from rundir.exits import ExitStatus
+    out = tmp_path / "q"
+    res = workflow("qstar", "inputs/small_test.toml", "--members", "1", "--factor", "3",
+                   "--max-steps", "2000", "--out", out, "--no-figures")
+    assert res.returncode == ExitStatus.OK, res.stderr
+    result = json.loads((out / "qstar.json").read_text())
+    assert result["final"] is False and result["qstar_J_kg"] is None
+    assert result["reason"].startswith("no crossing of 0.5 found: the search ended where no "
+                                       "member finished, at impact.speed = 9486 (q01_m000 failed: "
+                                       "numerics.duration")
+    last = result["points"][-1]
+    assert (last["Q_J_kg"], last["done"], last["largest_over_target_mean"]) == (None, 0, None)

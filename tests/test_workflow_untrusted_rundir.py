@@ -177,6 +177,33 @@ def test_a_checkpoint_under_an_odd_path_reads(finished, tmp_path):
     assert restart_readable(odd / path.name)
 
 
+def test_only_lammps_judges_a_checkpoint(finished, tmp_path):
+    """A checkpoint is unreadable when LAMMPS says so (its ERROR line); a
+    check that ends without LAMMPS's word (here a driver that exits 1
+    silently, as when MPI fails to start on a loaded machine) says nothing
+    of the file: an error, and the resume renames nothing."""
+    from workflow.errors import EnvironmentProblem
+    from workflow.runner import restart_contents
+    step, path = RunDir(finished).checkpoints()[-1]
+    good = tmp_path / path.name
+    shutil.copy(path, good)
+    assert restart_contents(good) == (207, step)
+    cut = tmp_path / "checkpoint.1.restart"
+    cut.write_bytes(good.read_bytes()[:5000])
+    assert restart_contents(cut) is None
+    with pytest.raises(EnvironmentProblem, match="could not check this checkpoint .exit status 1"):
+        restart_contents(good, driver="/bin/false")
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, symlinks=True)
+    info = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(dict(info, state="killed")))
+    names = sorted(p.name for p in run.iterdir())
+    from workflow.resume import plan_resume
+    with pytest.raises(EnvironmentProblem):
+        plan_resume(run, driver="/bin/false")
+    assert sorted(p.name for p in run.iterdir()) == names
+
+
 def test_a_run_killed_before_its_first_checkpoint_runs_again_from_step_0(finished, tmp_path):
     """Nothing to resume from: the run starts again in its directory and
     ends with the outputs of the uninterrupted run (same data, seed and

@@ -231,9 +231,9 @@ def _point_record(p, name, axis, rows):
     lf = [r["largest_fraction"] for r in rows if r["status"] == "done"]
     qr = [r["Q_R_J_kg"] for r in rows if r.get("Q_R_J_kg") is not None]
     n = len(p.values)
-    return {"name": name, axis: p.x, "Q_J_kg": p.q, "Q_R_J_kg": qr[0] if qr else None,
+    return {"name": name, axis: p.x, "Q_J_kg": _finite(p.q), "Q_R_J_kg": qr[0] if qr else None,
             "members": len(rows), "done": n,
-            "largest_over_target_mean": p.mean if n else None,
+            "largest_over_target_mean": _finite(p.mean) if n else None,
             "largest_over_target_se": float(np.std(p.values, ddof=1) / math.sqrt(n)) if n > 1 else None,
             "largest_over_target": [float(v) for v in p.values],
             "largest_fraction": [float(v) for v in lf]}
@@ -271,6 +271,7 @@ class _SearchJob:
         self.base, self.source, self.limits, self.base_dir = base, source, limits, base_dir
         self.raw = []          # (name, {axis: x}, members) of each point, in order
         self.limit_hit = []    # why a next value of the axis was refused
+        self.no_member = None  # the point where no member finished (the search ends there)
 
     def __call__(self, study, sched):
         from rundir.atomic import atomic_write_json
@@ -313,6 +314,10 @@ class _SearchJob:
         done = [r for r in rows if r["status"] == "done"]
         q = next((r["Q_J_kg"] for r in rows if r.get("Q_J_kg") is not None), math.nan)
         p = QPoint(x, q, np.array([r["largest_over_target"] for r in done], float), name)
+        if not done and self.no_member is None:
+            why = next((f"{r['name']} {r['status']}: {' '.join(str(r.get('error') or r.get('limit') or '').split())[:200]}"
+                        for r in rows), "no member ran")
+            self.no_member = f"{args.axis} = {x:.6g} ({why})"
         sched.say(f"Q* search: {args.axis} = {x:.6g}, Q = {q:.4g} J/kg: largest/target "
                   f"{p.mean:.3f} ({len(done)} of {len(rows)} members)")
         return p
@@ -370,10 +375,14 @@ class _SearchJob:
                                   [r for r in study.rows.values() if r["point"] == raw[i][0]])
                     for i, p in enumerate(points)])
         if not final:
-            result["reason"] = (("no crossing of 0.5 found within --max-points energies"
-                                 + (f" (the next value is out of range: {self.limit_hit[-1]})"
-                                    if self.limit_hit else ""))
-                                if not bracketed else "the means do not cross 0.5")
+            if not bracketed and self.no_member:
+                result["reason"] = ("no crossing of 0.5 found: the search ended where no member "
+                                    f"finished, at {self.no_member}")
+            else:
+                result["reason"] = (("no crossing of 0.5 found within --max-points energies"
+                                     + (f" (the next value is out of range: {self.limit_hit[-1]})"
+                                        if self.limit_hit else ""))
+                                    if not bracketed else "the means do not cross 0.5")
         return result
 
 
@@ -381,8 +390,8 @@ def _fit_record(e, pts, raw):
     """qstar.json's account of the estimate ``e`` of the points ``pts``
     (``raw``: the points as the search ran them, for their names)."""
     return dict(between=[raw[i][0] for i in e.pair] if e.pair else [],
-                bracket_J_kg=[pts[i].q for i in e.pair] if e.pair else [],
-                monotone_mean={raw[i][0]: float(m) for i, m in zip(e.order, e.monotone)})
+                bracket_J_kg=[_finite(pts[i].q) for i in e.pair] if e.pair else [],
+                monotone_mean={raw[i][0]: _finite(m) for i, m in zip(e.order, e.monotone)})
 
 
 def _conclusion(result, qstar, ci, qr_star, ci_r, path):

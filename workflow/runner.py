@@ -223,33 +223,48 @@ def _one_header(path):
         pass
 
 
-def restart_contents(path, driver=None):
+def restart_contents(path, driver=None, attempts=2):
     """``(atoms, step)`` that the restart file ``path`` holds if LAMMPS
-    reads it to its end, else None. LAMMPS runs in the file's directory and
-    is given its name only (a checkpoint's name, ``checkpoint.STEP.restart``):
-    what the directory's path holds (a space, a quote, ``$``) never reaches
-    LAMMPS's parser, so it never makes a good checkpoint look unreadable."""
+    reads it to its end, else None: LAMMPS judged the file (an ``ERROR``
+    line of its own; the check runs nothing but ``read_restart``). LAMMPS
+    runs in the file's directory and is given its name only (a checkpoint's
+    name, ``checkpoint.STEP.restart``): what the directory's path holds (a
+    space, a quote, ``$``) never reaches LAMMPS's parser.
+
+    A check that ends without LAMMPS's word (MPI failed to start, a signal,
+    the driver missing) says nothing of the file: it is tried ``attempts``
+    times, then :class:`EnvironmentProblem` is raised, so that a good
+    checkpoint is never set aside for a busy or broken machine."""
     driver = driver or find_driver()
     path = Path(path)
-    with tempfile.TemporaryDirectory() as tmp:
-        deck = Path(tmp) / "check.in"
-        deck.write_text(f"read_restart {lammps_path('checkpoint', path.name)}\n"
-                        'print "restart holds $(atoms) $(step)"\n')
-        try:
-            proc = subprocess.run([str(driver), "-in", str(deck), "-log", "none", "-nocite"],
-                                  cwd=path.parent, capture_output=True, timeout=600, env=mpi_env())
-        except (OSError, subprocess.TimeoutExpired):
-            return None
-    if proc.returncode != 0:
-        return None
-    for line in proc.stdout.decode("utf-8", "replace").splitlines():
-        words = line.split()
-        if words[:2] == ["restart", "holds"] and len(words) == 4:
+    why = ""
+    for _ in range(attempts):
+        with tempfile.TemporaryDirectory() as tmp:
+            deck = Path(tmp) / "check.in"
+            deck.write_text(f"read_restart {lammps_path('checkpoint', path.name)}\n"
+                            'print "restart holds $(atoms) $(step)"\n')
             try:
-                return int(words[2]), int(words[3])
-            except ValueError:
-                return None
-    return None
+                proc = subprocess.run([str(driver), "-in", str(deck), "-log", "none", "-nocite"],
+                                      cwd=path.parent, capture_output=True, timeout=600,
+                                      env=mpi_env())
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                why = str(exc)
+                continue
+        out = (proc.stdout + proc.stderr).decode("utf-8", "replace").splitlines()
+        if proc.returncode == 0:
+            for line in out:
+                words = line.split()
+                if words[:2] == ["restart", "holds"] and len(words) == 4:
+                    try:
+                        return int(words[2]), int(words[3])
+                    except ValueError:
+                        return None
+            return None
+        if any(line.startswith("ERROR") for line in out):
+            return None
+        why = f"exit status {proc.returncode}" + (f": {out[-1].strip()[:200]}" if out else "")
+    raise EnvironmentProblem(f"{path}: LAMMPS could not check this checkpoint ({why}); "
+                             "it is left as it is: try again")
 
 
 def restart_readable(path, driver=None):
