@@ -161,6 +161,8 @@ class _DumpBlock:
 
 
 _CHUNK = 1 << 22
+_MIN_CHUNK = 1 << 16
+_ROW_BYTES = 160
 
 
 def _scan_dump(path: Path, count_item: str, rows_item: str):
@@ -310,7 +312,9 @@ class _DumpScanner:
         start = fh.tell()
         found, tail = 0, b"\n"
         while found < n_rows:
-            chunk = fh.read(_CHUNK)
+            # about the rows still wanted (a row is rarely over 160 bytes): a
+            # whole chunk per snapshot made small snapshots cost 4 MiB each
+            chunk = fh.read(min(_CHUNK, max(_MIN_CHUNK, _ROW_BYTES * (n_rows - found))))
             if not chunk:
                 raise RunFileError(self.path, f"truncated: snapshot at step {step} announces {n_rows} rows "
                                               f"but has only {found} (line {self.lineno + found + 1})")

@@ -366,3 +366,29 @@ def test_log_run_blocks(tmp_path):
     assert log.errors == ["ERROR: something (x.cpp:1)"]
     p.write_text(LOG[:LOG.rindex("Loop time")])
     assert read_log(p).runs[-1].loop_time is None
+
+
+@pytest.mark.parametrize("read_size", [1, 7, 64])
+def test_dump_scanner_in_reads_of_any_size(run, monkeypatch, read_size):
+    """The scanner reads about the bytes a snapshot's rows need (a 4 MiB
+    read per snapshot made dumps of many small snapshots 17x slower): reads
+    of a few bytes, which split every row and every "ITEM:" across reads,
+    give the same snapshots and the same errors."""
+    import rundir.formats as formats
+    d, _ = run
+    whole = read_atom_dump(d / "dump.atoms")
+    bonds = read_bond_dump(d / "dump.bonds")
+    monkeypatch.setattr(formats, "_MIN_CHUNK", read_size)
+    monkeypatch.setattr(formats, "_ROW_BYTES", 1)
+    small = read_atom_dump(d / "dump.atoms")
+    assert np.array_equal(small.steps, whole.steps)
+    for k in range(len(whole.steps)):
+        a, b = small.frame(k), whole.frame(k)
+        assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert read_bond_dump(d / "dump.bonds").table.equals(bonds.table)
+    text = (d / "dump.atoms").read_text()
+    last = text.rindex("ITEM: TIMESTEP")
+    rows = text[:last].rstrip("\n").split("\n")
+    (d / "dump.atoms").write_text("\n".join(rows[:-1]) + "\n" + text[last:])   # a row fewer
+    with pytest.raises(RunFileError, match=r"dump.atoms: truncated: snapshot at step \d+ announces"):
+        read_atom_dump(d / "dump.atoms")
