@@ -105,8 +105,10 @@ bench-sweep: build
 bench-hardcore: build
 	$(PY) -m benchmarks hardcore
 
+# the hostile and new-user cases of tests/reliability as a table (about 6 minutes; the
+# same cases are tests/test_reliability.py, marked slow: make test-long)
 reliability: build
-	$(PY) tools/reliability.py --out docs/reliability.md
+	$(PY) -m tests.reliability --out docs/reliability.md
 
 stress: build
 	$(PY) -m benchmarks stress
