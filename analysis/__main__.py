@@ -140,4 +140,6 @@ def _main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # not main(): its restored default SIGTERM would let a signal that comes
+    # after the outputs and the summary line kill the finished process
+    sys.exit(_main())

@@ -18,7 +18,7 @@ from .errors import EnvironmentProblem, SceneError
 from .limits import DEFAULT_LIMITS, Limits
 
 
-def _analyse(run_dir, pictures=False, stream=sys.stdout, figures=True):
+def _analyse(run_dir, pictures=False, stream=None, figures=True):
     """Call ``analysis.run_analysis(run_dir, pictures, figures)``; returns an exit
     status (OK, or INTERNAL if the analysis failed: the run's files stay)."""
     try:

@@ -80,9 +80,9 @@ def last_step(path):
 class Progress:
     """Progress lines from thermo.txt: simulated time, steps/s, breaks, ETA."""
 
-    def __init__(self, thermo, nsteps, dt, stream=sys.stdout, every=10.0, start_step=0):
+    def __init__(self, thermo, nsteps, dt, stream=None, every=10.0, start_step=0):
         self.thermo, self.nsteps, self.dt = Path(thermo), nsteps, dt
-        self.stream, self.every = stream, every
+        self.stream, self.every = stream or sys.stdout, every
         self.t0 = time.monotonic()
         # (wall, step) the rate is measured from: a resumed segment's own steps
         self.first = (self.t0, start_step)
@@ -350,7 +350,7 @@ def end_state(run_dir, end, message, limit, status, signame=None):
 
 
 def run_lammps(run_dir, np_, nsteps=None, *, seed=None, progress_every=10.0,
-               stream=sys.stdout, driver=None, lock=None, extra_vars=None,
+               stream=None, driver=None, lock=None, extra_vars=None,
                segment=None):
     """Run LAMMPS on ``run_dir`` under ``mpirun -np np_``; keep ``run.json``
     truthful throughout. Returns an :class:`~rundir.exits.ExitStatus`.

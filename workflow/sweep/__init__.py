@@ -7,7 +7,6 @@
 * :mod:`.table`: member table and per-point aggregate (the columns);
 * :mod:`.figures`: figures against the swept axes and Q.
 """
-import sys
 import time
 
 from .spec import Member, Point, SweepSpec, ensemble_spec, parse_sweep, read_toml  # noqa: F401
@@ -61,7 +60,7 @@ def run_members(study, scheduler, members):
     scheduler.map(study, members, on_row)
 
 
-def execute(study, scheduler, force=False, job=None, stream=sys.stdout):
+def execute(study, scheduler, force=False, job=None):
     """Run a study: on the coordinator open the directory, run ``job(study,
     scheduler)`` (default: every member of the spec), write the tables,
     status and figures; on every other rank serve members until told to

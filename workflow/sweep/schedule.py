@@ -59,11 +59,13 @@ def _no_binding():
     os.environ.setdefault("OMPI_MCA_hwloc_base_binding_policy", "none")
 
 
-def _progress(stream):
+def _progress(stream=None):
+    """Timed progress lines on ``stream`` (None: sys.stdout as it is when
+    a line is said, not when this was made)."""
     t0 = time.monotonic()
 
     def say(text):
-        print(f"[{time.monotonic() - t0:7.1f} s] {text}", file=stream, flush=True)
+        print(f"[{time.monotonic() - t0:7.1f} s] {text}", file=stream or sys.stdout, flush=True)
     return say
 
 
@@ -150,7 +152,7 @@ class LocalPool:
     mode = "local"
     is_coordinator = True
 
-    def __init__(self, ranks=1, jobs=None, stream=sys.stdout):
+    def __init__(self, ranks=1, jobs=None, stream=None):
         cpus = sorted(os.sched_getaffinity(0))
         self.ranks = ranks
         self.jobs = jobs or max(1, len(cpus) // ranks)
@@ -260,7 +262,7 @@ class MPIScheduler:
     mode = "mpi"
     TAG_REQ, TAG_TASK, TAG_GROUP = 71, 72, 73
 
-    def __init__(self, ranks=1, engine="mpirun", stream=sys.stdout):
+    def __init__(self, ranks=1, engine="mpirun", stream=None):
         from mpi4py import MPI
         self.MPI = MPI
         world = self.world = MPI.COMM_WORLD
@@ -454,7 +456,7 @@ class MPIScheduler:
         thread.join()
 
 
-def make_scheduler(mode="auto", ranks=1, jobs=None, engine="mpirun", stream=sys.stdout):
+def make_scheduler(mode="auto", ranks=1, jobs=None, engine="mpirun", stream=None):
     """The scheduler for ``mode`` (``auto``: MPI when this process is a rank
     of an MPI job, else a local pool)."""
     if engine not in ENGINES:
