@@ -17,6 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
+from rundir import files
 from rundir.atomic import atomic_write_bytes
 
 __all__ = [
@@ -282,18 +283,18 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
         save_figure(fig, run_dir / name)
         out[name] = name
 
-    two("fig_energy.png", lambda ax: plot_energy(ax, thermo, e0),
+    two(files.ENERGY_FIGURE, lambda ax: plot_energy(ax, thermo, e0),
         lambda ax: plot_energy(ax, thermo, e0, log_time=True))
-    two("fig_distributions.png", lambda ax: plot_sizes(ax, size_distribution(catalog)),
+    two(files.DISTRIBUTIONS_FIGURE, lambda ax: plot_sizes(ax, size_distribution(catalog)),
         lambda ax: plot_mass_speed(ax, mass_above_speed(catalog)))
-    one("fig_speed.png", lambda ax: plot_speeds(ax, catalog))
-    one("fig_mass.png", lambda ax: plot_mass(ax, catalog, fit, element_mass))
+    one(files.SPEED_FIGURE, lambda ax: plot_speeds(ax, catalog))
+    one(files.MASS_FIGURE, lambda ax: plot_mass(ax, catalog, fit, element_mass))
     fig = _angles_figure(catalog)
     fixed_layout(fig, rows=2, cols=2, note=bool(note))
     mark_not_final(fig, note)
-    save_figure(fig, run_dir / "fig_angles.png")
-    out["fig_angles.png"] = "fig_angles.png"
-    one("fig_speed_mass.png", lambda ax: plot_speed_mass(ax, catalog))
+    save_figure(fig, run_dir / files.ANGLES_FIGURE)
+    out[files.ANGLES_FIGURE] = files.ANGLES_FIGURE
+    one(files.SPEED_MASS_FIGURE, lambda ax: plot_speed_mass(ax, catalog))
     return sorted(out)
 
 

@@ -86,11 +86,10 @@ SUMMARY_KEYS = [
 #: The entries of :func:`impact_summary`.
 IMPACT_KEYS = SUMMARY_KEYS[SUMMARY_KEYS.index("Q_J_kg"):SUMMARY_KEYS.index("future_contacts")]
 
-FIGURES = ["fig_energy.png", "fig_speed.png", "fig_mass.png", "fig_angles.png", "fig_speed_mass.png",
-           "fig_distributions.png", "sheet.png"]
+FIGURES = [*files.FIGURE_FILES, files.SHEET_FILE]
 #: The tables of the catalog besides fragments.csv.
-TABLES = ["size_distribution.csv", "mass_speed.csv", "fragments.dump", "fragment_labels.csv"]
-PICTURES = ["snapshots.png", "impact.gif", "slices.png"]
+TABLES = [files.SIZE_TABLE_FILE, files.MASS_SPEED_FILE, files.FRAGMENT_DUMP_FILE, files.LABELS_FILE]
+PICTURES = [files.SNAPSHOTS_FILE, files.MOVIE_FILE, files.SLICES_FILE]
 
 
 def power_law_summary(catalog, total_mass, small_fraction=0.1, min_count=5):
@@ -345,7 +344,7 @@ def write_labels(out, ids, types, masses, bodies, x, v, labels, step):
     table = pd.DataFrame({"atom_id": ids, "fragment_id": labels})
     if bodies is not None:
         table["mol"] = bodies
-    atomic_write_text(out / "fragment_labels.csv", table.to_csv(index=False, lineterminator="\n"))
+    atomic_write_text(out / files.LABELS_FILE, table.to_csv(index=False, lineterminator="\n"))
 
 
 def _load_thermo(run_dir):
@@ -612,9 +611,9 @@ class RunAnalysis:
         atomic_write_text(out / files.SUMMARY_FILE, summary_text)
         atomic_write_text(out / files.CHECKS_FILE, checks_text)
         sizes_table, speed_table = size_distribution(cat), mass_above_speed(cat)
-        atomic_write_text(out / "size_distribution.csv",
+        atomic_write_text(out / files.SIZE_TABLE_FILE,
                           sizes_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
-        atomic_write_text(out / "mass_speed.csv",
+        atomic_write_text(out / files.MASS_SPEED_FILE,
                           speed_table.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
         order = np.argsort(traj.ids)
         body_index = None
@@ -636,7 +635,7 @@ class RunAnalysis:
             with np.errstate(all="ignore"):
                 from .figures import write_figures, write_sheet
                 write_figures(r.out, r.thermo, r.e0, r.catalog, r.fit, element_mass, note=r.note)
-                write_sheet(r.out / "sheet.png", title, r.summary, r.thermo, r.e0, r.catalog, r.fit,
+                write_sheet(r.out / files.SHEET_FILE, title, r.summary, r.thermo, r.e0, r.catalog, r.fit,
                             element_mass, note=r.note)
         return self
 
@@ -664,11 +663,11 @@ class RunAnalysis:
             if info.projectile in info.bodies[1]:
                 projectile = info.bodies[0][order] == info.bodies[1].index(info.projectile)
             thickness = 0.6 * float(np.cbrt(info.volume.max()))    # one lattice layer
-        write_slices(out / "slices.png", traj, traj.masses, labels, sizes_of_label, times, impact_plane(derived),
+        write_slices(out / files.SLICES_FILE, traj, traj.masses, labels, sizes_of_label, times, impact_plane(derived),
                      thickness, materials=materials, projectile=projectile, note=note)
         keep = subsample(traj.n_atoms)    # the 3-D views draw at most MAX_3D elements
         pos = frame_positions(traj, traj.masses, keep)
-        write_snapshots(out / "snapshots.png", traj, pos, labels[keep], sizes_of_label[keep], times, note=note,
+        write_snapshots(out / files.SNAPSHOTS_FILE, traj, pos, labels[keep], sizes_of_label[keep], times, note=note,
                         total=traj.n_atoms)
-        write_movie(out / "impact.gif", traj, pos, labels[keep], sizes_of_label[keep], times, note=note)
+        write_movie(out / files.MOVIE_FILE, traj, pos, labels[keep], sizes_of_label[keep], times, note=note)
         return self

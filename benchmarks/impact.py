@@ -164,7 +164,7 @@ def measure(args, workdir, command):
     # the cut through the impact plane, beside the record's section (256
     # colours: a million points compress poorly in full colour)
     from PIL import Image
-    with Image.open(run_dir / "slices.png") as im:
+    with Image.open(run_dir / files.SLICES_FILE) as im:
         im.convert("RGB").quantize(256).save((QUICK if args.quick else RECORDS.parent) / SLICES,
                                             optimize=True)
     print(f"impact: analysis {analysis_s:.0f} s, {summary.get('n_fragments')} fragments", flush=True)

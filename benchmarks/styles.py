@@ -34,6 +34,8 @@ import os
 from pathlib import Path
 import re
 
+from rundir import files
+
 from .common import PAPER, LammpsFailed, finite, loadavg, machine_stamp, run_deck, run_interleaved
 
 NAME = "styles"
@@ -108,7 +110,7 @@ def _g(x):
     return f"{x:.10g}"
 
 
-def deck(block, case, ref, record="breaks.txt"):
+def deck(block, case, ref, record=files.BREAKS_FILE):
     """The LAMMPS input of ``case`` on ``block`` (a string); ``ref`` is
     :func:`reference`."""
     bond = _bond_lines(case, ref, record)
@@ -250,7 +252,7 @@ def run_case(block, case, ref, workdir, timeout=900):
                     else (done.max_rss_bytes, (done.max_rss_bytes or 0) * case.ranks))
     runs = log.finished_runs
     if len(runs) != 2:
-        raise LammpsFailed(f"{case}: expected 2 runs in {workdir / 'log.lammps'}, found {len(runs)}")
+        raise LammpsFailed(f"{case}: expected 2 runs in {workdir / files.LOG_FILE}, found {len(runs)}")
     main, diag = runs
     first, last = main.thermo(0), diag.thermo(-1)
     return dict(loop_time=main.loop_time, cpu_percent=main.cpu_percent, nprocs=main.nprocs,

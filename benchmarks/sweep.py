@@ -31,6 +31,8 @@ import subprocess
 import sys
 import time
 
+from rundir import files
+
 from .common import REPO, machine_stamp, read_record, record_path, stamp_line
 
 NAME = "sweep"
@@ -144,7 +146,7 @@ def _sweep(path, out, seconds=None):
                              "--no-figures"], cwd=REPO, env=ENV, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     try:
-        started = _first(out, "members/*/run.json", proc, t0 + 300)
+        started = _first(out, f"members/*/{files.RUN_JSON}", proc, t0 + 300)
         ended = _first(out, "members/*/member.json", proc, t0 + 300)
         if started is None or ended is None:
             raise RuntimeError(f"{path}: no member {'started' if started is None else 'ended'}: "

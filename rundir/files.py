@@ -59,9 +59,20 @@ PRODUCED = (LOG_FILE, THERMO_FILE, ATOM_DUMP_FILE, BOND_DUMP_FILE, BREAKS_FILE, 
 CATALOG_FILE = "fragments.csv"
 SUMMARY_FILE = "summary.json"
 CHECKS_FILE = "checks.json"
-ANALYSIS = (CATALOG_FILE, SUMMARY_FILE, CHECKS_FILE, "fig_energy.png",
-            "fig_speed.png", "fig_mass.png", "fig_angles.png",
-            "fig_speed_mass.png", "sheet.png", "snapshots.png", "impact.gif",
-            "fig_distributions.png", "size_distribution.csv",
-            "mass_speed.csv", "fragments.dump", "fragment_labels.csv", "slices.png")
+#: the figures of a run (one per file) and the sheet that gathers them
+ENERGY_FIGURE, SPEED_FIGURE, MASS_FIGURE = "fig_energy.png", "fig_speed.png", "fig_mass.png"
+ANGLES_FIGURE, SPEED_MASS_FIGURE = "fig_angles.png", "fig_speed_mass.png"
+DISTRIBUTIONS_FIGURE = "fig_distributions.png"
+FIGURE_FILES = (ENERGY_FIGURE, SPEED_FIGURE, MASS_FIGURE, ANGLES_FIGURE, SPEED_MASS_FIGURE,
+                DISTRIBUTIONS_FIGURE)
+SHEET_FILE = "sheet.png"
+#: the catalog's other tables
+SIZE_TABLE_FILE, MASS_SPEED_FILE = "size_distribution.csv", "mass_speed.csv"
+FRAGMENT_DUMP_FILE, LABELS_FILE = "fragments.dump", "fragment_labels.csv"
+#: the pictures (--pictures)
+SNAPSHOTS_FILE, MOVIE_FILE, SLICES_FILE = "snapshots.png", "impact.gif", "slices.png"
+ANALYSIS = (CATALOG_FILE, SUMMARY_FILE, CHECKS_FILE, ENERGY_FIGURE, SPEED_FIGURE, MASS_FIGURE,
+            ANGLES_FIGURE, SPEED_MASS_FIGURE, SHEET_FILE, SNAPSHOTS_FILE, MOVIE_FILE,
+            DISTRIBUTIONS_FIGURE, SIZE_TABLE_FILE, MASS_SPEED_FILE, FRAGMENT_DUMP_FILE,
+            LABELS_FILE, SLICES_FILE)
 PARTIAL_DIR = "partial"

@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from rundir import files
 from rundir.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
 from analysis.figures import fixed_layout, set_title
 
@@ -71,7 +72,7 @@ def compare_with_single(study, run_dir):
     atomic_write_json(study.out / "comparison.json", dict(
         single_run=str(run_dir), ensemble=str(study.out), members=int(len(table)),
         members_done=int(len(done)), rows=json.loads(df.to_json(orient="records"))))
-    _sheet(study.out / "sheet_ensemble.png", run.path / "sheet.png", done, df, study.spec.title)
+    _sheet(study.out / "sheet_ensemble.png", run.path / files.SHEET_FILE, done, df, study.spec.title)
     return df
 
 
