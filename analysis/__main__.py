@@ -25,6 +25,7 @@ import argparse
 import signal
 import sys
 
+from rundir import files
 from rundir.exits import ExitStatus
 
 
@@ -64,15 +65,17 @@ def main(argv=None) -> int:
 def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m analysis",
-        description="Rebuild fragments.csv, summary.json, checks.json, the figures and the sheet "
+        description=f"Rebuild {files.CATALOG_FILE}, {files.SUMMARY_FILE}, {files.CHECKS_FILE}, the "
+                    "figures and the sheet "
                     "(and with --pictures the snapshots and the movie) of one run directory. "
                     "Only a complete or settled run is analysed unless --partial is given.",
     )
-    parser.add_argument("run_dir", help="run directory (dump.atoms, dump.bonds, thermo.txt, run.json, ...)")
+    parser.add_argument("run_dir", help=f"run directory ({files.ATOM_DUMP_FILE}, {files.BOND_DUMP_FILE}, "
+                                        f"{files.THERMO_FILE}, {files.RUN_JSON}, ...)")
     parser.add_argument("--pictures", action="store_true",
-                        help="also render snapshots.png and impact.gif (slower)")
+                        help=f"also render {files.SNAPSHOTS_FILE} and {files.MOVIE_FILE} (slower)")
     parser.add_argument("--no-figures", action="store_true",
-                        help="write the tables only: no fig_*.png and sheet.png (most of the "
+                        help=f"write the tables only: no fig_*.png and {files.SHEET_FILE} (most of the "
                              "time of an analysis); old ones are removed")
     parser.add_argument("--partial", action="store_true",
                         help="analyse a run that is not final (killed, stopped, failed, still running) "
@@ -132,7 +135,7 @@ def _main(argv=None) -> int:
     pl = s["mass_power_law"]
     fit = (f"N(>=m) ~ m^-{pl['exponent']:.2f}+/-{pl['uncertainty']:.2f}"
            if pl["exponent"] is not None else "no power-law fit")
-    where = "" if s["final"] else f" [NOT FINAL: {s['run_state'] or 'no run.json'}, outputs in " \
+    where = "" if s["final"] else f" [NOT FINAL: {s['run_state'] or 'no ' + files.RUN_JSON}, outputs in " \
                                   f"{args.run_dir.rstrip('/')}/partial/]"
     print(f"{args.run_dir}: {s['n_fragments']} fragments of {s['n_elements']} elements, "
           f"largest {s['largest_fraction']:.3f}, median speed {s['median_speed_m_s']:.3g} m/s, {fit}{where}")

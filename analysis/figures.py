@@ -197,7 +197,7 @@ def plot_sizes(ax, table):
     ax.set_ylabel("number of fragments N(>= D)")
     set_title(ax, "cumulative size distribution")
     if not len(table):
-        ax.text(0.5, 0.5, "no fragment volumes\n(derived.json has no site volumes)",
+        ax.text(0.5, 0.5, f"no fragment volumes\n({files.DERIVED_FILE} has no site volumes)",
                 ha="center", va="center", transform=ax.transAxes)
         return
     d, n = table["diameter_m"].to_numpy(), table["n_fragments_ge"].to_numpy()
@@ -337,7 +337,7 @@ def _summary_text(summary):
     if summary.get("largest_projectile_fraction") is not None:
         lines.append(f"projectile in largest {summary['largest_projectile_fraction']:.3f}")
     if summary.get("run_state") is not None or summary.get("final") is False:
-        lines.append(f"run state           {summary.get('run_state') or 'no run.json'}"
+        lines.append(f"run state           {summary.get('run_state') or 'no ' + files.RUN_JSON}"
                      + ("" if summary.get("final", True) else " (NOT FINAL)"))
     fc = summary.get("future_contacts")
     if fc is not None:

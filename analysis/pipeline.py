@@ -232,10 +232,11 @@ def _not_final_problem(run_dir, info):
     state = info.get("state")
     last = _last_snapshot_step(run_dir / files.ATOM_DUMP_FILE)
     snap = (f" (last snapshot at step {last})" if last is not None
-            else " (no snapshot in dump.atoms)" if (run_dir / files.ATOM_DUMP_FILE).exists() else " (no dump.atoms)")
+            else f" (no snapshot in {files.ATOM_DUMP_FILE})" if (run_dir / files.ATOM_DUMP_FILE).exists()
+            else f" (no {files.ATOM_DUMP_FILE})")
     anyway = f"Analyse it anyway with --partial (outputs go to {d}/{PARTIAL_DIR}/, marked not final)"
     if state is None:
-        return (f"no run.json: the run was not started by the workflow or did not get far{snap}; "
+        return (f"no {files.RUN_JSON}: the run was not started by the workflow or did not get far{snap}; "
                 f"its catalog would not be final. {anyway}, or run it: python -m workflow run SCENE --out {d}")
     why = []
     for key, label in (("limit", "limit "), ("signal", "signal "), ("error", ""), ("detail", "")):
@@ -340,7 +341,7 @@ def write_labels(out, ids, types, masses, bodies, x, v, labels, step):
     mol = bodies if bodies is not None else np.zeros(len(ids), dtype=np.int64)
     np.savetxt(buf, np.column_stack([ids, types, mol, masses, x, v, labels]),
                fmt="%d %d %d %.10g %.10g %.10g %.10g %.10g %.10g %.10g %d")
-    atomic_write_text(out / "fragments.dump", header + buf.getvalue())
+    atomic_write_text(out / files.FRAGMENT_DUMP_FILE, header + buf.getvalue())
     table = pd.DataFrame({"atom_id": ids, "fragment_id": labels})
     if bodies is not None:
         table["mol"] = bodies
@@ -469,11 +470,11 @@ class RunAnalysis:
         bonds = r.bonds = read_bond_dump(run_dir / files.BOND_DUMP_FILE, steps={int(traj.steps[0]), last_step})
         run_steps = _count(run_info.get("steps"))
         if final and run_steps is not None and run_steps != last_step:
-            raise RunFileError(traj.path, f"last snapshot is at step {last_step} but run.json says the run "
+            raise RunFileError(traj.path, f"last snapshot is at step {last_step} but {files.RUN_JSON} says the run "
                                           f"has {run_info['steps']} steps (dump truncated?)")
         thermo_last = int(r.thermo["step"].iloc[-1]) if len(r.thermo) else None
         if final and run_steps is not None and thermo_last != run_steps:
-            raise RunFileError(r.thermo_path, f"last row is at step {thermo_last} but run.json says the "
+            raise RunFileError(r.thermo_path, f"last row is at step {thermo_last} but {files.RUN_JSON} says the "
                                               f"run has {run_info['steps']} steps (another run's, or cut?)")
         # a run that is not final got at least as far as its last snapshot
         # (the run.json of a workflow that died says where it was before)
@@ -481,7 +482,8 @@ class RunAnalysis:
         try:
             r.final_bonds = bonds.at(last_step)
         except KeyError:
-            raise RunFileError(bonds.path, f"no snapshot at step {last_step}, the last step of dump.atoms") from None
+            raise RunFileError(bonds.path, f"no snapshot at step {last_step}, the last step of "
+                                           f"{files.ATOM_DUMP_FILE}") from None
         _check_bond_ids(bonds.path, r.final_bonds, traj.ids, f"snapshot at step {last_step}")
         if data is not None:
             _check_bond_ids(run_dir / files.DATA_FILE, data.bonds, traj.ids, "Bonds section")
@@ -533,7 +535,8 @@ class RunAnalysis:
                 bonds_initial = int(len(bonds.at(int(traj.steps[0]))))
             except KeyError:
                 raise RunFileError(bonds.path, f"no snapshot at step {traj.steps[0]}, the first step of "
-                                               "dump.atoms, and no system.data to count the initial bonds") from None
+                                               f"{files.ATOM_DUMP_FILE}, and no {files.DATA_FILE} to count "
+                                               "the initial bonds") from None
         r.fit, pl_entry = power_law_summary(cat, total, self.small_fraction)
         sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
         frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)
@@ -600,7 +603,7 @@ class RunAnalysis:
         summary_text = _json_text(r.summary, run_dir, files.SUMMARY_FILE)
         checks_text = _json_text(r.checks, run_dir, files.CHECKS_FILE)
         out = r.out = run_dir if r.final else run_dir / PARTIAL_DIR
-        r.note = None if r.final else f"NOT FINAL ({r.state or 'no run.json'} at step {r.steps})"
+        r.note = None if r.final else f"NOT FINAL ({r.state or 'no ' + files.RUN_JSON} at step {r.steps})"
         if not r.final:
             if out.is_symlink() or (out.exists() and not out.is_dir()):
                 out.unlink()    # outputs stay inside the run directory

@@ -54,7 +54,7 @@ def run_universe(run_dir):
         except Exception as exc:    # MDAnalysis raises assorted types
             raise RunFileError(run_dir, f"MDAnalysis cannot read it ({type(exc).__name__}: {exc})") from exc
     if universe.atoms.n_atoms != traj.n_atoms or not np.array_equal(universe.atoms.ids, traj.ids):
-        raise RunFileError(data, "its atoms are not those of dump.atoms")
+        raise RunFileError(data, f"its atoms are not those of {files.ATOM_DUMP_FILE}")
     box_lo = traj.box_lo.astype(np.float32)
 
     def box_origin(ts):

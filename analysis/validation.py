@@ -125,7 +125,7 @@ def _log_momentum(run_dir):
 
 def _mass(data, traj):
     if data is None:
-        return dict(ok=None, reason="no system.data", atoms_final=int(traj.n_atoms))
+        return dict(ok=None, reason=f"no {files.DATA_FILE}", atoms_final=int(traj.n_atoms))
     m_data = float(data.masses.sum())
     m_dump = float(traj.masses.sum())
     rel = abs(m_dump - m_data) / m_data
@@ -135,7 +135,7 @@ def _mass(data, traj):
                mass_initial_kg=m_data, mass_final_kg=m_dump, relative_change=_num(rel),
                tolerance=DUMP_ROUNDING)
     if not ok:
-        out["problem"] = (f"{traj.n_atoms} elements in the last snapshot, {data.n_atoms} in system.data"
+        out["problem"] = (f"{traj.n_atoms} elements in the last snapshot, {data.n_atoms} in {files.DATA_FILE}"
                           if not ids_ok else f"total mass changed by {rel:.3g} of it (> {DUMP_ROUNDING:g})")
     return out
 
@@ -247,7 +247,7 @@ def _bonds(data, bonds, breaks, thermo, traj, x1, derived, last):
                       for c in ("bonds_left", "bonds_broken"))
         out.update(thermo_bonds_left=left, thermo_bonds_broken=gone)
         if left != len(ks) or gone != len(kb):
-            problems.append(f"thermo.txt says {left} left and {gone} broken at step {last}")
+            problems.append(f"{files.THERMO_FILE} says {left} left and {gone} broken at step {last}")
     lengths = _breakup_lengths(derived, bonds.table[bonds.table["step"] == last], traj, x1, breaks, last)
     if lengths is None:
         out.update(longest_over_breakup=None, breakup_tolerance=None)

@@ -142,7 +142,7 @@ def measure(args, workdir, command):
     if args.reuse_run:
         kept = Path(args.reuse_run)
         if read_json(kept / files.DERIVED_FILE) != read_json(run_dir / files.DERIVED_FILE):
-            raise RuntimeError(f"{kept}: not a run of this scene (its derived.json differs)")
+            raise RuntimeError(f"{kept}: not a run of this scene (its {files.DERIVED_FILE} differs)")
         shutil.rmtree(run_dir)
         run_dir = kept
         info = read_state(run_dir)

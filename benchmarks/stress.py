@@ -172,7 +172,7 @@ def run_case(case, workdir):
     v = validate_run(out)
     failures = list(v["failures"])
     if v["step"] != info.get("steps"):
-        failures.append(f"last snapshot at step {v['step']}, run.json says {info.get('steps')}")
+        failures.append(f"last snapshot at step {v['step']}, {files.RUN_JSON} says {info.get('steps')}")
     rec.update(outcome="FAILED" if failures else "ok", reason="; ".join(failures),
                energy_rise=v["energy"]["max_rise"], energy_tolerance=v["energy"]["tolerance"],
                momentum=v["momentum"]["relative_change"],

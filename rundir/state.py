@@ -189,5 +189,5 @@ def read_state(run_dir):
         raise ValueError(f"{path}: unknown state {state!r}")
     if state == "running" and not RunLock.is_held(run_dir) and not live_processes(run_dir):
         info.update(state="killed", detail="the workflow process died while the "
-                    "run was going (run.json still said 'running')")
+                    f"run was going ({RUN_JSON} still said 'running')")
     return info

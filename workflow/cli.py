@@ -120,7 +120,7 @@ def _study_options(p):
                    help="under mpirun: run each member as its own mpirun job (default) or "
                         "through the LAMMPS Python module on the group's communicator")
     p.add_argument("--figures", action="store_true",
-                   help="draw each member's fig_*.png and sheet.png too (default: its "
+                   help=f"draw each member's fig_*.png and {files.SHEET_FILE} too (default: its "
                         "tables only)")
     p.add_argument("--no-figures", action="store_true",
                    help="the study's tables only: no fig_*.png of the study (a second of "
@@ -169,7 +169,7 @@ def _parser():
             p.add_argument("--pictures", action="store_true",
                            help="also render snapshots and the movie of the impact")
             p.add_argument("--no-figures", action="store_true",
-                           help="analyse without fig_*.png and sheet.png (the tables only)")
+                           help=f"analyse without fig_*.png and {files.SHEET_FILE} (the tables only)")
     text = "run a sweep file: a base scene at parameter points, members per point"
     p = sub.add_parser("sweep", help=text, description=text)
     p.add_argument("sweep", help="sweep file (TOML), see inputs/README.md")
@@ -320,7 +320,7 @@ def _resume(args):
     from rundir.state import RunLock, read_state
     run_dir = Path(args.run_dir).resolve()
     if not (run_dir / files.SETTINGS_FILE).is_file():
-        raise SceneError(f"{args.run_dir}: not a run directory (no settings.in)")
+        raise SceneError(f"{args.run_dir}: not a run directory (no {files.SETTINGS_FILE})")
     driver = find_driver()
     find_mpirun()
     limits = Limits(max_elements=args.max_elements, max_steps=args.max_steps)

@@ -287,7 +287,7 @@ def _run_int(info, key, lo, hi):
     """``run.json``'s integer ``key`` in [lo, hi], or SceneError naming it."""
     value = info.get(key)
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise SceneError(f"run.json: {key} = {str(value)[:40]}: must be an integer in [{lo}, {hi}]")
+        raise SceneError(f"{files.RUN_JSON}: {key} = {str(value)[:40]}: must be an integer in [{lo}, {hi}]")
     return value
 
 
@@ -446,7 +446,7 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     if state == "running":    # the caller holds the lock: its workflow died
         state = "killed"
     if state is None:
-        raise SceneError(f"{run_dir}: no run.json, so no run to resume (run it "
+        raise SceneError(f"{run_dir}: no {files.RUN_JSON}, so no run to resume (run it "
                          "with `python -m workflow run`)")
     generated = regenerate(run_dir, limits)
     num = generated.numerics

@@ -157,7 +157,7 @@ def run_end(run_dir, output=()):
         outcome = None
     try:
         log = run_dir / files.LOG_FILE
-        words = [ln.strip() for ln in open(log, errors="replace") if ln.startswith("impact.in: ")]
+        words = [ln.strip() for ln in open(log, errors="replace") if ln.startswith(f"{files.DECK_FILE}: ")]
         errors = read_log(log).errors
     except (OSError, ValueError):
         words, errors = [], []
