@@ -17,22 +17,16 @@ from scipy.sparse.csgraph import connected_components
 
 from MDAnalysis.analysis.base import Results
 
+from rundir import files
+
 __all__ = ["find_fragments", "FragmentAnalysis", "CATALOG_COLUMNS", "fragments_after_breaks",
            "principal_axes", "spins", "material_column", "body_column", "size_distribution",
            "mass_above_speed", "weighted_median", "shape_medians"]
 
-#: Columns of ``fragments.csv``, in order; then ``mass_<material>_kg`` for
-#: each material and ``mass_from_<body>_kg`` for each body when they are
-#: known (:func:`material_column`, :func:`body_column`).
-CATALOG_COLUMNS = [
-    "fragment_id", "n_elements", "mass_kg",
-    "x_m", "y_m", "z_m",
-    "vx_m_s", "vy_m_s", "vz_m_s",
-    "speed_m_s", "azimuth_deg", "elevation_deg",
-    "first_atom_id",
-    "diameter_m", "a_m", "b_m", "c_m",
-    "spin_x_rad_s", "spin_y_rad_s", "spin_z_rad_s", "spin_period_s",
-]
+#: Columns of ``fragments.csv``, in order (:data:`rundir.files.CATALOG_COLUMNS`);
+#: then the masses by material and by body (:func:`material_column`,
+#: :func:`body_column`).
+CATALOG_COLUMNS = list(files.CATALOG_COLUMNS)
 
 
 def material_column(name):

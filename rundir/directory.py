@@ -10,8 +10,8 @@ file with :class:`FileNotFoundError`, a malformed one with
 from pathlib import Path
 
 from . import files
-from .formats import (read_atom_dump, read_bond_dump, read_breaks, read_data_file, read_json,
-                      read_log, read_outcome, read_thermo)
+from .formats import (RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file,
+                      read_json, read_log, read_outcome, read_thermo)
 from .state import read_state
 
 __all__ = ["RunDir"]
@@ -98,9 +98,16 @@ class RunDir:
         return read_json(self.path / files.SUMMARY_FILE)
 
     def catalog(self):
-        """``fragments.csv``: one row per fragment (pandas DataFrame)."""
+        """``fragments.csv``: one row per fragment (pandas DataFrame), the
+        columns of :data:`rundir.files.CATALOG_COLUMNS` and the masses by
+        material and body; integers as int64, the rest float64."""
         import pandas as pd
         path = self.path / files.CATALOG_FILE
         if not path.is_file():
             raise FileNotFoundError(2, "file is missing", str(path))
-        return pd.read_csv(path)
+        try:
+            table = pd.read_csv(path, dtype={c: "int64" for c in files.CATALOG_INTEGERS})
+            return table.astype({c: "float64" for c in table.columns
+                                 if c not in files.CATALOG_INTEGERS})
+        except (ValueError, pd.errors.ParserError) as exc:    # not numbers where they must be
+            raise RunFileError(path, " ".join(str(exc).split())[:200]) from None

@@ -57,6 +57,19 @@ PRODUCED = (LOG_FILE, THERMO_FILE, ATOM_DUMP_FILE, BOND_DUMP_FILE, BREAKS_FILE, 
 
 # ---- written by the analysis (final outputs; partial ones go to PARTIAL_DIR)
 CATALOG_FILE = "fragments.csv"
+#: Columns of fragments.csv, in order; then ``mass_<material>_kg`` for each
+#: material and ``mass_from_<body>_kg`` for each body when they are known.
+#: Integers: CATALOG_INTEGERS; every other column a float.
+CATALOG_COLUMNS = (
+    "fragment_id", "n_elements", "mass_kg",
+    "x_m", "y_m", "z_m",
+    "vx_m_s", "vy_m_s", "vz_m_s",
+    "speed_m_s", "azimuth_deg", "elevation_deg",
+    "first_atom_id",
+    "diameter_m", "a_m", "b_m", "c_m",
+    "spin_x_rad_s", "spin_y_rad_s", "spin_z_rad_s", "spin_period_s",
+)
+CATALOG_INTEGERS = ("fragment_id", "n_elements", "first_atom_id")
 SUMMARY_FILE = "summary.json"
 CHECKS_FILE = "checks.json"
 #: the figures of a run (one per file) and the sheet that gathers them

@@ -52,6 +52,24 @@ def test_a_missing_file_names_itself(tiny):
         run.derived()
 
 
+def test_the_catalog_with_its_types(tiny):
+    """fragments.csv: ids and counts as integers, everything else a float
+    (a column of whole numbers too); a cell that is no number is an error
+    naming the file."""
+    run, _ = tiny
+    head = ",".join(files.CATALOG_COLUMNS) + ",mass_from_target_kg"
+    row = ["1", "3", "2"] + ["0"] * 9 + ["7"] + ["1"] * 8 + ["2"]
+    (run.path / files.CATALOG_FILE).write_text(head + "\n" + ",".join(row) + "\n")
+    cat = run.catalog()
+    assert list(cat.columns) == list(files.CATALOG_COLUMNS) + ["mass_from_target_kg"]
+    assert {str(cat[c].dtype) for c in files.CATALOG_INTEGERS} == {"int64"}
+    assert {str(cat[c].dtype) for c in cat.columns if c not in files.CATALOG_INTEGERS} == {"float64"}
+    assert (cat["first_atom_id"][0], cat["mass_kg"][0]) == (7, 2.0)
+    (run.path / files.CATALOG_FILE).write_text(head + "\n" + ",".join(["x"] + row[1:]) + "\n")
+    with pytest.raises(RunFileError, match="fragments.csv"):
+        run.catalog()
+
+
 def test_checkpoints_in_step_order(tiny):
     run, _ = tiny
     for step in (1000, 200, 30):

@@ -9,42 +9,11 @@ import re
 import pytest
 
 from conftest import HEADER, read_breaks, run_lmp
+from reliability.tiny_decks import BOND, BOND_COEFF, MASS, PAIR, PAIR_COEFF, two_bonded
+from reliability.tiny_decks import RUN10 as RUN
 
 pytestmark = pytest.mark.lammps
 
-MASS = 0.0216
-BOND = "bond_style harmonic/break\n"
-BOND_COEFF = "bond_coeff 1 3.375e8 0.02 0.02032 0 1\n"
-PAIR = "pair_style hardcore/inelastic vmax 1000 overlap 0.1\n"
-PAIR_COEFF = "pair_coeff * * 0.018 0.2\n"
-RUN = "neighbor 0.005 nsq\nfix 1 all nve\ntimestep 1e-7\nrun 10\n"
-
-# two elements of types 1 and 2, bonded, at rest at the rest length
-DATA = f"""two bonded elements
-
-2 atoms
-1 bonds
-2 atom types
-1 bond types
-
--1 1 xlo xhi
--1 1 ylo yhi
--1 1 zlo zhi
-
-Masses
-
-1 {MASS}
-2 {MASS}
-{{coeffs}}
-Atoms # bond
-
-1 1 1 0 0 0
-2 1 2 0.02 0 0
-
-Bonds
-
-1 1 1 2
-"""
 BOND_COEFFS_SECTION = "\nBond Coeffs # harmonic/break\n\n1 3.375e8 0.02 0.02032 0 1\n"
 
 
@@ -100,13 +69,13 @@ MISSING_BOND_COEFFS = {
     "create_box, bond first": (HEADER + pair_box() + BOND + PAIR + PAIR_COEFF + RUN, None),
     "create_box, no pair style": (HEADER + pair_box() + BOND + RUN, None),
     "data file without Bond Coeffs": (
-        HEADER + BOND + PAIR + "read_data data.in\n" + PAIR_COEFF + RUN, DATA.format(coeffs="")),
+        HEADER + BOND + PAIR + "read_data data.in\n" + PAIR_COEFF + RUN, two_bonded()),
     "bond_style again after read_data": (
         HEADER + BOND + PAIR + "read_data data.in\n" + PAIR_COEFF + BOND + RUN,
-        DATA.format(coeffs=BOND_COEFFS_SECTION)),
+        two_bonded(BOND_COEFFS_SECTION)),
     "bond_style again, pair style after it": (
         HEADER + BOND + "read_data data.in\n" + BOND + PAIR + PAIR_COEFF + RUN,
-        DATA.format(coeffs=BOND_COEFFS_SECTION)),
+        two_bonded(BOND_COEFFS_SECTION)),
     "bond_style again after bond_coeff": (
         HEADER + pair_box() + PAIR + PAIR_COEFF + BOND + BOND_COEFF + BOND + RUN, None),
     "bond_write": (HEADER + pair_box() + BOND + PAIR + PAIR_COEFF +

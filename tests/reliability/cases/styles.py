@@ -8,6 +8,7 @@ from ..judging import crashed, judge, outcome
 from ..process import LMP, REPO, run
 from ..reading import breaks
 from ..registry import add, case
+from ..tiny_decks import BOND, BOND_COEFF, MASS, PAIR, PAIR_COEFF, RUN10, two_bonded
 
 KIND = "styles"
 
@@ -17,14 +18,6 @@ boundary s s s
 special_bonds lj/coul 1.0 1.0 1.0
 comm_modify vel yes cutoff 0.06
 """
-MASS = 0.0216
-BOND = "bond_style harmonic/break\n"
-BOND_COEFF = "bond_coeff 1 3.375e8 0.02 0.02032 0 1\n"
-PAIR = "pair_style hardcore/inelastic vmax 1000 overlap 0.1\n"
-PAIR_COEFF = "pair_coeff * * 0.018 0.2\n"
-RUN10 = "neighbor 0.005 nsq\nfix 1 all nve\ntimestep 1e-7\nrun 10\n"
-
-
 def pair_box(bond_types=1, atom_types=2, x2=0.02):
     """Two elements, 1 and 2, bonded, at x = 0 and ``x2``."""
     return f"""region box block -1 1 -1 1 -1 1
@@ -36,31 +29,6 @@ create_bonds single/bond 1 1 2
 """
 
 
-DATA = f"""two bonded elements
-
-2 atoms
-1 bonds
-2 atom types
-1 bond types
-
--1 1 xlo xhi
--1 1 ylo yhi
--1 1 zlo zhi
-
-Masses
-
-1 {MASS}
-2 {MASS}
-{{coeffs}}
-Atoms # bond
-
-1 1 1 {{x1}} 0 0
-2 1 2 0.02 0 0
-
-Bonds
-
-1 1 1 2
-"""
 DATA_COEFFS = "\nBond Coeffs # harmonic/break\n\n1 3.375e8 0.02 0.02032 0 1\n"
 
 
@@ -137,12 +105,12 @@ deck_case("bond_style harmonic/break without bond_coeff, no pair style",
           STY_HEADER + pair_box() + BOND + RUN10, [_MISSING])
 deck_case("data file without Bond Coeffs",
           STY_HEADER + BOND + PAIR + "read_data data.in\n" + PAIR_COEFF + RUN10, [_MISSING],
-          data=DATA.format(coeffs="", x1=0))
+          data=two_bonded("", 0))
 deck_case("data file without Bond Coeffs, 2 ranks",
           STY_HEADER + BOND + PAIR + "read_data data.in\n" + PAIR_COEFF + RUN10, [_MISSING],
-          data=DATA.format(coeffs="", x1=0), np_=2)
+          data=two_bonded("", 0), np_=2)
 deck_case("bond_style again after read_data", STY_HEADER + BOND + PAIR + "read_data data.in\n"
-          + PAIR_COEFF + BOND + RUN10, [_MISSING], data=DATA.format(coeffs=DATA_COEFFS, x1=0))
+          + PAIR_COEFF + BOND + RUN10, [_MISSING], data=two_bonded(DATA_COEFFS, 0))
 deck_case("bond_write without bond_coeff", STY_HEADER + pair_box() + BOND + PAIR + PAIR_COEFF
           + "bond_write 1 10 0.015 0.025 table.txt HB\n", [_MISSING])
 deck_case("write_data without bond_coeff", STY_HEADER + pair_box() + BOND + "write_data out.data\n",
@@ -191,11 +159,11 @@ deck_case("break record file in a missing directory", STY_HEADER + pair_box()
           + PAIR_COEFF + RUN10, ["breaks.txt"])
 deck_case("data file with a NaN coordinate", STY_HEADER + BOND + PAIR + "read_data data.in\n"
           + PAIR_COEFF + RUN10, ["nan", "NaN", "coordinate", "Atoms"],
-          data=DATA.format(coeffs=DATA_COEFFS, x1="nan"))
+          data=two_bonded(DATA_COEFFS, "nan"))
 deck_case("element at 1e30 m with neighbor bin", STY_HEADER + BOND + PAIR + "read_data data.in\n"
           + PAIR_COEFF + "neighbor 0.005 bin\nfix 1 all nve\ntimestep 1e-7\nrun 10\n",
           ["bins", "box", "Too"],
-          data=DATA.format(coeffs=DATA_COEFFS, x1="1e30").replace("-1 1 xlo xhi", "-1 1e30 xlo xhi"))
+          data=two_bonded(DATA_COEFFS, "1e30").replace("-1 1 xlo xhi", "-1 1e30 xlo xhi"))
 deck_case("mass 0", STY_HEADER + pair_box().replace(f"mass * {MASS}", "mass * 0") + BOND
           + BOND_COEFF + PAIR + PAIR_COEFF + RUN10, ["mass", "Mass"])
 deck_case("timestep 1e-3 (far too long)", STY_HEADER + pair_box() + BOND + BOND_COEFF + PAIR
