@@ -1535,7 +1535,8 @@ def readme_block(recs, out):
 def _readme_impact(rec):
     gib = 1024.0 ** 3
     rss = rec.get("lammps_max_rss_bytes")
-    return [f"* **A million elements end to end** (`make bench-impact`): the reference case "
+    when = f", {measured(rec['stamp'])}" if rec.get("stamp") else ""
+    return [f"* **A million elements end to end** (`make bench-impact`{when}): the reference case "
             f"scaled {rec['scale']:g}x per edge, {rec['elements']:,} elements, {rec['nsteps']:,} steps "
             f"on {rec['np']} ranks: LAMMPS {_fmt(rec['lammps_wall_s'], '.0f')} s"
             + (f", {rss / gib:.2f} GiB on its largest rank" if rss else "")
