@@ -207,6 +207,12 @@ def _is_number(value):
     return type(value) in _NUMBER_TYPES or isinstance(value, (int, float, np.bool_, np.integer))
 
 
+def _kinds(row):
+    """The keys of ``row`` with a value, and those whose value is no number."""
+    valued = {k for k, v in row.items() if v is not None}
+    return valued, {k for k in valued if not _is_number(row[k])}
+
+
 def _point_statistics(x, ok):
     """mean, se, std, min, max of each column of ``x`` (members x
     statistics) over its entries where ``ok``: NaN where too few."""
@@ -263,7 +269,7 @@ class Tables:
         for m in self._members:
             self._by_point.setdefault(m.point, []).append(m.name)
         self._fixed = set(member_columns(spec.keys))
-        self._pending_kind = None   # (text_in, valued) of a pending row
+        self._pending_kind = None   # _kinds() of a pending row
         self._point_line = {}
         self._set_summary_keys(self._summary_keys)
 
@@ -297,15 +303,18 @@ class Tables:
         self._point_line.pop(self._point_of.get(name, row.get("point")), None)
 
     def _count(self, row, sign):
-        for k, v in row.items():
-            if v is not None:
-                self._valued[k] += sign
-                if not _is_number(v):
-                    self._text_in[k] += sign
+        valued, text = _kinds(row)
+        for k in valued:
+            self._valued[k] += sign
+        for k in text:
+            self._text_in[k] += sign
+
+    def _fields(self, row):
+        get = row.get
+        return [cell_text(get(c)) for c in self._columns]
 
     def _format(self, row):
-        get = row.get
-        return _LINE.writerow([cell_text(get(c)) for c in self._columns])
+        return _LINE.writerow(self._fields(row))
 
     def _unformatted(self):
         """The rows whose line is not made yet (pending members, or every
@@ -316,9 +325,8 @@ class Tables:
     def members_csv(self):
         """members.csv's text: every member of the spec in order."""
         todo = self._unformatted()
-        lines = _csv_lines([cell_text(r.get(c)) for c in self._columns] for r in todo)
-        self._line.update(zip((r["name"] for r in todo), lines))
-        head = _csv_lines([[str(c) for c in self._columns]])[0]
+        self._line.update(zip((r["name"] for r in todo), _csv_lines(map(self._fields, todo))))
+        head = _LINE.writerow(self._columns)
         return head + "".join(self._line[m.name] for m in self._members)
 
     def frame(self):
@@ -333,11 +341,9 @@ class Tables:
         if any(m.name not in self.rows for m in self._members):
             if self._pending_kind is None:     # alike in every pending member
                 m = next(m for m in self._members if m.name not in self.rows)
-                r = member_row(m, self.spec.keys, "pending")
-                self._pending_kind = ({k for k, v in r.items() if not _is_number(v)},
-                                      {k for k, v in r.items() if v is not None})
-            text |= self._pending_kind[0]
-            valued |= self._pending_kind[1]
+                self._pending_kind = _kinds(member_row(m, self.spec.keys, "pending"))
+            valued |= self._pending_kind[0]
+            text |= self._pending_kind[1]
         skip = _NOT_STATS | set(self.spec.keys) | {"member"}
         return [c for c in self._columns if c not in skip and c in valued and c not in text]
 
