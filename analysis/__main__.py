@@ -79,7 +79,7 @@ def _main(argv=None) -> int:
                              "time of an analysis); old ones are removed")
     parser.add_argument("--partial", action="store_true",
                         help="analyse a run that is not final (killed, stopped, failed, still running) "
-                             "up to its last snapshot; outputs go to DIR/partial/, marked not final")
+                             f"up to its last snapshot; outputs go to DIR/{files.PARTIAL_DIR}/, marked not final")
     parser.add_argument("--small-fraction", type=_fraction, default=0.1,
                         help="fragments lighter than this fraction of the total mass are fitted "
                              "by the power law (default 0.1)")
@@ -136,7 +136,7 @@ def _main(argv=None) -> int:
     fit = (f"N(>=m) ~ m^-{pl['exponent']:.2f}+/-{pl['uncertainty']:.2f}"
            if pl["exponent"] is not None else "no power-law fit")
     where = "" if s["final"] else f" [NOT FINAL: {s['run_state'] or 'no ' + files.RUN_JSON}, outputs in " \
-                                  f"{args.run_dir.rstrip('/')}/partial/]"
+                                  f"{args.run_dir.rstrip('/')}/{files.PARTIAL_DIR}/]"
     print(f"{args.run_dir}: {s['n_fragments']} fragments of {s['n_elements']} elements, "
           f"largest {s['largest_fraction']:.3f}, median speed {s['median_speed_m_s']:.3g} m/s, {fit}{where}")
     return 0

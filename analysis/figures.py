@@ -299,47 +299,48 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
 
 
 def _summary_text(summary):
-    pl = summary["mass_power_law"]
+    """The sheet's text panel from a :class:`rundir.records.Summary`."""
+    pl = summary.mass_power_law or {}
     if pl.get("exponent") is not None:
         pl_text = (f"{pl['exponent']:.2f} +/- {pl['uncertainty']:.2f}\n"
                    f"  over {pl['n_min_elements']}..{pl['n_max_elements']} elements "
                    f"({pl['n_fragments_fit']} fragments)")
     else:
         pl_text = f"no fit ({pl.get('reason', '')})"
-    items = [f"{k}:{v}" for k, v in summary["n_by_size"].items()]
+    items = [f"{k}:{v}" for k, v in summary.n_by_size.items()]
     by_size = "\n".join(f"{'by size (n:count)' if i == 0 else '':20}{', '.join(items[i:i + 5])}"
                         for i in range(0, min(len(items), 15), 5))
     if len(items) > 15:
         by_size += " ..."
     lines = [
-        f"elements            {summary['n_elements']}",
-        f"fragments           {summary['n_fragments']}",
-        f"largest / total     {summary['largest_fraction']:.3f}",
-        f"second / total      {summary['second_fraction']:.3f}",
+        f"elements            {summary.n_elements}",
+        f"fragments           {summary.n_fragments}",
+        f"largest / total     {summary.largest_fraction:.3f}",
+        f"second / total      {summary.second_fraction:.3f}",
         by_size,
-        f"median speed        {summary['median_speed_m_s']:.3g} m/s",
-        f"90th pct speed      {summary['speed_p90_m_s']:.3g} m/s",
-        f"final KE / E0       {summary['kinetic_energy_ratio_final']:.3f}"
-        if summary["kinetic_energy_ratio_final"] is not None else "final KE / E0       n/a (E0 = 0)",
-        f"bonds               {summary['bonds_initial']} initial, {summary['bonds_broken']} broken",
+        f"median speed        {summary.median_speed_m_s:.3g} m/s",
+        f"90th pct speed      {summary.speed_p90_m_s:.3g} m/s",
+        f"final KE / E0       {summary.kinetic_energy_ratio_final:.3f}"
+        if summary.kinetic_energy_ratio_final is not None else "final KE / E0       n/a (E0 = 0)",
+        f"bonds               {summary.bonds_initial} initial, {summary.bonds_broken} broken",
         f"N(>=m) exponent     {pl_text}",
-        f"steps               {summary['steps']}",
-        f"wall time           {summary['wall_time_s']:.1f} s" if summary["wall_time_s"] is not None
+        f"steps               {summary.steps}",
+        f"wall time           {summary.wall_time_s:.1f} s" if summary.wall_time_s is not None
         else "wall time           n/a",
     ]
-    if summary.get("Q_J_kg") is not None:
-        lines.append(f"Q = m_p v^2/(2 M_t)  {summary['Q_J_kg']:.4g} J/kg")
-    if summary.get("mass_weighted_median_speed_m_s") is not None:
-        lines.append(f"mass-wtd median v   {summary['mass_weighted_median_speed_m_s']:.3g} m/s")
-    if summary.get("median_b_over_a") is not None:
-        lines.append(f"median b/a, c/a     {summary['median_b_over_a']:.2f}, {summary['median_c_over_a']:.2f}"
+    if summary.Q_J_kg is not None:
+        lines.append(f"Q = m_p v^2/(2 M_t)  {summary.Q_J_kg:.4g} J/kg")
+    if summary.mass_weighted_median_speed_m_s is not None:
+        lines.append(f"mass-wtd median v   {summary.mass_weighted_median_speed_m_s:.3g} m/s")
+    if summary.median_b_over_a is not None:
+        lines.append(f"median b/a, c/a     {summary.median_b_over_a:.2f}, {summary.median_c_over_a:.2f}"
                      " (>= 10 elements)")
-    if summary.get("largest_projectile_fraction") is not None:
-        lines.append(f"projectile in largest {summary['largest_projectile_fraction']:.3f}")
-    if summary.get("run_state") is not None or summary.get("final") is False:
-        lines.append(f"run state           {summary.get('run_state') or 'no ' + files.RUN_JSON}"
-                     + ("" if summary.get("final", True) else " (NOT FINAL)"))
-    fc = summary.get("future_contacts")
+    if summary.largest_projectile_fraction is not None:
+        lines.append(f"projectile in largest {summary.largest_projectile_fraction:.3f}")
+    if summary.run_state is not None or not summary.final:
+        lines.append(f"run state           {summary.run_state or 'no ' + files.RUN_JSON}"
+                     + ("" if summary.final else " (NOT FINAL)"))
+    fc = summary.future_contacts
     if fc is not None:
         lines.append(f"future contacts     {'' if fc.get('complete', True) else '>= '}"
                      f"{fc['pairs']} fragment pairs"

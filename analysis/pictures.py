@@ -42,14 +42,16 @@ def impact_plane(derived):
     plane, perpendicular to it towards the projectile's offset from the
     target's centre of mass (for a head-on impact the horizontal
     perpendicular, so that a flight in the xy plane is cut by the xy
-    plane). From ``derived.json``; None without an impact."""
-    try:
-        imp = derived["impact"]
-        proj = derived["bodies"][imp["projectile"]]
-        targ = derived["bodies"][imp["target"]]
-        d = np.asarray(proj["direction"], dtype=float)
-        sep = np.asarray(proj["center"], dtype=float) - np.asarray(targ["center"], dtype=float)
-    except (KeyError, TypeError, ValueError):
+    plane). From ``derived.json`` (a :class:`rundir.records.Derived`);
+    None without an impact or without the bodies' centres and flight."""
+    imp = derived.impact
+    proj = imp and derived.bodies.get(imp.projectile)
+    targ = imp and derived.bodies.get(imp.target)
+    if not proj or not targ or None in (proj.direction, proj.center, targ.center):
+        return None
+    d = np.asarray(proj.direction, dtype=float)
+    sep = np.asarray(proj.center, dtype=float) - np.asarray(targ.center, dtype=float)
+    if not np.linalg.norm(d) > 0:
         return None
     d = d / np.linalg.norm(d)
     off = sep - np.dot(sep, d) * d

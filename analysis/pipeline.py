@@ -61,9 +61,10 @@ import pandas as pd
 from rundir.state import FINAL_STATES, read_state
 from rundir.files import PARTIAL_DIR
 from rundir.formats import (MAX_INT, RunFileError, RunNotFinal, read_atom_dump, read_bond_dump,
-                            read_breaks, read_data_file, read_json, read_log_thermo, read_thermo)
+                            read_breaks, read_data_file, read_log_thermo, read_thermo)
 from rundir.atomic import atomic_write_text
-from rundir import files
+from rundir import RunDir, files
+from rundir.records import IMPACT_KEYS, SUMMARY_KEYS, Derived, Summary
 
 from .encounters import bounding_radii, future_contacts
 from .composition import element_info
@@ -73,18 +74,6 @@ from .powerlaw import fit_power_law
 from .validation import validate_run
 
 __all__ = ["run_analysis", "RunAnalysis", "SUMMARY_KEYS", "power_law_summary", "RunNotFinal"]
-
-#: Keys of ``summary.json``, in order.
-SUMMARY_KEYS = [
-    "n_elements", "n_fragments", "largest_fraction", "second_fraction", "n_by_size",
-    "median_speed_m_s", "speed_p90_m_s", "kinetic_energy_ratio_final",
-    "bonds_initial", "bonds_broken", "mass_power_law", "wall_time_s", "steps",
-    "Q_J_kg", "projectile_mass_kg", "target_mass_kg", "mass_weighted_median_speed_m_s",
-    "median_b_over_a", "median_c_over_a", "largest_projectile_fraction",
-    "future_contacts", "validation", "run_state", "final",
-]
-#: The entries of :func:`impact_summary`.
-IMPACT_KEYS = SUMMARY_KEYS[SUMMARY_KEYS.index("Q_J_kg"):SUMMARY_KEYS.index("future_contacts")]
 
 FIGURES = [*files.FIGURE_FILES, files.SHEET_FILE]
 #: The tables of the catalog besides fragments.csv.
@@ -154,12 +143,16 @@ def _non_finite(obj, where=""):
     return None
 
 
-def _json_text(obj, run_dir, name):
+def _require_finite(obj, run_dir, name):
     bad = _non_finite(obj)
     if bad:
         raise RunFileError(run_dir, f"{name}: {bad} is not finite (nan or inf): numbers in the run's files "
                                     "are too large or inconsistent")
-    return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    return obj
+
+
+def _json_text(obj, run_dir, name):
+    return json.dumps(_require_finite(obj, run_dir, name), indent=2, allow_nan=False) + "\n"
 
 
 def _text(value, limit=200):
@@ -265,15 +258,18 @@ def _remove_stale_partial(run_dir):
 
 def _element_info(run_dir, types):
     """:class:`analysis.composition.ElementInfo` of the elements (atom
-    ``types``, in the dump's order) from ``derived.json``, and its content;
-    ``(None, {})`` without it or when it does not describe the bodies."""
+    ``types``, in the dump's order) from ``derived.json``, and its record
+    (:class:`rundir.records.Derived`); ``(None, Derived())`` without it,
+    ``(None, derived)`` when it does not describe the bodies."""
     path = run_dir / files.DERIVED_FILE
     if not path.exists():
-        return None, {}
-    derived = read_json(path)
+        return None, Derived()
+    derived = RunDir(run_dir).derived()
     try:
         info = element_info(derived, types)
-    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
+    except (KeyError, ValueError) as err:
+        if isinstance(err, RunFileError):
+            raise
         raise RunFileError(path, f"no hard-core radius for every atom type ({_text(repr(err), 100)})") from None
     return info, derived
 
@@ -305,19 +301,16 @@ def impact_summary(catalog, derived, min_elements=10):
     ``median_c_over_a`` (fragments of at least ``min_elements`` elements)
     and ``largest_projectile_fraction`` (the projectile's share of the
     heaviest fragment). Entries that cannot be known are None."""
-    impact = derived.get("impact") if isinstance(derived.get("impact"), dict) else None
-    bodies = derived.get("bodies") if isinstance(derived.get("bodies"), dict) else {}
+    impact = derived.impact
     out = dict.fromkeys(IMPACT_KEYS)
     if impact is not None:
-        try:
-            mp = float(bodies[impact["projectile"]]["mass"])
-            mt = float(bodies[impact["target"]]["mass"])
-            q = 0.5 * mp * float(impact["speed"]) ** 2 / mt
-        except (KeyError, TypeError, ValueError, ZeroDivisionError, OverflowError):
-            pass
-        else:
+        mp, mt = (derived.bodies[b].mass if b in derived.bodies else None
+                  for b in (impact.projectile, impact.target))
+        q = (0.5 * mp * impact.speed * impact.speed / mt
+             if None not in (mp, mt, impact.speed) and mt > 0 else math.inf)
+        if math.isfinite(q):
             out.update(Q_J_kg=q, projectile_mass_kg=mp, target_mass_kg=mt)
-        column = body_column(str(impact.get("projectile")))
+        column = body_column(impact.projectile)
         if column in catalog:
             heaviest = int(np.argmax(catalog["mass_kg"].to_numpy()))
             out["largest_projectile_fraction"] = float(catalog[column].iloc[heaviest]
@@ -411,7 +404,7 @@ def run_analysis(run_dir, pictures=False, small_fraction=0.1, partial=False, fig
         An output cannot be written (full disk, read-only directory).
     """
     return RunAnalysis(run_dir, small_fraction=small_fraction, partial=partial).run(
-        figures=figures, pictures=pictures).results.summary
+        figures=figures, pictures=pictures).results.summary.as_document()
 
 
 class RunAnalysis:
@@ -420,8 +413,9 @@ class RunAnalysis:
     fragments (:meth:`catalog`), sums them up (:meth:`summarise`), writes the
     tables (:meth:`write`) and, when asked, the figures and pictures. What
     each stage finds is in :attr:`results` (``run_info``, ``traj``, ``thermo``,
-    ``catalog``, ``summary``, ``checks``, ``out`` ...). See :func:`run_analysis`
-    for the parameters and what is raised."""
+    ``catalog``, ``summary`` (a :class:`rundir.records.Summary`), ``derived``
+    (a :class:`rundir.records.Derived`), ``checks``, ``out`` ...). See
+    :func:`run_analysis` for the parameters and what is raised."""
 
     def __init__(self, run_dir, small_fraction=0.1, partial=False):
         self.run_dir = Path(run_dir)
@@ -541,7 +535,7 @@ class RunAnalysis:
         sizes, counts = np.unique(cat["n_elements"].to_numpy(), return_counts=True)
         frac = np.sort(cat["mass_kg"].to_numpy())[::-1] / total  # by mass (the catalog is by size)
         speed = cat["speed_m_s"].to_numpy()
-        summary = r.summary = {
+        summary = {
             "n_elements": int(traj.n_atoms),
             "n_fragments": int(res.n_fragments),
             "largest_fraction": float(frac[0]),
@@ -563,8 +557,10 @@ class RunAnalysis:
             "final": bool(r.final),
         }
         assert list(summary) == SUMMARY_KEYS
-        if not summary["validation"]["ok"]:
-            warnings.warn(f"{run_dir}: " + "; ".join(summary["validation"]["failures"]), stacklevel=4)    # the caller of run_analysis
+        r.summary = Summary.from_document(_require_finite(summary, run_dir, files.SUMMARY_FILE),
+                                          run_dir / files.SUMMARY_FILE)
+        if not r.summary.validation["ok"]:
+            warnings.warn(f"{run_dir}: " + "; ".join(r.summary.validation["failures"]), stacklevel=4)    # the caller of run_analysis
 
         p = res.momentum
         with np.errstate(all="ignore"):    # overflow is caught by the finiteness check
@@ -590,9 +586,9 @@ class RunAnalysis:
             "final": bool(r.final),
         }
         implied = r.checks["fragments_implied_by_breaks"]
-        if implied is not None and implied != summary["n_fragments"]:
+        if implied is not None and implied != r.summary.n_fragments:
             warnings.warn(f"{run_dir}: the break record implies {implied} fragments, "
-                          f"the surviving bonds give {summary['n_fragments']}", stacklevel=4)    # the caller of run_analysis
+                          f"the surviving bonds give {r.summary.n_fragments}", stacklevel=4)    # the caller of run_analysis
         return self
 
     def write(self):
@@ -600,7 +596,7 @@ class RunAnalysis:
         distributions and the labelled last snapshot (into ``DIR/partial/``,
         marked, for a run that is not final)."""
         run_dir, r = self.run_dir, self.results
-        summary_text = _json_text(r.summary, run_dir, files.SUMMARY_FILE)
+        summary_text = r.summary.text()
         checks_text = _json_text(r.checks, run_dir, files.CHECKS_FILE)
         out = r.out = run_dir if r.final else run_dir / PARTIAL_DIR
         r.note = None if r.final else f"NOT FINAL ({r.state or 'no ' + files.RUN_JSON} at step {r.steps})"

@@ -60,8 +60,9 @@ import numpy as np
 
 from rundir.styles import ENERGY_TOLERANCE, W0_DT_MAX
 from rundir.formats import (RunFileError, read_atom_dump, read_bond_dump, read_breaks,
-                            read_data_file, read_json, read_log, read_log_thermo, read_thermo)
-from rundir import files
+                            read_data_file, read_log, read_log_thermo, read_thermo)
+from rundir import RunDir, files
+from rundir.records import Derived
 
 __all__ = ["validate_run", "UNIT_ROUNDOFF", "FORCE_TERMS", "DUMP_ROUNDING", "momentum_tolerance"]
 
@@ -171,18 +172,13 @@ def _breakup_lengths(derived, table, traj, x1, breaks, last):
     its allowed excess from the rounding of positions; None without the
     materials in derived.json."""
     try:
-        if isinstance(derived.get("bond_types"), dict):
-            # every bond type's own coefficients: layers, interfaces, Weibull quantiles
-            kinds = derived["bond_types"]
-            lbar = {int(t): float(c["lbar"]) for t, c in kinds.items()}
-            f = {int(t): float(c["f"]) for t, c in kinds.items()}
-        else:   # a run directory written before bond types had their own entries
-            lbar = {int(b["type"]): float(derived["materials"][b["material"]]["lbar"])
-                    for b in derived["bodies"].values()}
-            f = {int(b["type"]): float(derived["materials"][b["material"]]["f"])
-                 for b in derived["bodies"].values()}
-    except (KeyError, TypeError, ValueError, AttributeError):
+        rows = derived.bond_rows()
+    except RunFileError:    # no breakup lengths in it (a hand-built run directory)
         return None
+    if not rows:
+        return None
+    lbar = {t: row.lbar for t, row in rows.items()}
+    f = {t: row.f for t, row in rows.items()}
     if not len(table):
         return 0.0, 0.0
     index = {int(i): k for k, i in enumerate(traj.ids)}
@@ -263,10 +259,9 @@ def _bonds(data, bonds, breaks, thermo, traj, x1, derived, last):
 
 
 def _energy(thermo, derived):
-    numerics = derived.get("numerics") if isinstance(derived.get("numerics"), dict) else {}
-    tol = _num(numerics.get("energy_tolerance"))
+    tol = derived.numerics.energy_tolerance
     tol = ENERGY_TOLERANCE if tol is None else tol
-    floor = _num(numerics.get("energy_floor")) or 0.0
+    floor = derived.numerics.energy_floor or 0.0
     e = (thermo["ke_J"] + thermo["pe_J"]).to_numpy(dtype=np.float64)
     row0 = np.flatnonzero(thermo["step"].to_numpy() == 0)
     e0 = float(e[row0[0]] if len(row0) else e[0])
@@ -309,7 +304,7 @@ def validate_run(run_dir):
     breaks = read_breaks(run_dir / files.BREAKS_FILE) if (run_dir / files.BREAKS_FILE).exists() else None
     first, last = int(traj.steps[0]), int(traj.steps[-1])
     bonds = read_bond_dump(run_dir / files.BOND_DUMP_FILE, steps={first, last})
-    derived = read_json(run_dir / files.DERIVED_FILE) if (run_dir / files.DERIVED_FILE).exists() else {}
+    derived = RunDir(run_dir).derived() if (run_dir / files.DERIVED_FILE).exists() else Derived()
     frames = traj.frame(0), traj.frame(traj.n_frames - 1)
     energy = _energy(thermo, derived)
     e_max = energy["max_J"] if energy["max_J"] is not None else 0.0

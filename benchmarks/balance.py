@@ -62,7 +62,7 @@ def run_one(scene_data, np_, balance_every, workdir, tag):
     if info["state"] != "complete":
         raise RuntimeError(f"{gen.out}: ended {info['state']}: {info.get('detail')}")
     blk = read_log(gen.out / files.LOG_FILE).finished_runs[0]
-    return dict(elements=gen.derived["system"]["atoms"], nsteps=blk.nsteps, np=np_,
+    return dict(elements=gen.derived.system.atoms, nsteps=blk.nsteps, np=np_,
                 balance_every=balance_every, loop_time=blk.loop_time, wall_s=wall,
                 comm_s=blk.sections.get("Comm"), cpu_percent=blk.cpu_percent,
                 atoms_per_rank=list(blk.atoms_per_rank) if blk.atoms_per_rank else None,

@@ -31,7 +31,7 @@ import tomllib
 
 import numpy as np
 
-from rundir import files
+from rundir import RunDir, files
 from rundir.atomic import atomic_write_text
 from workflow.scene import scene_toml
 
@@ -75,7 +75,7 @@ def run(data, out):
         raise RuntimeError(f"{out}: {proc.stderr[-1500:]}")
     from rundir.formats import read_log
     loop = sum(b.loop_time for b in read_log(out / files.LOG_FILE).finished_runs)
-    summary = json.loads((out / files.SUMMARY_FILE).read_text()) if (out / files.SUMMARY_FILE).exists() else None
+    summary = RunDir(out).summary() if (out / files.SUMMARY_FILE).exists() else None
     return summary, loop
 
 
@@ -162,17 +162,17 @@ def wave(work):
     rows = []
     for (lat, cells, length), (summary, loop) in zip(cases, results):
         out = Path(work) / f"wave-{lat}"
-        derived = json.loads((out / files.DERIVED_FILE).read_text())
-        mat = derived["materials"]["al"]
-        c_model = mat["l0"] * math.sqrt(mat["k"] / mat["m"])
+        derived = RunDir(out).derived()
+        mat = derived.materials["al"]
+        c_model = mat.l0 * math.sqrt(mat.k / mat.m)
         traj = read_atom_dump(out / files.ATOM_DUMP_FILE)
-        nbar = derived["bodies"]["bar"]["count"]
+        nbar = derived.bodies["bar"].count
         x0, v0 = (a[:nbar] for a in traj.frame(0))
         axis = np.hypot(x0[:, 1] - np.median(x0[:, 1]), x0[:, 2] - np.median(x0[:, 2]))
         column = np.nonzero(axis <= axis.min() + 1e-9)[0]
-        t = np.asarray(traj.steps, float) * derived["numerics"]["dt"]
+        t = np.asarray(traj.steps, float) * derived.numerics.dt
         dv = np.array([traj.frame(i)[1][:nbar, 0] - v0[:, 0] for i in range(traj.n_frames)])
-        depth = (x0[:, 0] - x0[:, 0].min()) / mat["l0"]
+        depth = (x0[:, 0] - x0[:, 0].min()) / mat.l0
         column = column[(depth[column] >= 5) & (depth[column] <= 0.75 * depth.max())]
         row = dict(lattice=lat, elements=int(nbar), cross_section_cells=cells, c_model=c_model,
                    c_bar=c_model * (1.0 if lat == "sc" else math.sqrt(2 / 3)), loop_time=loop)
@@ -220,7 +220,7 @@ def energy(work, nsteps=100_000):
         out = Path(work) / f"energy-{lat}"
         th = read_thermo(out / files.THERMO_FILE)
         e = (th["ke_J"] + th["pe_J"]).to_numpy()
-        rows.append(dict(lattice=lat, elements=summary["n_elements"], steps=int(th["step"].iloc[-1]),
+        rows.append(dict(lattice=lat, elements=summary.n_elements, steps=int(th["step"].iloc[-1]),
                          energy_end_over_start=float(e[-1] / e[0]), min_over_start=float(e.min() / e[0]),
                          bonds_broken=int(th["bonds_broken"].iloc[-1]), loop_time=loop,
                          history=[[float(a), float(b)] for a, b in zip(th["time_s"][::10], (e / e[0])[::10])]))
@@ -522,11 +522,11 @@ def _pictures_doc(e):
            "| elements | cut (s) | 3-D scatter (s) |", "|---|---|---|"]
     for r in e["rows"]:
         out.append(f"| {r['elements']:,} | {r['slice_s']:.2f} | {r['scatter3d_s']:.2f} |")
-    out += ["", "OVITO 3.17.2 (PyPI, in a separate environment) imports the 1e6-element `fragments.dump` "
+    out += ["", f"OVITO 3.17.2 (PyPI, in a separate environment) imports the 1e6-element `{files.FRAGMENT_DUMP_FILE}` "
             "in 2.1 s, but rendered nothing on this machine: without a Vulkan loader it refuses to render "
             "(also with Tachyon), and with Debian's `libvulkan1` and `mesa-vulkan-drivers` (software "
             "Vulkan) a Tachyon render of 1e4 elements did not finish in 300 s under a load average of 15. "
-            "`fragments.dump` is there for OVITO on a desktop. " + _stamp(e), ""]
+            f"`{files.FRAGMENT_DUMP_FILE}` is there for OVITO on a desktop. " + _stamp(e), ""]
     return out
 
 
@@ -562,7 +562,7 @@ def materials_sources():
     out = ["## Sources of the built-in materials", "",
            "The table entries `iron`, `basalt`, `ice` and `glass_pyrex` (docs/model.md section 1.4) "
            "carry one source string per figure (`TABLE[...]['sources']` in `workflow/materials.py`, "
-           "printed in `derivation.txt`). Each figure was checked against the public pages listed; "
+           f"printed in `{files.DERIVATION_FILE}`). Each figure was checked against the public pages listed; "
            "where only a transcription or a secondary page could be read, the last column says so. "
            "Benz & Asphaug (1999) give cgs units (1 dyn/cm^2 = 0.1 Pa).", "",
            "| entry | figure | value | the page gives | checked against | matches |",

@@ -33,7 +33,7 @@ import sys
 import time
 import tomllib
 
-from rundir import files
+from rundir import RunDir, files
 
 from .common import PAPER, QUICK, RECORDS, loadavg, machine_stamp, run_generated
 from .styles import TIME, Block, Case, measure_cases
@@ -122,7 +122,7 @@ def add_arguments(ap):
 
 def measure(args, workdir, command):
     """The record of ``python -m benchmarks impact``."""
-    from rundir.formats import read_log, read_json
+    from rundir.formats import read_log
     from workflow.ranks import auto_ranks, parse_ranks
     from workflow.rundir import generate
     from rundir.state import read_state
@@ -134,14 +134,14 @@ def measure(args, workdir, command):
     t0 = time.perf_counter()
     gen = generate(data, run_dir, force=True)
     generate_s = time.perf_counter() - t0
-    elements = gen.derived["system"]["atoms"]
+    elements = gen.derived.system.atoms
     np_ = auto_ranks(elements) if args.np == "auto" else parse_ranks(args.np)
     print(f"impact: {elements:,} elements, {gen.numerics.nsteps:,} steps on {np_} ranks "
           f"(generated in {generate_s:.1f} s)", flush=True)
 
     if args.reuse_run:
         kept = Path(args.reuse_run)
-        if read_json(kept / files.DERIVED_FILE) != read_json(run_dir / files.DERIVED_FILE):
+        if RunDir(kept).derived().document != RunDir(run_dir).derived().document:
             raise RuntimeError(f"{kept}: not a run of this scene (its {files.DERIVED_FILE} differs)")
         shutil.rmtree(run_dir)
         run_dir = kept
@@ -160,14 +160,14 @@ def measure(args, workdir, command):
 
     analysis_s, analysis_rss, _ = _timed([sys.executable, "-m", "analysis", str(run_dir), "--pictures"],
                                          cwd=Path(__file__).resolve().parents[1])
-    summary = read_json(run_dir / files.SUMMARY_FILE)
+    summary = RunDir(run_dir).summary()
     # the cut through the impact plane, beside the record's section (256
     # colours: a million points compress poorly in full colour)
     from PIL import Image
     with Image.open(run_dir / files.SLICES_FILE) as im:
         im.convert("RGB").quantize(256).save((QUICK if args.quick else RECORDS.parent) / SLICES,
                                             optimize=True)
-    print(f"impact: analysis {analysis_s:.0f} s, {summary.get('n_fragments')} fragments", flush=True)
+    print(f"impact: analysis {analysis_s:.0f} s, {summary.n_fragments} fragments", flush=True)
 
     prefix = _prefix_runs(data, workdir, duration * PREFIX_DURATION / DEFAULT_DURATION
                           if args.quick else PREFIX_DURATION)
@@ -187,8 +187,8 @@ def measure(args, workdir, command):
         neighbor_builds=blk.neighbor_builds,
         analysis_s=analysis_s, analysis_max_rss_bytes=analysis_rss,
         run_dir_bytes=_dir_bytes(run_dir),
-        summary={k: v for k, v in summary.items() if isinstance(v, (int, float, str))},
-        validation=summary.get("validation"), prefix=prefix,
+        summary={k: v for k, v in summary.as_document().items() if isinstance(v, (int, float, str))},
+        validation=summary.validation, prefix=prefix,
         baseline=dict(n=base_n, steps=BASELINE_STEPS, reference=ref,
                       cases=[dict(kind=b.kind, styles=c.styles, ranks=c.ranks) for b, c in baseline],
                       runs=base_runs),

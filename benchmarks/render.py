@@ -18,6 +18,7 @@ import statistics
 import numpy as np
 
 from analysis.figures import fixed_layout, set_log
+from rundir import files
 from rundir.atomic import atomic_write_text
 
 from .accuracy import OBS, default_numerics, is_default
@@ -694,7 +695,7 @@ def _autostop_report(a):
              f"10 E_break = {on['settle_epair']:.4g} J, the elastic energy of its overlap plus its "
              "approach energy) and with "
              "`auto_stop = false`. *Future contacts*: pairs of fragments whose bounding "
-             "spheres still meet on straight paths after the last step (`summary.json`; "
+             f"spheres still meet on straight paths after the last step (`{files.SUMMARY_FILE}`; "
              "an upper bound on the collisions to come):", "",
              "| run | end | steps | simulated s | loop time s | n_fragments | largest_fraction | "
              "n_by_size | future contacts | fastest approach m/s |",
@@ -837,7 +838,7 @@ def _stress_report(records, stamp, fig_name, wall, auto=None, remnant=None, auto
              "material; two cases on 10x10x10) through the workflow on 2 MPI ranks, "
              "one setting varied at a time around the base case (3.162 km/s, head-on, "
              "eta 0.2, tau 20 l0/vs, f 1, no flaws, the rule's time step). "
-             "`ok`: complete (`run.json`) and passed the validation every run gets "
+             f"`ok`: complete (`{files.RUN_JSON}`) and passed the validation every run gets "
              "(`analysis.validation`: no element lost and the mass unchanged; bonds at "
              "the start = surviving + broken, no surviving bond longer than its weakened "
              "breakup length `lbar f^n`; total momentum conserved to the round-off bound "
@@ -1394,7 +1395,7 @@ def _readme_stress(rec):
         out.append(f"* **Auto-stop** (`make stress`): on the reference case the run ends at "
                    f"{on['t'] * 1e3:.3g} ms instead of {off['t'] * 1e3:.3g} ms, **{100 * (1 - on['t'] / off['t']):.0f} % "
                    f"of the simulated time saved**, with {'an identical' if on['catalog'] == off['catalog'] else 'a DIFFERENT'} "
-                   f"catalog; `summary.json` lists {fc.get('pairs', '-')} pairs of fragments that may still "
+                   f"catalog; `{files.SUMMARY_FILE}` lists {fc.get('pairs', '-')} pairs of fragments that may still "
                    f"meet after 2 ms (relative speeds up to {_fmt(fc.get('max_approach_speed_m_s'), '.0f')} m/s).")
     return out
 

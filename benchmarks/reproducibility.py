@@ -73,7 +73,7 @@ def _compare(run_dir, base_dir):
     if same_end:
         out["max_position_difference_m"] = float(np.max(np.abs(x - base_x)))
     summary = RunDir(run_dir).summary()
-    out["statistics"] = {k: summary[k] for k in STATISTICS}
+    out["statistics"] = {k: getattr(summary, k) for k in STATISTICS}
     return out
 
 
@@ -143,7 +143,7 @@ def measure(args, workdir, command):
     base_summary = RunDir(base).summary()
     return dict(benchmark=NAME, command=command, quick=bool(args.quick), members=members,
                 stamp=machine_stamp(_lammps_version(base), load=load), wall_s=time.perf_counter() - t0,
-                baseline={k: base_summary[k] for k in STATISTICS}, variants=runs,
+                baseline={k: getattr(base_summary, k) for k in STATISTICS}, variants=runs,
                 ensemble=spread)
 
 

@@ -135,7 +135,7 @@ def measure_one(name, data, sort_every, wall_limit, work):
     wall = time.perf_counter() - t0
     log = read_log(out / files.LOG_FILE)
     block = log.finished_runs[0] if log.finished_runs else None
-    return dict(name=name, sort_every=sort_every, elements=gen.derived["system"]["atoms"],
+    return dict(name=name, sort_every=sort_every, elements=gen.derived.system.atoms,
                 lammps=info.get("lammps_version"), nsteps=num.nsteps, steps=info.get("steps"),
                 state=info["state"], wall_s=wall,
                 loop_s_per_step=block.loop_time / max(block.nsteps, 1) if block else None,

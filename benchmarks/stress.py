@@ -158,7 +158,7 @@ def run_case(case, workdir):
         return rec
     num = p.numerics
     rec.update(dt=num.dt, nsteps=num.nsteps, w0_dt=num.w0_max * num.dt,
-               natoms=p.derived["system"]["atoms"], bonds0=p.derived["system"]["bonds"])
+               natoms=p.derived.system.atoms, bonds0=p.derived.system.bonds)
     gen = generate(p, out, force=True)
     info = run_generated(gen, case["np"])
     rec.update(wall_s=time.perf_counter() - t0, state=info["state"], end=info.get("end"),
@@ -286,7 +286,7 @@ def remnant_autostop_measurement(workdir, np_=1):
     for auto, (gen, info, summ, loop, cat) in with_and_without_autostop(data, workdir, "remnant", np_).items():
         members[auto] = sorted(zip(cat["first_atom_id"].tolist(), cat["n_elements"].tolist()))
         out[auto] = dict(steps=info["steps"], t=info["steps"] * info["dt"], end=info["end"],
-                         loop_s=loop, elements=gen.derived["system"]["atoms"],
+                         loop_s=loop, elements=gen.derived.system.atoms,
                          settle_time=gen.numerics.settle_time, settle_epair=gen.numerics.settle_epair,
                          catalog={k: summ[k] for k in ("n_fragments", "largest_fraction")},
                          largest_elements=int(cat["n_elements"].max()),

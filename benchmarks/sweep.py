@@ -31,7 +31,7 @@ import subprocess
 import sys
 import time
 
-from rundir import files
+from rundir import RunDir, files
 
 from .common import REPO, machine_stamp, read_record, record_path, stamp_line
 
@@ -118,7 +118,8 @@ def _one_member(work):
                           cwd=REPO)
     if proc.returncode != 0:
         raise RuntimeError(f"{out}: {proc.stderr[-1500:]}")
-    return {k: json.loads((out / f"{k}.json").read_text()) for k in ("derived", "summary")}
+    run = RunDir(out)
+    return dict(derived=run.derived(), summary=run.summary().as_document())
 
 
 # ---------------------------------------------------------------- real sweeps

@@ -8,6 +8,8 @@ package, which imports none of them.
 * :mod:`.formats`: one reader per format, each failing with
   :class:`~.formats.RunFileError` naming the file;
 * :mod:`.state`: ``run.json``'s states, the run lock, the list of outputs;
+* :mod:`.records`: ``derived.json`` and ``summary.json`` as validated
+  dataclasses (:class:`~.records.Derived`, :class:`~.records.Summary`);
 * :mod:`.atomic`: the one writer of every file the project rewrites;
 * :class:`RunDir` (:mod:`.directory`): a run directory as one object, a
   typed reader for each file.

@@ -2,6 +2,7 @@
 
 >>> run = RunDir("results/paper")
 >>> run.state()["state"], run.thermo()["ke_J"].iloc[-1], len(run.catalog())
+>>> run.derived().numerics.dt, run.summary().n_fragments
 
 Every reader fails as the readers of :mod:`rundir.formats` do: a missing
 file with :class:`FileNotFoundError`, a malformed one with
@@ -12,6 +13,7 @@ from pathlib import Path
 from . import files
 from .formats import (RunFileError, read_atom_dump, read_bond_dump, read_breaks, read_data_file,
                       read_json, read_log, read_outcome, read_thermo)
+from .records import Derived, Summary
 from .state import read_state
 
 __all__ = ["RunDir"]
@@ -49,8 +51,9 @@ class RunDir:
 
     # ---- what generate wrote
     def derived(self):
-        """``derived.json``: what the scene became (system, numerics, impact)."""
-        return read_json(self.path / files.DERIVED_FILE)
+        """``derived.json``: what the scene became (:class:`rundir.records.Derived`)."""
+        path = self.path / files.DERIVED_FILE
+        return Derived.from_document(read_json(path), path)
 
     def data_file(self):
         """``system.data`` (:class:`rundir.formats.DataFile`)."""
@@ -94,8 +97,9 @@ class RunDir:
 
     # ---- what the analysis wrote
     def summary(self):
-        """``summary.json``: the run's summary numbers."""
-        return read_json(self.path / files.SUMMARY_FILE)
+        """``summary.json``: the run's summary numbers (:class:`rundir.records.Summary`)."""
+        path = self.path / files.SUMMARY_FILE
+        return Summary.from_document(read_json(path), path)
 
     def catalog(self):
         """``fragments.csv``: one row per fragment (pandas DataFrame), the

@@ -11,6 +11,7 @@ import pytest
 import commands
 from analysis import run_analysis
 from analysis.composition import element_info
+from rundir.records import Derived
 from analysis.fragments import (FragmentAnalysis, mass_above_speed, shape_medians, size_distribution,
                                 weighted_median)
 from analysis.pipeline import impact_summary
@@ -114,14 +115,14 @@ def test_distributions_and_summary_entries_by_hand():
     assert weighted_median([3.0, 1.0, 2.0], [1.0, 1.0, 5.0]) == 2.0
     assert shape_medians(cat) == (pytest.approx(0.5), pytest.approx(0.175))
     assert shape_medians(cat, min_elements=100) == (None, None)
-    derived = dict(impact=dict(projectile="projectile", target="t", speed=2000.0),
-                   bodies=dict(projectile=dict(mass=0.5), t=dict(mass=100.0)))
+    derived = Derived.from_document(dict(impact=dict(projectile="projectile", target="t", speed=2000.0),
+                                         bodies=dict(projectile=dict(mass=0.5), t=dict(mass=100.0))))
     s = impact_summary(cat, derived)
     assert s["Q_J_kg"] == pytest.approx(0.5 * 0.5 * 2000.0 ** 2 / 100.0)
     assert (s["projectile_mass_kg"], s["target_mass_kg"]) == (0.5, 100.0)
     assert s["largest_projectile_fraction"] == pytest.approx(0.25)
     assert s["mass_weighted_median_speed_m_s"] == 1.0
-    assert impact_summary(cat, {})["Q_J_kg"] is None
+    assert impact_summary(cat, Derived())["Q_J_kg"] is None
 
 
 def test_element_info_new_and_old_derived_json():
@@ -131,7 +132,7 @@ def test_element_info_new_and_old_derived_json():
                            "2": dict(body="t", material="iron", r0=0.008, site_volume=8e-6),
                            "3": dict(body="p", material="iron", r0=0.008, site_volume=5e-6)},
                impact=dict(projectile="p", target="t"))
-    info = element_info(new, [3, 1, 2, 2])
+    info = element_info(Derived.from_document(new), [3, 1, 2, 2])
     assert info.r0.tolist() == [0.008, 0.009, 0.008, 0.008]
     assert info.volume.tolist() == [5e-6, 8e-6, 8e-6, 8e-6]
     assert info.materials[1] == ["rock", "iron"] and info.materials[0].tolist() == [1, 0, 1, 1]
@@ -139,9 +140,10 @@ def test_element_info_new_and_old_derived_json():
     assert info.projectile == "p"
     old = dict(materials=dict(al=dict(l0=0.02, r0=0.009)),
                bodies=dict(target=dict(type=1, material="al"), projectile=dict(type=2, material="al")))
+    old = Derived.from_document(old)
     info = element_info(old, [2, 1])
     assert info.volume.tolist() == pytest.approx([8e-6, 8e-6]) and info.bodies[0].tolist() == [1, 0]
-    assert element_info({"m": 1.0}, [1]) is None
+    assert element_info(Derived.from_document({"m": 1.0}), [1]) is None
     with pytest.raises(KeyError):
         element_info(old, [3])
 

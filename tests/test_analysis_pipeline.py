@@ -12,6 +12,7 @@ from analysis import CATALOG_COLUMNS, SUMMARY_KEYS, RunFileError, run_analysis
 from analysis.pipeline import FIGURES, PICTURES
 from analysis.testing import write_tiny_run
 from rundir.exits import ExitStatus
+from rundir import RunDir
 
 ISSUE_COLUMNS = ["fragment_id", "n_elements", "mass_kg", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
                  "speed_m_s", "azimuth_deg", "elevation_deg"]
@@ -199,4 +200,5 @@ def test_stages_write_nothing_before_write(tmp_path):
     assert stages.results.last_step == 100 and stages.results.final
     summary = stages.summarise().results.summary
     assert sorted(p.name for p in d.iterdir()) == before
-    assert summary == run_analysis(d, figures=False)
+    assert summary.as_document() == run_analysis(d, figures=False)
+    assert summary == RunDir(d).summary()    # the record read back is the record written

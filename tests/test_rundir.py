@@ -2,6 +2,8 @@
 contents are known by construction, analysis.testing.write_tiny_run), and
 the layer imports nothing of the house."""
 import ast
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +40,7 @@ def test_readers_give_what_was_written(tiny):
     data = run.data_file()
     assert data.n_atoms == 9 and data.n_bonds == 8
     np.testing.assert_array_equal(data.masses, written["masses"])
-    assert run.derived() == {"m": 1.0}
+    assert run.derived().document == {"m": 1.0} and run.derived().system is None
 
 
 def test_a_missing_file_names_itself(tiny):
@@ -105,3 +107,53 @@ def test_no_reader_follows_a_link_out_of_the_directory(tiny, tmp_path):
     (run.path / "thermo.copy.txt").write_text(outside.read_text())
     (run.path / "thermo.txt").symlink_to(run.path / "thermo.copy.txt")
     assert len(run.thermo()) == 3
+
+
+def test_derived_as_a_record(tmp_path):
+    """derived.json read once into typed fields; an absent entry is None,
+    one of the wrong kind an error naming the entry."""
+    from rundir.records import Derived
+    doc = {"title": "t", "seed": 3,
+           "materials": {"al": {"m": 2.0, "l0": 0.5, "r0": 0.2, "lbar": 0.51, "f": 0.9}},
+           "bodies": {"target": {"type": 1, "material": "al", "count": 8, "mass": 16.0,
+                                 "center": [0, 0, 0]},
+                      "projectile": {"type": 2, "material": "al", "count": 1, "mass": 2.0,
+                                     "center": [1, 0, 0], "direction": [-1, 0, 0]}},
+           "system": {"atoms": 9, "bonds": 12, "mass": 18.0},
+           "numerics": {"dt": 1e-7, "nsteps": 100, "skin": 0.1},
+           "impact": {"projectile": "projectile", "target": "target", "speed": 10.0}}
+    (tmp_path / files.DERIVED_FILE).write_text(json.dumps(doc))
+    d = RunDir(tmp_path).derived()
+    assert (d.system.atoms, d.numerics.dt, d.numerics.nsteps, d.seed) == (9, 1e-7, 100, 3)
+    assert d.body_mass(d.impact.target) == 16.0 and d.bodies["projectile"].direction == (-1.0, 0, 0)
+    assert d.document == doc and d.numerics.contact_method is None and d.bond_types is None
+    # the older layout (no atom or bond types): one of each per body, a site l0^3
+    rows = d.type_rows()
+    assert [(t, r.body, r.r0, r.site_volume) for t, r in rows.items()] == [
+        (1, "target", 0.2, 0.125), (2, "projectile", 0.2, 0.125)]
+    assert {t: (r.lbar, r.f) for t, r in d.bond_rows().items()} == {1: (0.51, 0.9), 2: (0.51, 0.9)}
+    for entry, value, named in [("system", {"atoms": -1}, "system.atoms"),
+                                ("numerics", {"dt": "fast"}, "numerics.dt"),
+                                ("bodies", {"target": {"mass": [1]}}, "bodies.target.mass"),
+                                ("impact", {"projectile": "p"}, "impact.target"),
+                                ("atom_types", {"x": {}}, "atom_types.x")]:
+        bad = dict(doc, **{entry: value})
+        with pytest.raises(RunFileError, match=rf"derived.json: {re.escape(named)}"):
+            Derived.from_document(bad, files.DERIVED_FILE)
+    assert Derived.from_document({}).describes_bodies is False
+
+
+def test_summary_as_a_record(tiny):
+    """summary.json's record writes the text it was read from."""
+    from analysis import run_analysis
+    from rundir.records import SUMMARY_KEYS, Summary
+    run, _ = tiny
+    document = run_analysis(run.path, figures=False)
+    summary = run.summary()
+    assert summary.as_document() == document and list(document) == SUMMARY_KEYS
+    assert summary.text() == (run.path / files.SUMMARY_FILE).read_text()
+    assert (summary.n_elements, summary.n_fragments, summary.final) == (9, 3, True)
+    with pytest.raises(RunFileError, match="summary.json: n_fragments is \"3\""):
+        Summary.from_document(dict(document, n_fragments="3"))
+    with pytest.raises(RunFileError, match="summary.json: largest_fraction is null"):
+        Summary.from_document(dict(document, largest_fraction=None))

@@ -65,12 +65,11 @@ def test_paper_case_numbers():
     assert mat.lbar == pytest.approx(1.016 * 0.02, rel=1e-12)
     assert (mat.eta, mat.f) == (0.2, 1.0)
     _, _, snap, num, derived = plan(scene)
-    b = derived["bodies"]
-    assert b["projectile"]["mass"] == pytest.approx(0.5832, rel=1e-12)
-    assert b["target"]["mass"] == pytest.approx(10.8, rel=1e-12)
-    assert (b["projectile"]["count"], b["target"]["count"]) == (27, 500)
-    imp = derived["impact"]
-    assert imp["projectile_ke_per_target_mass"] == pytest.approx(2.7e5, rel=0.02)
+    b = derived.bodies
+    assert b["projectile"].mass == pytest.approx(0.5832, rel=1e-12)
+    assert b["target"].mass == pytest.approx(10.8, rel=1e-12)
+    assert (b["projectile"].count, b["target"].count) == (27, 500)
+    assert derived.impact.projectile_ke_per_target_mass == pytest.approx(2.7e5, rel=0.02)
     # the reference case runs its full 2e-3 s
     assert num.nsteps * num.dt == pytest.approx(2e-3, rel=1e-12)
     assert scene.numerics.duration == 2e-3

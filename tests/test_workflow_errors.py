@@ -109,7 +109,7 @@ def test_bad_input(data, message):
 
 def test_good_direct_material():
     _, placed, snap, num, derived = check(direct_scene())
-    assert derived["materials"]["aluminium"]["vs"] == pytest.approx(2500.0)
+    assert derived.materials["aluminium"].vs == pytest.approx(2500.0)
 
 
 def test_user_dt_warnings():

@@ -131,7 +131,7 @@ def test_core_mantle_types_and_interface_bonds():
     # the interface bond in the data file; its spring period limits the step too
     coeffs = p.files["system.data"].split("\nBond Coeffs")[1].split("\n\n")[1].splitlines()
     assert [float(x) for x in coeffs[2].split()[1:]] == pytest.approx([k, l0, lbar, tau, f])
-    assert p.derived["bond_types"]["3"]["materials"] == ["al", "fe"]
+    assert p.derived.document["bond_types"]["3"]["materials"] == ["al", "fe"]
     assert p.numerics.pair[(1, 2)]["eta"] == pytest.approx(0.3)
 
 
@@ -225,7 +225,7 @@ def test_mask_of_a_cube_and_of_a_sphere(tmp_path):
     p = plan(_mask_scene(tmp_path, "m.npy", cube))
     # voxels centred on the body: sites at -2..1 l0 (a site on a face belongs to the upper voxel)
     assert p.snapshot.N == 64 and len(p.snapshot.bonds) == 3 * 3 * 16
-    assert p.derived["bodies"]["target"]["shape"]["mask"]["true_voxels"] == 64
+    assert p.derived.document["bodies"]["target"]["shape"]["mask"]["true_voxels"] == 64
     g = np.indices((20, 20, 20)) - 9.5
     ball = (g ** 2).sum(axis=0) <= 8.0 ** 2
     n_mask = plan(_mask_scene(tmp_path, "m.npy", ball)).snapshot.N
@@ -498,6 +498,6 @@ def test_example_scenes_generate(name):
         assert [t.material.name for t in body["target"].parts] == ["basalt", "iron"]
         assert body["target"].bond_table[-1].coeffs[2] == pytest.approx(1.003 * 0.02)
     if name == "mask_body":
-        assert p.derived["bodies"]["rock"]["shape"]["mask"]["true_voxels"] == 2194
+        assert p.derived.document["bodies"]["rock"]["shape"]["mask"]["true_voxels"] == 2194
     if name == "fcc_target":
         assert body["target"].lattice == "fcc" and len(body["target"].bond_table) == 32

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rundir.records import Derived
 from workflow.errors import SceneError
 from workflow.sweep import ensemble_spec, parse_sweep
 from workflow.sweep.spec import DEFAULT_PERTURBATION
@@ -116,9 +117,10 @@ def _random_rows(spec, rng):
     """Rows of finished members of ``spec`` as members send them: done
     ones with summaries (one with a key the others lack, one whose
     statistic is text), failed and stopped ones without."""
-    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
-                          "projectile_ke_per_target_mass": 5e5, "reduced_ke": 1.6e6},
-               "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}}
+    derived = Derived.from_document(
+        {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
+                    "projectile_ke_per_target_mass": 5e5, "reduced_ke": 1.6e6},
+         "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}})
     rows = []
     for i, m in enumerate(spec.members()):
         status = "done" if i in (3, 11) else ["done", "done", "failed", "stopped"][rng.integers(4)]
@@ -224,10 +226,11 @@ def test_tables_follow_a_spec_that_grows():
 def test_aggregate_against_hand_computed():
     spec = parse_sweep(_sweep(members=3, axes={"impact.speed": [2000.0, 3000.0]}))
     m = spec.members()
-    derived = {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
-                          "projectile_ke_per_target_mass": 0.5 * 1.0 * 2000.0 ** 2 / 4.0,
-                          "reduced_ke": 0.5 * 0.8 * 2000.0 ** 2},
-               "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}}
+    derived = Derived.from_document(
+        {"impact": {"projectile": "p", "target": "t", "speed": 2000.0,
+                    "projectile_ke_per_target_mass": 0.5 * 1.0 * 2000.0 ** 2 / 4.0,
+                    "reduced_ke": 0.5 * 0.8 * 2000.0 ** 2},
+         "bodies": {"p": {"mass": 1.0}, "t": {"mass": 4.0}}, "system": {"mass": 5.0}})
     rows = {}
     for member, lf, nf, status in [(m[0], 0.2, 10, "done"), (m[1], 0.4, 20, "done"),
                                    (m[2], 0.9, 60, "done"), (m[3], 0.5, 7, "done"),

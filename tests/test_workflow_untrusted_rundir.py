@@ -108,7 +108,7 @@ def test_an_odd_run_json_field_is_named(run, field, value):
 
 
 def test_the_time_step_comes_from_the_scene_not_from_run_json(run):
-    derived_dt = RunDir(run).derived()["numerics"]["dt"]
+    derived_dt = RunDir(run).derived().numerics.dt
     info = json.loads((run / "run.json").read_text())
     (run / "run.json").write_text(json.dumps(dict(info, dt=1e-3, nsteps_planned=7)))
     res = workflow("resume", run, "--extend", "1e-5", "--no-analysis")

@@ -297,15 +297,15 @@ def _generate_and_run(args):
     num = gen.numerics
     for w in num.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    d = gen.derived["system"]
-    print(f"generated {gen.out}: {d['atoms']} elements, {d['bonds']} bonds, "
+    system = gen.derived.system
+    print(f"generated {gen.out}: {system.atoms} elements, {system.bonds} bonds, "
           f"dt = {num.dt:.4g} s, {num.nsteps} steps ({num.duration:.4g} s)")
     if args.command == "generate":
         return ExitStatus.OK
     from .runner import run_lammps
     from rundir.state import read_state
     try:
-        status = run_lammps(gen.out, _resolve_np(args.np, d["atoms"]),
+        status = run_lammps(gen.out, _resolve_np(args.np, system.atoms),
                             seed=gen.scene.numerics.seed, progress_every=args.progress,
                             driver=driver, lock=gen.lock)
         return _finish(args, gen.out, status, read_state(gen.out)["state"])
@@ -335,7 +335,7 @@ def _resume(args):
             raise
         print(f"resuming {run_dir} from step {segment['from_step']} "
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
-        atoms = generated.derived["system"]["atoms"]
+        atoms = generated.derived.system.atoms
         try:
             status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps,
                                 seed=generated.scene.numerics.seed,

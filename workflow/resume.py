@@ -451,7 +451,7 @@ def plan_resume(run_dir, extend=None, driver=None, limits=None, undo=None):
     generated = regenerate(run_dir, limits)
     num = generated.numerics
     nsteps, snapshot_every = num.nsteps, num.snapshot_every
-    atoms = generated.derived["system"]["atoms"]
+    atoms = generated.derived.system.atoms
     if extend is not None:
         source, step, nsteps = _extend_source(run_dir, info, state, extend, num, atoms, limits, driver)
     else:

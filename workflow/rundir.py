@@ -5,7 +5,6 @@ derivation.txt, system.data, settings.in, impact.in; the run adds log.lammps,
 thermo.txt, dump.atoms, dump.bonds, breaks.txt, final.restart, run.json.
 """
 from dataclasses import dataclass
-import json
 from pathlib import Path
 import shutil
 
@@ -14,6 +13,7 @@ import numpy as np
 from rundir.atomic import atomic_write_bytes, atomic_write_text
 from rundir import files as names
 from rundir.files import GENERATED, PRODUCED
+from rundir.records import Derived
 from rundir.state import RunLock, run_outputs
 
 from . import reproducible as exact
@@ -252,7 +252,7 @@ class Plan:
     placed: list
     snapshot: object
     numerics: object
-    derived: dict
+    derived: Derived
     files: dict
     masks: dict = None
 
@@ -283,7 +283,8 @@ def plan(scene, limits=DEFAULT_LIMITS):
     placed, snap = build_system(scene, materials)
     num = choose_numerics(scene, placed, snap, limits)
     num.warnings[:0] = [w for m in materials.values() for w in m.warnings]
-    derived = _derived_dict(scene, materials, placed, snap, num)
+    derived = Derived.from_document(_derived_dict(scene, materials, placed, snap, num))
+    document = derived.document
     bond_coeffs = {t.index: t.coeffs for t in bond_types(placed)}
     pair_coeffs = {ij: (p["d"], p["eta"]) for ij, p in num.pair.items()}
     files = {
@@ -295,8 +296,8 @@ def plan(scene, limits=DEFAULT_LIMITS):
                                  pair_style=contact_method(num.contact_method).pair_style),
         names.SETTINGS_FILE: settings_text(scene, num),
         names.DECK_FILE: DECK.read_text(),
-        names.DERIVATION_FILE: _derivation_text(scene, materials, placed, derived, num),
-        names.DERIVED_FILE: json.dumps(derived, indent=2, default=float) + "\n",
+        names.DERIVATION_FILE: _derivation_text(scene, materials, placed, document, num),
+        names.DERIVED_FILE: derived.text(),
     }
     return Plan(scene, materials, placed, snap, num, derived, files, _mask_files(scene))
 

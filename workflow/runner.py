@@ -26,6 +26,7 @@ from rundir.files import OUTCOME_FILE, RESERVE_FILE, RUN_JSON, STOP_FILE, THERMO
 from rundir.state import RunLock, read_state, write_state
 from rundir.styles import OVERLAP_ERROR
 from rundir import files
+from rundir.formats import RunFileError
 
 from .errors import EnvironmentProblem
 from .lammps_text import lammps_path
@@ -366,9 +367,12 @@ def run_lammps(run_dir, np_, nsteps=None, *, seed=None, progress_every=10.0,
     from rundir import RunDir
     from .ranks import balance_every
     run_dir = Path(run_dir).resolve()
-    numerics = RunDir(run_dir).derived()["numerics"]
-    dt = float(numerics["dt"])
-    nsteps = int(numerics["nsteps"]) if nsteps is None else int(nsteps)
+    run = RunDir(run_dir)
+    numerics = run.derived().numerics
+    if numerics.dt is None or numerics.nsteps is None:
+        raise RunFileError(run.path / files.DERIVED_FILE, "numerics.dt or numerics.nsteps is missing")
+    dt = numerics.dt
+    nsteps = numerics.nsteps if nsteps is None else int(nsteps)
     mpirun = find_mpirun()
     driver = driver or find_driver()
     if np_ > 1:     # fragments fly apart unevenly: rebalance (workflow.ranks)

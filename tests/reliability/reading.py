@@ -19,7 +19,7 @@ from pathlib import Path
 import re
 
 from rundir import RunDir
-from rundir.files import CHECKPOINT_NAME, RUN_JSON, THERMO_FILE
+from rundir.files import CHECKPOINT_NAME, DERIVED_FILE, RUN_JSON, THERMO_FILE
 from rundir.formats import read_json as _read_json, read_thermo_ends
 
 
@@ -38,11 +38,10 @@ def run_json(run_dir):
 
 
 def derived(run_dir):
-    """``derived.json`` of ``run_dir``, or None."""
-    try:
-        return RunDir(run_dir).derived()
-    except (OSError, ValueError):
-        return None
+    """``derived.json`` of ``run_dir`` as written (its JSON document, not
+    :class:`rundir.records.Derived`'s reading of it: the judges look for
+    what that reading would refuse, a NaN among them), or None."""
+    return read_json(Path(run_dir) / DERIVED_FILE)
 
 
 def nonfinite(obj):

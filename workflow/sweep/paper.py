@@ -42,7 +42,7 @@ def compare_with_single(study, run_dir):
     from rundir import RunDir
     run = RunDir(run_dir)
     try:
-        single = summary_scalars(run.summary())
+        single = summary_scalars(run.summary().as_document())
     except FileNotFoundError:
         print(f"--compare {run_dir}: no summary (the run is not analysed); skipped")
         return None

@@ -84,17 +84,17 @@ _NO_IMPACT = dict(projectile_mass_kg=None, target_mass_kg=None, Q_J_kg=None, Q_R
 
 def impact_energies(derived):
     """Masses and specific impact energies of a run from its derived.json
-    dict (:func:`workflow.rundir.plan` derives them): ``Q`` its
-    ``projectile_ke_per_target_mass`` (``0.5 m_p v^2 / M_t``), ``Q_R`` its
-    ``reduced_ke`` (``0.5 mu v^2``) over ``M_tot = m_p + M_t``."""
-    imp = (derived or {}).get("impact")
-    if not imp:
+    (a :class:`rundir.records.Derived`, as :func:`workflow.rundir.plan`
+    derives it): ``Q`` its ``projectile_ke_per_target_mass``
+    (``0.5 m_p v^2 / M_t``), ``Q_R`` its ``reduced_ke`` (``0.5 mu v^2``)
+    over ``M_tot = m_p + M_t``."""
+    imp = derived.impact if derived is not None else None
+    if imp is None:
         return dict(_NO_IMPACT)
-    mp = float(derived["bodies"][imp["projectile"]]["mass"])
-    mt = float(derived["bodies"][imp["target"]]["mass"])
+    mp, mt = derived.body_mass(imp.projectile), derived.body_mass(imp.target)
     return dict(projectile_mass_kg=mp, target_mass_kg=mt,
-                Q_J_kg=float(imp["projectile_ke_per_target_mass"]),
-                Q_R_J_kg=float(imp["reduced_ke"]) / (mp + mt))
+                Q_J_kg=imp.projectile_ke_per_target_mass,
+                Q_R_J_kg=imp.reduced_ke / (mp + mt) if imp.reduced_ke is not None else None)
 
 
 def speed_mass_fit(mass, speed, small_fraction=0.1, min_count=5):
@@ -134,13 +134,13 @@ def member_row(member, keys, status, derived=None, summary=None, catalog=None,
     row["seed"] = member.seed
     row["perturbation"] = member.perturbation
     row.update(impact_energies(derived))
+    scalars = summary_scalars(summary)
     lot = None
-    if summary and derived and row["target_mass_kg"]:
-        total = float(derived["system"]["mass"])
-        lot = float(summary["largest_fraction"]) * total / row["target_mass_kg"]
+    if (scalars.get("largest_fraction") is not None and row["target_mass_kg"]
+            and derived.system is not None and derived.system.mass is not None):
+        lot = float(scalars["largest_fraction"]) * derived.system.mass / row["target_mass_kg"]
     row["largest_over_target"] = lot
-    for k, v in summary_scalars(summary).items():
-        row[k] = v
+    row.update(scalars)
     k = err = None
     n = 0
     if catalog is not None:
