@@ -292,12 +292,12 @@ def outcome(work, targets=("block sc", "sphere sc", "sphere fcc")):
     rows = []
     for (data, out), (s, loop) in zip(jobs, results):
         rows.append(dict(target=data["title"].split(" at ")[0], speed=data["impact"]["speed"],
-                         elements=s["n_elements"], target_mass_kg=s["target_mass_kg"], Q_J_kg=s["Q_J_kg"],
-                         largest_fraction=s["largest_fraction"], second_fraction=s["second_fraction"],
-                         n_fragments=s["n_fragments"], median_b_over_a=s["median_b_over_a"],
-                         median_c_over_a=s["median_c_over_a"], steps=s["steps"],
-                         kinetic_energy_ratio_final=s["kinetic_energy_ratio_final"],
-                         valid=s["validation"]["ok"], loop_time=loop))
+                         elements=s.n_elements, target_mass_kg=s.target_mass_kg, Q_J_kg=s.Q_J_kg,
+                         largest_fraction=s.largest_fraction, second_fraction=s.second_fraction,
+                         n_fragments=s.n_fragments, median_b_over_a=s.median_b_over_a,
+                         median_c_over_a=s.median_c_over_a, steps=s.steps,
+                         kinetic_energy_ratio_final=s.kinetic_energy_ratio_final,
+                         valid=s.validation["ok"], loop_time=loop))
         shutil.rmtree(out, ignore_errors=True)
     return rows
 

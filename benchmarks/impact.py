@@ -164,9 +164,10 @@ def measure(args, workdir, command):
     # the cut through the impact plane, beside the record's section (256
     # colours: a million points compress poorly in full colour)
     from PIL import Image
+    figure = (QUICK if args.quick else RECORDS.parent) / SLICES
+    figure.parent.mkdir(parents=True, exist_ok=True)    # results/bench-quick/ of a fresh clone
     with Image.open(run_dir / files.SLICES_FILE) as im:
-        im.convert("RGB").quantize(256).save((QUICK if args.quick else RECORDS.parent) / SLICES,
-                                            optimize=True)
+        im.convert("RGB").quantize(256).save(figure, optimize=True)
     print(f"impact: analysis {analysis_s:.0f} s, {summary.n_fragments} fragments", flush=True)
 
     prefix = _prefix_runs(data, workdir, duration * PREFIX_DURATION / DEFAULT_DURATION
