@@ -27,10 +27,12 @@ __all__ = [
 ]
 
 DPI = 110
+#: zlib level of the PNGs (PIL default 6)
+PNG_OPTIONS = {"compress_level": 1}
 
 
 def new_figure(figsize=(6.0, 4.2)):
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, dpi=DPI)    # the dpi it is saved at: one renderer, one text layout
     FigureCanvasAgg(fig)
     return fig
 
@@ -51,10 +53,13 @@ def fixed_layout(fig, rows=1, cols=1, left=0.75, right=0.2, bottom=0.55, top=0.4
 
 
 def save_figure(fig, path, dpi=DPI):
-    """Render ``fig`` to PNG at ``path`` atomically (no time stamp)."""
+    """Render ``fig`` to PNG at ``path`` atomically (no time stamp; no file
+    when ``path`` is None); returns the PNG's bytes."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    atomic_write_bytes(path, buf.getvalue())
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, pil_kwargs=PNG_OPTIONS)
+    if path is not None:
+        atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
 
 
 def set_title(ax, text, **kwargs):
@@ -256,20 +261,44 @@ def mark_not_final(fig, note):
         fig.suptitle(note, color="red", fontsize=10, fontweight="bold")
 
 
-def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
+def _panels(fig, name, axes, panels):
+    """Crop each axes of ``fig``, just rendered at its own dpi, with its
+    labels and title (its tight box, measured by that render's renderer)
+    out of the canvas into ``panels[(name, index)]`` (PIL images)."""
+    from PIL import Image
+    renderer = fig.canvas.get_renderer()
+    image = Image.frombuffer("RGBA", (int(renderer.width), int(renderer.height)),
+                             fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    width, height = image.size
+    pad = 4
+    for index, ax in enumerate(axes):
+        box = ax.get_tightbbox(renderer)
+        crop = (max(0, int(box.x0) - pad), max(0, int(height - box.y1) - pad),
+                min(width, int(box.x1) + pad + 1), min(height, int(height - box.y0) + pad + 1))
+        panels[(name, index)] = image.crop(crop).convert("RGB")
+
+
+def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None, panels=None):
     """Write the figures of a run; returns their file names.
 
     ``note``, when given, is written in red above each figure (the mark of
-    a run that is not final)."""
+    a run that is not final). ``panels``, a dict, receives each axes as
+    drawn, ``(file name, axes index)``: image (the sheet's pieces)."""
     out = {}
+
+    def save(name, fig, axes):
+        save_figure(fig, run_dir / name)
+        if panels is not None:
+            _panels(fig, name, axes, panels)
+        out[name] = name
 
     def one(name, draw):
         fig = new_figure()
-        draw(fig.add_subplot())
+        ax = fig.add_subplot()
+        draw(ax)
         fixed_layout(fig, note=bool(note))
         mark_not_final(fig, note)
-        save_figure(fig, run_dir / name)
-        out[name] = name
+        save(name, fig, [ax])
 
     from .fragments import mass_above_speed, size_distribution
 
@@ -280,8 +309,7 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
         right(a2)
         fixed_layout(fig, cols=2, note=bool(note))
         mark_not_final(fig, note)
-        save_figure(fig, run_dir / name)
-        out[name] = name
+        save(name, fig, [a1, a2])
 
     two(files.ENERGY_FIGURE, lambda ax: plot_energy(ax, thermo, e0),
         lambda ax: plot_energy(ax, thermo, e0, log_time=True))
@@ -292,8 +320,7 @@ def write_figures(run_dir, thermo, e0, catalog, fit, element_mass, note=None):
     fig = _angles_figure(catalog)
     fixed_layout(fig, rows=2, cols=2, note=bool(note))
     mark_not_final(fig, note)
-    save_figure(fig, run_dir / files.ANGLES_FIGURE)
-    out[files.ANGLES_FIGURE] = files.ANGLES_FIGURE
+    save(files.ANGLES_FIGURE, fig, fig.axes)
     one(files.SPEED_MASS_FIGURE, lambda ax: plot_speed_mass(ax, catalog))
     return sorted(out)
 
@@ -350,24 +377,51 @@ def _summary_text(summary):
     return "\n".join(lines)
 
 
-def write_sheet(path, title, summary, thermo, e0, catalog, fit, element_mass, note=None):
-    """One PNG page: the five figures and the summary numbers; ``note``
-    (the mark of a run that is not final) follows the title, in red."""
-    fig = new_figure((18.0, 9.5))
-    gs = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 1.5])
-    plot_energy(fig.add_subplot(gs[0, 0]), thermo, e0)
-    plot_mass(fig.add_subplot(gs[0, 1]), catalog, fit, element_mass)
-    plot_speed_mass(fig.add_subplot(gs[0, 2]), catalog)
-    plot_speeds(fig.add_subplot(gs[1, 0]), catalog)
-    plot_azimuth(fig.add_subplot(gs[1, 1]), catalog)
-    plot_elevation(fig.add_subplot(gs[1, 2]), catalog)
-    tax = fig.add_subplot(gs[:, 3])
-    tax.axis("off")
-    tax.text(0.0, 1.0, _summary_text(summary), va="top", ha="left", family="monospace", fontsize=10,
-             transform=tax.transAxes)
-    if note:
-        fig.suptitle(f"{title} \u2014 {note}", fontsize=14, color="red")
-    else:
-        fig.suptitle(title, fontsize=14)
-    fixed_layout(fig, rows=2, cols=4, top=0.75, right=0.1, wgap=0.9)
-    save_figure(fig, path, dpi=90)
+#: The sheet's panels, two rows of three: (figure file, axes index) of
+#: :func:`write_figures` (the energy against linear time, the mass
+#: distribution, speed against mass; the speeds, azimuths, elevations).
+SHEET_PANELS = (((files.ENERGY_FIGURE, 0), (files.MASS_FIGURE, 0), (files.SPEED_MASS_FIGURE, 0)),
+                ((files.SPEED_FIGURE, 0), (files.ANGLES_FIGURE, 0), (files.ANGLES_FIGURE, 1)))
+SHEET_DPI = 90
+
+
+def write_sheet(path, title, summary, panels, note=None):
+    """One PNG page: six panels of the run's figures as :func:`write_figures`
+    drew them (``panels``), and the summary numbers; ``note`` (the mark of
+    a run that is not final) follows the title, in red. The panels are
+    pasted, not drawn again: drawing them was half the figures' time
+    (docs/decisions.md 5.2.56)."""
+    from PIL import Image
+    scale = SHEET_DPI / DPI
+    rows = [[panels[key] for key in row] for row in SHEET_PANELS]
+    cell_w = max(im.width for row in rows for im in row)
+    cell_h = [max(im.height for im in row) for row in rows]
+    header = round(0.75 * DPI)    # the title line
+    text = _text_image(_summary_text(summary), height=sum(cell_h))
+    sheet = Image.new("RGB", (3 * cell_w + text.width, header + sum(cell_h)), "white")
+    sheet.paste(_text_image(f"{title} \u2014 {note}" if note else title, fontsize=14,
+                            color="red" if note else "black", height=header), (0, 0))
+    y = header
+    for row, h in zip(rows, cell_h):
+        for col, im in enumerate(row):
+            sheet.paste(im, (col * cell_w, y))
+        y += h
+    sheet.paste(text, (3 * cell_w, header))
+    sheet = sheet.resize((round(sheet.width * scale), round(sheet.height * scale)), Image.LANCZOS)
+    buf = io.BytesIO()
+    sheet.save(buf, format="png", **PNG_OPTIONS)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _text_image(text, fontsize=10, color="black", height=None):
+    """``text`` in the monospace font of the figures, as a PIL image at DPI
+    (one text artist on an empty figure: no axes to lay out)."""
+    from PIL import Image
+    lines = text.count("\n") + 1
+    longest = max(len(line) for line in text.splitlines() or [""])
+    width_in = 0.3 + 0.62 * fontsize / 72 * max(longest, 1)
+    height_in = (height / DPI) if height else 0.3 + 1.25 * fontsize / 72 * lines
+    fig = new_figure((width_in, height_in))
+    fig.text(0.15 / width_in, 1 - 0.15 / height_in, text, va="top", ha="left", family="monospace",
+             fontsize=fontsize, color=color)
+    return Image.open(io.BytesIO(save_figure(fig, None))).convert("RGB")

@@ -633,9 +633,10 @@ class RunAnalysis:
             warnings.simplefilter("ignore", RuntimeWarning)
             with np.errstate(all="ignore"):
                 from .figures import write_figures, write_sheet
-                write_figures(r.out, r.thermo, r.e0, r.catalog, r.fit, element_mass, note=r.note)
-                write_sheet(r.out / files.SHEET_FILE, title, r.summary, r.thermo, r.e0, r.catalog, r.fit,
-                            element_mass, note=r.note)
+                panels = {}
+                write_figures(r.out, r.thermo, r.e0, r.catalog, r.fit, element_mass, note=r.note,
+                              panels=panels)
+                write_sheet(r.out / files.SHEET_FILE, title, r.summary, panels, note=r.note)
         return self
 
     def draw_pictures(self):

@@ -202,3 +202,28 @@ def test_stages_write_nothing_before_write(tmp_path):
     assert sorted(p.name for p in d.iterdir()) == before
     assert summary.as_document() == run_analysis(d, figures=False)
     assert summary == RunDir(d).summary()    # the record read back is the record written
+
+
+def test_the_sheet_is_pasted_from_the_figures_panels(tmp_path):
+    """sheet.png is the six panels of SHEET_PANELS cut out of the figures
+    as drawn (each a part of its figure, with ink), beside the summary."""
+    from PIL import Image
+    from analysis.figures import DPI, SHEET_DPI, SHEET_PANELS
+    from analysis.pipeline import RunAnalysis
+    d = tmp_path / "run"
+    write_tiny_run(d)
+    stages = RunAnalysis(d).load().catalog().summarise().write()
+    panels = {}
+    from analysis.figures import write_figures, write_sheet
+    r = stages.results
+    write_figures(d, r.thermo, r.e0, r.catalog, r.fit, 1.0, panels=panels)
+    for row in SHEET_PANELS:
+        for name, index in row:
+            panel = panels[(name, index)]
+            with Image.open(d / name) as figure:
+                assert panel.width < figure.width or panel.height < figure.height
+            assert min(panel.convert("L").getdata()) < 128    # drawn, not blank
+    write_sheet(d / "sheet.png", "t", RunDir(d).summary(), panels)
+    with Image.open(d / "sheet.png") as sheet:
+        widest_row = max(sum(panels[k].width for k in row) for row in SHEET_PANELS)
+        assert sheet.width > widest_row * SHEET_DPI / DPI

@@ -60,9 +60,9 @@ def test_partial_analysis_goes_to_partial_marked_not_final(killed, monkeypatch):
     from analysis import figures as drawn
     real_figures, real_sheet = drawn.write_figures, drawn.write_sheet
 
-    def figures(*args, note=None):
+    def figures(*args, note=None, **kwargs):
         notes.append(("figures", note))
-        return real_figures(*args, note=note)
+        return real_figures(*args, note=note, **kwargs)
 
     def sheet(path, title, *args, note=None):
         notes.append(("sheet", note))
