@@ -222,7 +222,7 @@ def test_the_sheet_is_pasted_from_the_figures_panels(tmp_path):
             panel = panels[(name, index)]
             with Image.open(d / name) as figure:
                 assert panel.width < figure.width or panel.height < figure.height
-            assert min(panel.convert("L").getdata()) < 128    # drawn, not blank
+            assert panel.convert("L").getextrema()[0] < 128    # drawn, not blank
     write_sheet(d / "sheet.png", "t", RunDir(d).summary(), panels)
     with Image.open(d / "sheet.png") as sheet:
         widest_row = max(sum(panels[k].width for k in row) for row in SHEET_PANELS)
