@@ -267,9 +267,9 @@ def _element_info(run_dir, types):
     derived = RunDir(run_dir).derived()
     try:
         info = element_info(derived, types)
+    except RunFileError:    # names its entry already
+        raise
     except (KeyError, ValueError) as err:
-        if isinstance(err, RunFileError):
-            raise
         raise RunFileError(path, f"no hard-core radius for every atom type ({_text(repr(err), 100)})") from None
     return info, derived
 

@@ -15,7 +15,8 @@ is the one writer of each file.
 """
 import json
 import math
-from dataclasses import dataclass, field, fields, replace
+import typing
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 
 from . import files
@@ -31,60 +32,31 @@ class _Entries:
     def __init__(self, obj, where, path):
         self.obj, self.where, self.path = obj, where, path
 
-    def _bad(self, key, value, kind):
-        raise RunFileError(self.path, f"{self.where}{key} is {json.dumps(value)[:60]}, not {kind}")
-
-    def number(self, key, required=False):
+    def value(self, key, kind, low=0, required=False):
+        """The entry ``key`` as a ``kind`` (float, int from ``low``, str, bool,
+        tuple: three numbers, dict: a table); None when absent or null,
+        unless ``required``."""
         value = self.obj.get(key)
         if value is None and not required:
             return None
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self._bad(key, value, "a finite number")
-        return float(value)
-
-    def integer(self, key, required=False, low=0):
-        value = self.obj.get(key)
-        if value is None and not required:
-            return None
-        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 2 ** 53:
-            self._bad(key, value, f"an integer from {low} to 2**53")
-        return value
-
-    def text(self, key, required=False):
-        value = self.obj.get(key)
-        if value is None and not required:
-            return None
-        if not isinstance(value, str):
-            self._bad(key, value, "a string")
-        return value
-
-    def flag(self, key):
-        value = self.obj.get(key)
-        if value is not None and not isinstance(value, bool):
-            self._bad(key, value, "true or false")
-        return value
-
-    def vector(self, key):
-        value = self.obj.get(key)
-        if value is None:
-            return None
-        if (not isinstance(value, list) or len(value) != 3
-                or not all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                           and math.isfinite(c) for c in value)):
-            self._bad(key, value, "three finite numbers")
-        return tuple(float(c) for c in value)
+        if kind is float and _finite(value):
+            return float(value)
+        if kind is tuple and isinstance(value, list) and len(value) == 3 and all(map(_finite, value)):
+            return tuple(float(c) for c in value)
+        if kind is int and isinstance(value, int) and not isinstance(value, bool) and low <= value <= 2 ** 53:
+            return value
+        if kind not in (float, tuple, int) and isinstance(value, kind):
+            return value
+        raise RunFileError(self.path, f"{self.where}{key} is {json.dumps(value)[:60]}, not "
+                                      + _KIND_NAMES.get(kind, f"an integer from {low} to 2**53"))
 
     def table(self, key):
         """The object at ``key`` (None when absent)."""
-        value = self.obj.get(key)
-        if value is None:
-            return None
-        if not isinstance(value, dict):
-            self._bad(key, value, "a table")
-        return value
+        return self.value(key, dict)
 
-    def rows(self, key, make, integer_keys=False):
-        """``{name: make(name, entries)}`` of the table at ``key`` (None when absent)."""
+    def rows(self, key, cls, name_field, integer_keys=False):
+        """``{name: cls}`` of the table at ``key``, each row's name its
+        ``name_field`` (None when absent)."""
         table = self.table(key)
         if table is None:
             return None
@@ -97,8 +69,37 @@ class _Entries:
                 if not (name.isascii() and name.isdigit()):
                     raise RunFileError(self.path, f"{where}: a type must be a positive integer")
                 name = int(name)
-            out[name] = make(name, _Entries(row, where + ".", self.path))
+            out[name] = _read(cls, _Entries(row, where + ".", self.path), **{name_field: name})
         return out
+
+
+_KIND_NAMES = {float: "a finite number", tuple: "three finite numbers", str: "a string",
+               bool: "true or false", dict: "a table"}
+
+
+def _finite(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _read(cls, entries, **given):
+    """The record ``cls`` with the fields ``given`` and every other field
+    read from ``entries`` by its annotation (``T`` or ``T | None``; an
+    ``int`` field's ``metadata['low']`` is its least value). A field that
+    is neither optional nor defaulted must be there; an absent or null
+    entry of a defaulted field takes the default."""
+    values = dict(given)
+    for f in fields(cls):
+        if f.name in given:
+            continue
+        options = typing.get_args(f.type) or (f.type,)
+        kind = next(k for k in options if k is not type(None))
+        defaulted = f.default is not MISSING or f.default_factory is not MISSING
+        value = entries.value(f.name, kind, low=f.metadata.get("low", 0),
+                              required=not (type(None) in options or defaulted))
+        if value is None and defaulted:
+            value = f.default if f.default is not MISSING else f.default_factory()
+        values[f.name] = value
+    return cls(**values)
 
 
 # ---- derived.json
@@ -120,11 +121,6 @@ class Material:
     site_volume: float | None = None
     lattice: str | None = None
 
-    @classmethod
-    def read(cls, name, e):
-        return cls(name, **{k: e.number(k) for k in ("m", "k", "l0", "r0", "lbar", "tau", "eta",
-                                                      "f", "vs", "site_volume")},
-                   lattice=e.text("lattice"))
 
 
 @dataclass(frozen=True)
@@ -133,7 +129,7 @@ class Body:
     ``count``, ``mass`` (kg), centre of mass, velocity and flight
     ``direction`` (a projectile's; unit vector)."""
     name: str
-    type: int | None = None
+    type: int | None = field(default=None, metadata={"low": 1})
     material: str | None = None
     count: int | None = None
     mass: float | None = None
@@ -142,12 +138,6 @@ class Body:
     velocity: tuple | None = None
     direction: tuple | None = None
 
-    @classmethod
-    def read(cls, name, e):
-        return cls(name, type=e.integer("type", low=1), material=e.text("material"),
-                   count=e.integer("count"), mass=e.number("mass"), bonds=e.integer("bonds"),
-                   center=e.vector("center"), velocity=e.vector("velocity"),
-                   direction=e.vector("direction"))
 
 
 @dataclass(frozen=True)
@@ -161,11 +151,6 @@ class AtomType:
     site_volume: float | None = None
     mass: float | None = None
 
-    @classmethod
-    def read(cls, index, e):
-        return cls(index, body=e.text("body", required=True),
-                   material=e.text("material", required=True), r0=e.number("r0", required=True),
-                   site_volume=e.number("site_volume"), mass=e.number("mass"))
 
 
 @dataclass(frozen=True)
@@ -177,10 +162,6 @@ class BondType:
     f: float
     kind: str | None = None
 
-    @classmethod
-    def read(cls, index, e):
-        return cls(index, lbar=e.number("lbar", required=True), f=e.number("f", required=True),
-                   kind=e.text("kind"))
 
 
 @dataclass(frozen=True)
@@ -194,11 +175,6 @@ class SystemTotals:
     mass: float | None = None
     kinetic_energy: float | None = None
 
-    @classmethod
-    def read(cls, e):
-        return cls(atoms=e.integer("atoms"), bonds=e.integer("bonds"),
-                   atom_types=e.integer("atom_types"), bond_types=e.integer("bond_types"),
-                   mass=e.number("mass"), kinetic_energy=e.number("kinetic_energy"))
 
 
 @dataclass(frozen=True)
@@ -211,12 +187,6 @@ class Numerics:
     energy_tolerance: float | None = None
     energy_floor: float | None = None
 
-    @classmethod
-    def read(cls, e):
-        return cls(dt=e.number("dt"), nsteps=e.integer("nsteps"),
-                   contact_method=e.text("contact_method"),
-                   energy_tolerance=e.number("energy_tolerance"),
-                   energy_floor=e.number("energy_floor"))
 
 
 @dataclass(frozen=True)
@@ -232,14 +202,6 @@ class Impact:
     projectile_ke_per_target_mass: float | None = None
     reduced_ke: float | None = None
 
-    @classmethod
-    def read(cls, e):
-        return cls(projectile=e.text("projectile", required=True),
-                   target=e.text("target", required=True), speed=e.number("speed"),
-                   azimuth_deg=e.number("azimuth_deg"), elevation_deg=e.number("elevation_deg"),
-                   placement=e.text("placement"),
-                   projectile_ke_per_target_mass=e.number("projectile_ke_per_target_mass"),
-                   reduced_ke=e.number("reduced_ke"))
 
 
 @dataclass(frozen=True)
@@ -268,15 +230,15 @@ class Derived:
         e = _Entries(doc, "", path)
         system, numerics, impact = e.table("system"), e.table("numerics"), e.table("impact")
         return cls(
-            title=e.text("title"),
-            materials=e.rows("materials", Material.read) or {},
-            bodies=e.rows("bodies", Body.read) or {},
-            atom_types=e.rows("atom_types", AtomType.read, integer_keys=True),
-            bond_types=e.rows("bond_types", BondType.read, integer_keys=True),
-            system=None if system is None else SystemTotals.read(_Entries(system, "system.", path)),
-            numerics=Numerics() if numerics is None else Numerics.read(_Entries(numerics, "numerics.", path)),
-            impact=None if impact is None else Impact.read(_Entries(impact, "impact.", path)),
-            seed=e.integer("seed"), document=doc, path=Path(path))
+            title=e.value("title", str),
+            materials=e.rows("materials", Material, "name") or {},
+            bodies=e.rows("bodies", Body, "name") or {},
+            atom_types=e.rows("atom_types", AtomType, "type", integer_keys=True),
+            bond_types=e.rows("bond_types", BondType, "type", integer_keys=True),
+            system=None if system is None else _read(SystemTotals, _Entries(system, "system.", path)),
+            numerics=Numerics() if numerics is None else _read(Numerics, _Entries(numerics, "numerics.", path)),
+            impact=None if impact is None else _read(Impact, _Entries(impact, "impact.", path)),
+            seed=e.value("seed", int), document=doc, path=Path(path))
 
     def text(self):
         """The text of ``derived.json``."""
@@ -345,7 +307,7 @@ class Derived:
 
 # ---- summary.json
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Summary:
     """``summary.json``: the run's summary numbers, in the file's order
     (README, "A run directory", says what each holds). The nested entries
@@ -355,7 +317,7 @@ class Summary:
     n_fragments: int
     largest_fraction: float
     second_fraction: float
-    n_by_size: dict
+    n_by_size: dict = field(default_factory=dict)
     median_speed_m_s: float
     speed_p90_m_s: float
     kinetic_energy_ratio_final: float | None
@@ -382,24 +344,7 @@ class Summary:
         """The record of ``summary.json``'s content ``doc`` (a dict)."""
         if not isinstance(doc, dict):
             raise RunFileError(path, f"not a JSON object (a {type(doc).__name__})")
-        e = _Entries(doc, "", path)
-        values = {}
-        for name in SUMMARY_KEYS:
-            kind = _SUMMARY_KINDS.get(name, "number")
-            required = name in _SUMMARY_REQUIRED
-            if kind == "table":
-                values[name] = e.table(name)
-            elif kind == "integer":
-                values[name] = e.integer(name, required=required)
-            elif kind == "text":
-                values[name] = e.text(name)
-            elif kind == "flag":
-                final = e.flag(name)
-                values[name] = True if final is None else final
-            else:
-                values[name] = e.number(name, required=required)
-        values["n_by_size"] = values["n_by_size"] or {}
-        return cls(**values, path=Path(path))
+        return _read(cls, _Entries(doc, "", path), path=Path(path))
 
     def as_document(self):
         """The content of ``summary.json`` (a dict, in the file's order)."""
@@ -410,13 +355,6 @@ class Summary:
         return json.dumps(self.as_document(), indent=2, allow_nan=False) + "\n"
 
 
-_SUMMARY_KINDS = dict(n_elements="integer", n_fragments="integer", bonds_initial="integer",
-                      bonds_broken="integer", steps="integer", n_by_size="table",
-                      mass_power_law="table", future_contacts="table", validation="table",
-                      run_state="text", final="flag")
-#: The entries every summary has (the others may be null).
-_SUMMARY_REQUIRED = ("n_elements", "n_fragments", "largest_fraction", "second_fraction",
-                     "median_speed_m_s", "speed_p90_m_s", "bonds_initial", "bonds_broken", "steps")
 #: Keys of ``summary.json``, in order.
 SUMMARY_KEYS = [f.name for f in fields(Summary) if f.name != "path"]
 #: The entries of the impact, the shapes and the composition
