@@ -4,7 +4,7 @@ NP      ?= auto
 BUILD   := build
 STAMPS  := .stamps
 
-.PHONY: all deps deps-system deps-python build bytecode test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep stress reliability clean
+.PHONY: all deps deps-system deps-python build bytecode test test-long test-modern paper bench bench-styles bench-scaling bench-impact bench-accuracy bench-sorting bench-hardcore bench-balance bench-record-cost bench-reproducibility bench-bodies bench-sweep bench-analysis stress reliability clean
 all: build
 
 deps: deps-python
@@ -60,7 +60,7 @@ paper: build
 	$(PY) -m workflow ensemble inputs/paper_test_case.toml --members 8 --out results/paper/ensemble \
 		--force --compare results/paper
 
-bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance bench-reproducibility
+bench: bench-styles bench-scaling bench-accuracy bench-sorting bench-hardcore bench-balance bench-reproducibility bench-analysis
 
 bench-styles: build
 	$(PY) -m benchmarks styles
@@ -100,6 +100,10 @@ bench-bodies: build
 # a sweep's coordinator: cost per member, first member of 100,000, busy slots
 bench-sweep: build
 	$(PY) -m benchmarks sweep
+
+# the analysis of a run by stages, and make paper warm, against an earlier commit
+bench-analysis: build
+	$(PY) -m benchmarks analysis
 
 # the hard-core limit and the contact methods against it (docs/benchmarks.md)
 bench-hardcore: build

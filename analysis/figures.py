@@ -15,7 +15,7 @@ import io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
+from matplotlib.ticker import Formatter, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
 from rundir import files
 from rundir.atomic import atomic_write_bytes
@@ -37,8 +37,13 @@ def new_figure(figsize=(6.0, 4.2)):
     return fig
 
 
-def fixed_layout(fig, rows=1, cols=1, left=0.75, right=0.2, bottom=0.55, top=0.4, wgap=0.85, hgap=0.85,
-                 note=False):
+#: inches around an axes that hold its labels and title (left, right,
+#: bottom, top): :func:`fixed_layout`'s margins, and the sheet's crop of a panel
+PANEL_MARGINS = (0.75, 0.2, 0.55, 0.4)
+
+
+def fixed_layout(fig, rows=1, cols=1, left=PANEL_MARGINS[0], right=PANEL_MARGINS[1],
+                 bottom=PANEL_MARGINS[2], top=PANEL_MARGINS[3], wgap=0.85, hgap=0.85, note=False):
     """Place a grid of axes with margins and gaps in inches (room for tick
     labels, axis labels and a title at the sizes used here), and 0.35 in more
     at the top for a suptitle when ``note``. Instead of ``tight_layout``, which
@@ -72,13 +77,42 @@ def set_title(ax, text, **kwargs):
 
 def set_log(ax, axes="x"):
     """Logarithmic ``axes`` ("x", "y" or "xy") with minor ticks at 2 and
-    5 x 10^k only. Every tick is a handful of matplotlib artists, and the
-    default eight a decade were a quarter of a run's figure time
-    (docs/decisions.md 5.2.45)."""
+    5 x 10^k only, labelled in Unicode (:class:`UnicodeLogFormatter`).
+    Every tick is a handful of matplotlib artists, and the default eight a
+    decade were a quarter of a run's figure time; the default labels are
+    mathtext, parsed by pyparsing at every figure (docs/decisions.md 5.2.45,
+    5.2.57)."""
     for name in axes:
         axis = ax.xaxis if name == "x" else ax.yaxis
         (ax.set_xscale if name == "x" else ax.set_yscale)("log")
         axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
+        axis.set_major_formatter(UnicodeLogFormatter())
+        axis.set_minor_formatter(UnicodeLogFormatter(minor=True))
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+class UnicodeLogFormatter(Formatter):
+    """Log-axis labels as 10\u207b\u00b3 in plain text; minor ticks (2 and 5 x
+    10^k) labelled only where the axis spans less than two decades, as
+    matplotlib's default does, so that an axis of one decade still reads."""
+
+    def __init__(self, minor=False):
+        self.minor = minor
+
+    def __call__(self, x, pos=None):
+        if not np.isfinite(x) or x <= 0:
+            return ""
+        exponent = int(np.floor(np.log10(x) + 1e-9))
+        mantissa = round(x / 10.0 ** exponent, 6)
+        power = "10" + str(exponent).translate(_SUPERSCRIPT)
+        if not self.minor:
+            return power
+        low, high = sorted(self.axis.get_view_interval())
+        if low <= 0 or high / low >= 100.0:
+            return ""
+        return f"{mantissa:g}\u00d7{power}"
 
 
 def _plain_log_ticks(axis):
@@ -262,19 +296,24 @@ def mark_not_final(fig, note):
 
 
 def _panels(fig, name, axes, panels):
-    """Crop each axes of ``fig``, just rendered at its own dpi, with its
-    labels and title (its tight box, measured by that render's renderer)
-    out of the canvas into ``panels[(name, index)]`` (PIL images)."""
+    """Crop each axes of ``fig``, just rendered at its own dpi, with the
+    margins :func:`fixed_layout` gives its labels and title
+    (:data:`PANEL_MARGINS`) out of the canvas into ``panels[(name, index)]``
+    (PIL images). The margins are fixed, so no text needs measuring: each
+    axes' tight box was a tenth of the figures' time (docs/decisions.md 5.2.57)."""
     from PIL import Image
     renderer = fig.canvas.get_renderer()
     image = Image.frombuffer("RGBA", (int(renderer.width), int(renderer.height)),
                              fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
     width, height = image.size
-    pad = 4
-    for index, ax in enumerate(axes):
-        box = ax.get_tightbbox(renderer)
-        crop = (max(0, int(box.x0) - pad), max(0, int(height - box.y1) - pad),
-                min(width, int(box.x1) + pad + 1), min(height, int(height - box.y0) + pad + 1))
+    left, right, bottom, top = (round(m * fig.dpi) for m in PANEL_MARGINS)
+    boxes = [ax.bbox for ax in axes]    # pixels from the lower left
+    for index, box in enumerate(boxes):
+        # not into the right margin of an axes to the left (its last tick label)
+        x0 = max([box.x0 - left] + [b.x1 + right for b in boxes if b.x1 <= box.x0 and b.y1 > box.y0
+                                    and b.y0 < box.y1])
+        crop = (max(0, int(x0)), max(0, int(height - box.y1) - top),
+                min(width, int(box.x1) + right + 1), min(height, int(height - box.y0) + bottom + 1))
         panels[(name, index)] = image.crop(crop).convert("RGB")
 
 
@@ -407,7 +446,7 @@ def write_sheet(path, title, summary, panels, note=None):
             sheet.paste(im, (col * cell_w, y))
         y += h
     sheet.paste(text, (3 * cell_w, header))
-    sheet = sheet.resize((round(sheet.width * scale), round(sheet.height * scale)), Image.LANCZOS)
+    sheet = sheet.resize((round(sheet.width * scale), round(sheet.height * scale)), Image.BILINEAR)
     buf = io.BytesIO()
     sheet.save(buf, format="png", **PNG_OPTIONS)
     atomic_write_bytes(path, buf.getvalue())

@@ -12,6 +12,7 @@
     python -m benchmarks reproducibility  # make bench-reproducibility
     python -m benchmarks bodies     # make bench-bodies (docs/bodies.md)
     python -m benchmarks sweep      # make bench-sweep
+    python -m benchmarks analysis   # make bench-analysis
     python -m benchmarks render     # docs/benchmarks.md and the README from the records
 
 A measurement writes its record (``docs/bench/NAME.json``; with ``--quick``
@@ -25,12 +26,12 @@ from pathlib import Path
 import sys
 import tempfile
 
-from . import (accuracy, balance, bodies, hardcore, impact, record_cost, render, reproducibility,
+from . import (accuracy, analysis_cost, balance, bodies, hardcore, impact, record_cost, render, reproducibility,
                scaling, sorting, stress, styles, sweep)
 from .common import QUICK, RECORDS, REPO, record_path, write_record
 
 MEASUREMENTS = {m.NAME: m for m in (styles, scaling, impact, accuracy, sorting, stress, hardcore,
-                                    balance, record_cost, reproducibility, bodies, sweep)}
+                                    balance, record_cost, reproducibility, bodies, sweep, analysis_cost)}
 
 
 def _parser():

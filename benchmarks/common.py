@@ -173,6 +173,13 @@ def blas_kernel():
     return f"{b.get('internal_api', '?')} {b.get('version', '?')} {b.get('architecture', '?')}"
 
 
+def lammps_version_of(run_dir):
+    """The LAMMPS version a run directory's log names ("29 Sep 2021 - Update 2"), or None."""
+    from rundir import RunDir
+    first = RunDir(run_dir).log_path.read_text().split("\n", 1)[0]
+    return first[first.find("(") + 1:first.find(")")] if "(" in first else None
+
+
 def machine_stamp(lammps_version=None, load=None):
     """Date, machine, software and commit of a measurement, as a dict
     (``load``: the load averages to quote, e.g. at the start and the end)."""

@@ -25,6 +25,7 @@ from .accuracy import OBS, default_numerics, is_default
 from .common import REPRODUCIBLE_GENERATION, RECORDS, RECORDS_WITH_FRAGMENTS, REPO, measured, read_record, stamp_line
 from .bodies import section as bodies_section
 from .sweep import section as sweep_section
+from .analysis_cost import section as analysis_section
 from .reproducibility import section as reproducibility_section
 from .scaling import Point
 from .stress import BASE as STRESS_BASE
@@ -34,7 +35,7 @@ from .styles import Block, Case
 SECTIONS = {"styles": "bench-styles", "stress": "stress", "accuracy": "accuracy",
             "scaling": "scaling", "impact": "impact", "sorting": "sorting", "hardcore": "hardcore",
             "balance": "balance", "record-cost": "record-cost", "reproducibility": "reproducibility",
-            "bodies": "bodies", "sweep": "sweep"}
+            "bodies": "bodies", "sweep": "sweep", "analysis": "analysis"}
 README_BLOCK = "bench-summary"
 SOURCE_S_PER_ELEMENT_STEP = 4e-4     # docs/model.md sec. 3: Pentium 166 MHz
 TARGET_RATIO, AIM_RATIO, TARGET_SPEEDUP_GAP = 1.3, 1.1, 0.10   # issue 2 item 6
@@ -1733,7 +1734,7 @@ RENDERERS = {"styles": styles_section, "scaling": scaling_section, "impact": imp
              "balance": balance_section, "record-cost": record_cost_section,
              "reproducibility": lambda rec, out_dir: reproducibility_section(rec, out_dir),
              "bodies": lambda rec, out_dir: bodies_section(rec, out_dir),
-             "sweep": sweep_section}
+             "sweep": sweep_section, "analysis": analysis_section}
 
 
 # ==== files

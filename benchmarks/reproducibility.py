@@ -22,7 +22,7 @@ import numpy as np
 from rundir import RunDir
 from rundir import files
 
-from .common import PAPER, REPO, loadavg, machine_stamp
+from .common import PAPER, REPO, lammps_version_of, loadavg, machine_stamp
 
 NAME = "reproducibility"
 HELP = "where a run of one data file is bit-identical and where not (make bench-reproducibility)"
@@ -95,11 +95,6 @@ def _resumed(scene, workdir):
     return out, kept[0]
 
 
-def _lammps_version(run_dir):
-    first = RunDir(run_dir).log_path.read_text().split("\n", 1)[0]
-    return first[first.find("(") + 1:first.find(")")] if "(" in first else None
-
-
 def measure(args, workdir, command):
     """The record of ``python -m benchmarks reproducibility``."""
     load = loadavg()
@@ -142,7 +137,7 @@ def measure(args, workdir, command):
               for k in STATISTICS if k in df}
     base_summary = RunDir(base).summary()
     return dict(benchmark=NAME, command=command, quick=bool(args.quick), members=members,
-                stamp=machine_stamp(_lammps_version(base), load=load), wall_s=time.perf_counter() - t0,
+                stamp=machine_stamp(lammps_version_of(base), load=load), wall_s=time.perf_counter() - t0,
                 baseline={k: getattr(base_summary, k) for k in STATISTICS}, variants=runs,
                 ensemble=spread)
 

@@ -221,9 +221,57 @@ def test_the_sheet_is_pasted_from_the_figures_panels(tmp_path):
         for name, index in row:
             panel = panels[(name, index)]
             with Image.open(d / name) as figure:
-                assert panel.width < figure.width or panel.height < figure.height
+                assert panel.width <= figure.width and panel.height <= figure.height
+                if name == SHEET_PANELS[1][1][0]:    # one of four axes
+                    assert panel.width < figure.width and panel.height < figure.height
             assert panel.convert("L").getextrema()[0] < 128    # drawn, not blank
     write_sheet(d / "sheet.png", "t", RunDir(d).summary(), panels)
     with Image.open(d / "sheet.png") as sheet:
         widest_row = max(sum(panels[k].width for k in row) for row in SHEET_PANELS)
         assert sheet.width > widest_row * SHEET_DPI / DPI
+
+
+def test_log_axis_labels_are_plain_unicode():
+    """Log-axis labels: powers of ten as 10 with superscripts; 2 and 5 x
+    10^k only where the axis spans less than two decades; no mathtext."""
+    from analysis.figures import new_figure, set_log
+    fig = new_figure()
+    ax = fig.add_subplot()
+    ax.plot([0.02, 0.09], [1e-3, 1e2])
+    set_log(ax, "xy")
+    ax.set_xlim(0.015, 0.095)
+    ax.set_ylim(1e-3, 1e2)
+    major, minor = ax.yaxis.get_major_formatter(), ax.yaxis.get_minor_formatter()
+    assert major(1e-3) == "10\u207b\u00b3" and major(100.0) == "10\u00b2" and major(1.0) == "10\u2070"
+    assert minor(2e-3) == ""                                    # five decades: no minor label
+    assert ax.xaxis.get_minor_formatter()(5e-2) == "5\u00d710\u207b\u00b2"    # under one decade
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() + ax.get_yticklabels()
+              + ax.get_xticklabels(minor=True) + ax.get_yticklabels(minor=True)]
+    assert labels and not any("$" in text for text in labels)
+
+
+def test_sheet_panels_end_where_their_neighbours_begin(tmp_path):
+    """A panel's crop holds its own axes and margins, never a neighbour's
+    axes or its right margin (the 2 x 2 angle figure)."""
+    from analysis.figures import PANEL_MARGINS, _angles_figure, _panels, fixed_layout
+    from analysis.pipeline import RunAnalysis
+    d = tmp_path / "run"
+    write_tiny_run(d)
+    catalog = RunAnalysis(d).load().catalog().results.catalog
+    fig = _angles_figure(catalog)
+    fixed_layout(fig, rows=2, cols=2)
+    fig.canvas.draw()
+    panels = {}
+    _panels(fig, "angles", fig.axes, panels)
+    left, right, bottom, top = (round(m * fig.dpi) for m in PANEL_MARGINS)
+    width = fig.canvas.get_renderer().width
+    upper_left, upper_right = fig.axes[0].bbox, fig.axes[1].bbox
+    assert upper_right.x0 - left < upper_left.x1 + right    # margins overlap: the case of the rule
+    # the right panel starts after the left axes' right margin, the left one
+    # ends before the right axes' frame
+    assert panels[("angles", 1)].width <= width - (upper_left.x1 + right) + 1
+    assert panels[("angles", 0)].width <= upper_right.x0 - (upper_left.x0 - left)
+    # each still holds its axes and its full margins elsewhere
+    assert panels[("angles", 0)].width >= upper_left.width + left + right
+    assert panels[("angles", 0)].height >= upper_left.height + top + bottom
