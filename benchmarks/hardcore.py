@@ -13,8 +13,10 @@
    (fraction of the mass in fragments of at most n elements) at the sizes
    ``CDF_SIZES``, each point extrapolated the same way.
 2. **The fronts.** Today's defaults (spring, overlap 0.025 at
-   omega0 dt = 0.2), two softer spring settings, and the impulse method
-   (``pair_style hardcore/impulse``) at several time steps, each an
+   omega0 dt = 0.2), two softer spring settings, the impulse method
+   (``pair_style hardcore/impulse``) at several time steps and the
+   subcycle method (``fix nve/subcycle``: the springs in substeps, by the
+   elements that touch) at two overlaps and two steps, each an
    ensemble, compared with the limit: the difference of means, its
    standard error (the member spread and the fit's error together), and
    whether it lies within the *spread* (the standard deviation of one
@@ -93,7 +95,29 @@ def front_cases():
             # the run-time move check is lifted with it
             ("impulse-0.2-move0.15", dict(contact_method="impulse", impulse_move_fraction=0.2,
                                           max_move_fraction=0.15, halt_move_fraction=0.25),
-             "impulse")]
+             "impulse")] + subcycle_cases()
+
+
+def subcycle_cases():
+    """The subcycle front (fix nve/subcycle: the springs in substeps of
+    contact_w0_dt / w0 by the elements that touch, within a step of
+    subcycle_move_fraction d_min / vmax): stiffer cores cost substeps only
+    where elements touch, so the front runs to stiffer contacts than the
+    spring front can afford, at two steps."""
+    cases = []
+    for move in (0.1, 0.05):
+        for overlap in (0.025, 0.00625):
+            cases.append((f"subcycle-ov{overlap:g}-move{move:g}",
+                          dict(contact_method="subcycle", contact_overlap=overlap,
+                               subcycle_move_fraction=move), "subcycle"))
+    return cases
+
+
+#: the kinds of the fronts against the limit, with the marker and colour
+#: of each on the work-precision figure
+FRONTS = {"spring": ("o", "C0"), "impulse": ("s", "C3"), "subcycle": ("D", "C1")}
+#: the workflow's default setting of each cheap method (the README's line)
+CHEAP_DEFAULTS = {"impulse": "impulse-0.1", "subcycle": "subcycle-ov0.025-move0.1"}
 
 
 # ---------------------------------------------------------------- statistics
@@ -284,6 +308,7 @@ def measure(args, workdir, command):
     scenes = [("paper", 1)] if args.quick else \
         [(s, r) for s, r in SCENES if s in set(filter(None, args.scenes.split(",")))]
     only = set(filter(None, args.cases.split(",")))
+    ran = set()    # the cases that got new members
 
     def save():
         write_record(path, saved)
@@ -302,11 +327,13 @@ def measure(args, workdir, command):
             res["runs"].update(runs)
             save()
 
+        before = {n: len(res["runs"].get(n, [])) for n, _, _ in cases}
         runs = ensemble_runs([(n, with_numerics(base, **o)) for n, o, _ in cases], members,
                              Path(workdir) / scene, workers=args.workers,
                              existing={n: res["runs"].get(n, []) for n, _, _ in cases},
                              on_record=on_record)
         res["runs"].update(runs)
+        ran |= {n for n, _, _ in cases if len(res["runs"].get(n, [])) > before[n]}
         save()
     if not args.no_per_step and not args.quick:
         saved["per_step"] = measure_per_step(workdir)
@@ -316,6 +343,11 @@ def measure(args, workdir, command):
     if "stamp" not in saved or not args.resume:
         saved["stamp"] = machine_stamp(version)
         saved["command"] = f"`{command}`"
+        saved.pop("resumed", None)
+    elif ran:
+        # the members run by this --resume, on their own machine stamp
+        saved.setdefault("resumed", []).append(dict(stamp=machine_stamp(version), command=f"`{command}`",
+                                                    cases=sorted(ran)))
     saved["members"] = members
     saved["perturbation"] = PERTURBATION
     saved["limit_overlaps"] = {k: list(v) for k, v in LIMIT_OVERLAPS_BY_SCENE.items()}
@@ -342,14 +374,14 @@ def _plot(results, path):
     keys = [("n_fragments", "|Δ n_fragments|"), ("largest_fraction", "|Δ largest_fraction|"),
             ("ke_ratio", "|Δ KE ratio|"), ("cdf", "max |Δ F(n)|, mass distribution")]
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.8))
-    styles = {"spring": ("o", "C0"), "impulse": ("s", "C3"), "limit": ("^", "C2")}
+    styles = dict(FRONTS, limit=("^", "C2"))
     fills = {"paper": True, "fine": False}
     for ax, (key, label) in zip(axes, keys):
         for scene, res in results.items():
             a = res.get("analysis") or {}
             if "compare" not in a:
                 continue
-            for kind in ("spring", "impulse", "limit"):
+            for kind in styles:
                 names = [n for n in a["compare"] if res["kinds"].get(n) == kind]
                 pts = sorted((a["stats"][n]["cost_s"], a["compare"][n][key]["diff"],
                               a["compare"][n][key]["se"]) for n in names)
@@ -446,13 +478,6 @@ def _verdicts(res, a):
     base = a["stats"].get("spring-default")
     if not base:
         return []
-    best = None
-    for n, c in a["compare"].items():
-        if res["kinds"].get(n) != "impulse" or not c["all_within"]:
-            continue
-        ratio = a["stats"][n]["cost_s"] / base["cost_s"]
-        if best is None or ratio < best[1]:
-            best = (n, ratio)
     d = a["compare"]["spring-default"]
     L = [f"* today's defaults (`spring-default`): "
          + "; ".join(f"{k} {d[k]['diff']:+.3g} ± {d[k]['se']:.2g}" for k in OBS)
@@ -468,28 +493,38 @@ def _verdicts(res, a):
                  + "; ".join(f"{k} {chk[k]['value']:.4g} ± {chk[k]['se']:.2g}" for k in OBS)
                  + " at zero overlap, against " + "; ".join(f"{lim[k]['value']:.4g}" for k in OBS)
                  + ": the estimate's dependence on the step the spring ensembles ran at. Against it "
-                 "the impulse settings differ by "
+                 "the impulse and subcycle settings differ by "
                  + "; ".join(f"`{n}` " + ", ".join(f"{k} {a['stats'][n][k]['mean'] - chk[k]['value']:+.3g}"
                                                    for k in OBS)
-                             for n in a["compare"] if res["kinds"].get(n) == "impulse")
+                             for n in a["compare"] if res["kinds"].get(n) in ("impulse", "subcycle"))
                  + ".")
-    if best:
-        n, ratio = best
-        L.append(f"* cheapest impulse setting within the spread on every statistic: `{n}`, "
-                 f"**{ratio:.3f}x** the loop time of today's defaults (target <= {TARGET}: "
-                 f"**{'met' if ratio <= TARGET else 'missed'}**; aim {AIM}: "
-                 f"**{'met' if ratio <= AIM else 'missed'}**).")
-    else:
-        L.append("* no impulse setting is within the spread on every statistic.")
-    near = [(a["stats"][n]["cost_s"] / base["cost_s"], n) for n, c in a["compare"].items()
-            if res["kinds"].get(n) == "impulse"
-            and all(c[k]["within"] for k in OBS + ("cdf",) if k != "ke_ratio")]
-    if near and not best:
+    for kind in ("impulse", "subcycle"):
+        L += _cheapest(res, a, kind, base, d)
+    return L
+
+
+def _cheapest(res, a, kind, base, d):
+    """The cheapest setting of ``kind`` within the spread on every
+    statistic (else on every one but the KE ratio), against the targets."""
+    names = [n for n in a["compare"] if res["kinds"].get(n) == kind]
+    if not names:
+        return []
+
+    def verdict(ratio):
+        return (f"**{ratio:.3f}x** the loop time of today's defaults (target <= {TARGET}: "
+                f"**{'met' if ratio <= TARGET else 'missed'}**; aim {AIM}: "
+                f"**{'met' if ratio <= AIM else 'missed'}**)")
+    within = [(a["stats"][n]["cost_s"] / base["cost_s"], n) for n in names if a["compare"][n]["all_within"]]
+    if within:
+        ratio, n = min(within)
+        return [f"* cheapest {kind} setting within the spread on every statistic: `{n}`, {verdict(ratio)}."]
+    L = [f"* no {kind} setting is within the spread on every statistic."]
+    near = [(a["stats"][n]["cost_s"] / base["cost_s"], n) for n in names
+            if all(a["compare"][n][k]["within"] for k in OBS + ("cdf",) if k != "ke_ratio")]
+    if near:
         ratio, n = min(near)
-        L.append(f"* cheapest impulse setting within the spread on every statistic but the KE ratio: "
-                 f"`{n}`, **{ratio:.3f}x** the loop time of today's defaults (target <= {TARGET}: "
-                 f"**{'met' if ratio <= TARGET else 'missed'}**; aim {AIM}: "
-                 f"**{'met' if ratio <= AIM else 'missed'}**); its KE ratio differs from the limit by "
+        L.append(f"* cheapest {kind} setting within the spread on every statistic but the KE ratio: "
+                 f"`{n}`, {verdict(ratio)}; its KE ratio differs from the limit by "
                  f"{a['compare'][n]['ke_ratio']['diff']:+.3g} ± {a['compare'][n]['ke_ratio']['se']:.2g}, "
                  f"today's defaults by {d['ke_ratio']['diff']:+.3g} ± {d['ke_ratio']['se']:.2g}.")
     return L
@@ -571,7 +606,11 @@ def section(rec, out_dir):
     from .common import stamp_line
     L = ["## The hard-core limit and the contact methods (`make bench-hardcore`)", "",
          f"{rec.get('command', 'python -m benchmarks hardcore')} ({rec['total_s'] / 60:.0f} min). "
-         + stamp_line(rec["stamp"]), "",
+         + stamp_line(rec["stamp"])]
+    for again in rec.get("resumed", []):
+        L[-1] += (f" The cases {', '.join(f'`{n}`' for n in again['cases'])} were measured again by "
+                  f"{again['command']}: " + stamp_line(again["stamp"]))
+    L += ["",
          f"Ensembles of {rec['members']} members (perturbation {rec['perturbation']:g} l0, seeds "
          "1000 + member), each member on one rank, two at a time, every case of a scene "
          "interleaved by member; cost = mean LAMMPS loop time per member ± its standard error. "
@@ -595,7 +634,7 @@ def section(rec, out_dir):
         L += _front_table(res, a)
         L += [f"KS floor: {a['ks_floor']:.3f}.", ""]
         L += _verdicts(res, a) + [""]
-    L += [f"![work-precision: spring and impulse fronts]({png})", ""]
+    L += [f"![work-precision: spring, impulse and subcycle fronts]({png})", ""]
     if rec.get("per_step"):
         L += _per_step_report(rec["per_step"])
     for res in results.values():
@@ -624,12 +663,13 @@ def readme_lines(rec):
                 f"{lim['n_fragments']['se']:.1f} fragments, largest fraction "
                 f"{lim['largest_fraction']['value']:.3f}; the spring defaults "
                 f"{_signed(a['compare']['spring-default']['n_fragments']['diff'])} fragments")
-        imp = "impulse-0.1"    # the workflow's impulse_move_fraction default
-        if imp in a["stats"]:
-            c = a["compare"][imp]
+        for method, name in CHEAP_DEFAULTS.items():    # the workflow's default of each
+            if name not in a["stats"]:
+                continue
+            c = a["compare"][name]
             off = [k for k in OBS + ("cdf",) if not c[k]["within"]]
-            text += (f", `contact_method = \"impulse\"` {_signed(c['n_fragments']['diff'])} fragments at "
-                     f"{a['stats'][imp]['cost_s'] / base['cost_s']:.2f}x their loop time ("
+            text += (f", `contact_method = \"{method}\"` {_signed(c['n_fragments']['diff'])} fragments at "
+                     f"{a['stats'][name]['cost_s'] / base['cost_s']:.2f}x their loop time ("
                      + ("within the spread" if not off else
                         "outside the spread on " + ", ".join(WORDS[k] for k in off))
                      + ")")

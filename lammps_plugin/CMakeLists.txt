@@ -29,6 +29,8 @@ set(STYLE_SOURCES
   src/fix_harmonic_break.cpp
   src/pair_hardcore_impulse.cpp
   src/fix_hardcore_impulse.cpp
+  src/fix_nve_subcycle.cpp
+  src/sparse_pairs.cpp
   src/register_styles.cpp)
 
 # LAMMPS_VERSION_NUMBER for src/lammps_compat.h, yyyymmdd, from a version as

@@ -1,9 +1,10 @@
 """[numerics] contact_method: the time-step rule of each method, the deck's
-switch between pair_style hardcore/inelastic ("spring") and
-hardcore/impulse ("impulse"), and runs through the workflow with the
-impulse method: complete, validated, the same catalog on one and two
-ranks, auto-stop from the new style's diagnostics, resume from a
-checkpoint."""
+switch between pair_style hardcore/inelastic ("spring"), hardcore/impulse
+("impulse") and hardcore/inelastic in substeps of fix nve/subcycle
+("subcycle"), and runs through the workflow with the impulse method:
+complete, validated, the same catalog on one and two ranks, auto-stop
+from the new style's diagnostics, resume from a checkpoint; and with the
+subcycle method: complete, validated, resumed, on one rank only."""
 import json
 import math
 import os
@@ -78,11 +79,32 @@ def test_impulse_has_no_contact_stability_limit_but_warns_on_coarse_steps():
     assert any("close by" in w and "d per step" in w for w in p.numerics.warnings)
 
 
+def test_subcycle_rule_is_the_closing_of_a_pair_and_substeps_for_the_springs():
+    p = plan(paper(contact_method="subcycle"))
+    num = p.numerics
+    vmax, d = 1.5 * 3162.0, 0.018
+    assert num.dt_limits["contact"] == pytest.approx(0.1 * d / vmax, rel=1e-12)
+    assert num.nsteps == 6000
+    # substeps: each within the springs' own limit w0 h <= contact_w0_dt
+    assert num.substeps == math.ceil(num.dt * num.w0_max / 0.2)
+    assert num.w0_max * num.dt / num.substeps <= 0.2 < num.w0_max * num.dt / (num.substeps - 1)
+    assert settings_value(p, "contact_method") == "subcycle"
+    assert settings_value(p, "substeps") == str(num.substeps)
+    assert settings_value(plan(paper()), "substeps") == "1"
+    assert "PairIJ Coeffs # hardcore/inelastic" in p.files["system.data"]
+    assert "fix nve/subcycle" in p.files["derivation.txt"]
+    # stiffer cores cost substeps, not steps
+    stiff = plan(paper(contact_method="subcycle", contact_overlap=0.00625)).numerics
+    assert stiff.nsteps == num.nsteps and stiff.substeps == math.ceil(stiff.dt * stiff.w0_max / 0.2)
+
+
 @pytest.mark.parametrize("key, value, message", [
-    ("contact_method", "springs", "must be one of 'spring', 'impulse'"),
-    ("contact_method", 1, "must be one of 'spring', 'impulse'"),
+    ("contact_method", "springs", "must be one of 'spring', 'impulse', 'subcycle'"),
+    ("contact_method", 1, "must be one of 'spring', 'impulse', 'subcycle'"),
     ("impulse_move_fraction", 0.0, "must be in (0, 0.5]"),
     ("impulse_move_fraction", 0.7, "must be in (0, 0.5]"),
+    ("subcycle_move_fraction", 0.0, "must be in (0, 0.5]"),
+    ("subcycle_move_fraction", 0.7, "must be in (0, 0.5]"),
 ])
 def test_bad_values_are_one_line_errors(key, value, message):
     with pytest.raises(SceneError) as err:
@@ -166,3 +188,42 @@ def test_impulse_run_settles_and_resumes(tmp_path):
     def broken(text):
         return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
     assert broken((cut / "breaks.txt").read_text()) == broken(whole)
+
+
+@pytest.mark.lammps
+def test_subcycle_run_completes_validates_and_resumes_on_one_rank(tmp_path):
+    scene = small(tmp_path, "sub", **{"numerics.contact_method": "subcycle",
+                                      "numerics.auto_stop": False,
+                                      "numerics.duration": 2.0e-4,
+                                      "output.checkpoint_interval": 5.0e-5})
+    refused = workflow("run", scene, "--out", tmp_path / "np2", "--np", 2, "--no-analysis")
+    assert refused.returncode != 0
+    lines = [ln for ln in refused.stderr.splitlines() if ln.strip()]
+    assert lines[-1].startswith("error: --np = 2: contact_method = subcycle runs on one rank"), lines
+    out = tmp_path / "run"
+    res = workflow("run", scene, "--out", out, "--np", "auto", "--no-figures")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "ranks:" not in res.stdout      # one rank, not chosen by size
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["validation"]["ok"], summary["validation"]
+    assert summary["bonds_broken"] > 10
+    log = (out / "log.lammps").read_text()
+    assert "fix             integrate all nve/subcycle" in log and "WARNING" not in log
+    # cut back to the first checkpoint, resumed to the same end: the same bonds break
+    info = json.loads((out / "run.json").read_text())
+    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
+    assert kept
+    cut = tmp_path / "cut"
+    subprocess.run(["cp", "-r", str(out), str(cut)], check=True)
+    (cut / "final.restart").unlink()
+    for step in kept[1:]:
+        (cut / f"checkpoint.{step}.restart").unlink()
+    from rundir.atomic import atomic_write_json
+    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    res = workflow("resume", cut, "--no-analysis")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert json.loads((cut / "run.json").read_text())["state"] == "complete"
+
+    def broken(text):
+        return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
+    assert broken((cut / "breaks.txt").read_text()) == broken((out / "breaks.txt").read_text())

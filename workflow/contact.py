@@ -7,6 +7,7 @@ numerics (:mod:`workflow.numerics`) and the data file ask it; nothing else
 spells the two methods.
 """
 from dataclasses import dataclass
+import math
 
 from rundir.styles import W0_DT_MAX
 
@@ -20,13 +21,25 @@ class ContactMethod:
     """``spring`` (default): stiff spring-dashpot cores, ``pair_style
     hardcore/inelastic``, resolved by the time step; ``impulse``: perfectly
     hard cores whose collisions ``pair_style hardcore/impulse`` resolves
-    within each step (docs/decisions.md 5.2.34)."""
+    within each step (docs/decisions.md 5.2.34); ``subcycle``: the springs'
+    cores integrated by ``fix nve/subcycle`` in substeps of the contacts'
+    step, only by the elements that touch, within a step limited by the
+    bonds and by how far a pair closes (docs/decisions.md 5.2.58)."""
     name: str
     pair_style: str
 
     @property
     def hard(self):
         return self.name == "impulse"
+
+    @property
+    def subcycled(self):
+        return self.name == "subcycle"
+
+    def move_fraction(self, nm):
+        """The fraction of d a pair approaching at vmax may close per step
+        (the methods whose step is not the contacts')."""
+        return nm.impulse_move_fraction if self.hard else nm.subcycle_move_fraction
 
     def pair_text(self, nm, vmax, pair):
         """The stiffness part of a pair's derivation line."""
@@ -37,19 +50,30 @@ class ContactMethod:
 
     def dt_limit(self, nm, vmax, w0, d_min):
         """The longest time step the contacts allow."""
-        return nm.impulse_move_fraction * d_min / vmax if self.hard else nm.contact_w0_dt / w0
+        if self.hard or self.subcycled:
+            return self.move_fraction(nm) * d_min / vmax
+        return nm.contact_w0_dt / w0
+
+    def substeps(self, nm, dt, w0):
+        """Contact substeps per step: enough that each is within the
+        contacts' limit contact_w0_dt / w0 (1 but for subcycle)."""
+        if not self.subcycled:
+            return 1
+        return max(1, math.ceil(dt * w0 / nm.contact_w0_dt * (1 - 1e-12)))
 
     def limit_text(self, nm, vmax, d_min):
         """How that limit reads in the derivation."""
-        if self.hard:
-            return (f"contact (impulse) {nm.impulse_move_fraction:g} d_min/vmax = "
-                    f"{nm.impulse_move_fraction:g} * {d_min:.6g}/{vmax:g}")
+        if self.hard or self.subcycled:
+            name = "impulse" if self.hard else "subcycle"
+            fraction = self.move_fraction(nm)
+            return (f"contact ({name}) {fraction:g} d_min/vmax = "
+                    f"{fraction:g} * {d_min:.6g}/{vmax:g}")
         return f"contact {nm.contact_w0_dt:g}/w0"
 
     def check_user_dt(self, nm, dt, vmax, w0, d_min, dt_rule):
         """Warnings on a time step the user gave; an error where the pair
         style would refuse it."""
-        if self.hard:
+        if self.hard or self.subcycled:
             if vmax * dt > 0.5 * d_min:
                 return [f"numerics.dt = {dt:g}: pairs approaching at vmax close by "
                         f"{vmax * dt / d_min:.3g} d per step (> 0.5), collisions of "
@@ -68,12 +92,16 @@ class ContactMethod:
         """The distance a step may move an element at vmax / vmax_safety
         before the contacts are poorly resolved (the stop message's
         suggested time step uses it)."""
-        fraction = nm.impulse_move_fraction if self.hard else nm.contact_w0_dt * nm.contact_overlap
+        if self.hard or self.subcycled:
+            fraction = self.move_fraction(nm)
+        else:
+            fraction = nm.contact_w0_dt * nm.contact_overlap
         return fraction * d_min / nm.vmax_safety
 
 
 CONTACT_METHODS = {m.name: m for m in (ContactMethod("spring", "hardcore/inelastic"),
-                                       ContactMethod("impulse", "hardcore/impulse"))}
+                                       ContactMethod("impulse", "hardcore/impulse"),
+                                       ContactMethod("subcycle", "hardcore/inelastic"))}
 
 
 def contact_method(name):

@@ -111,6 +111,7 @@ class Numerics:
     settle_epair: float = 0.0
     energy_floor: float = 0.0
     contact_method: str = "spring"
+    substeps: int = 1
     warnings: list = field(default_factory=list)
     steps: list = field(default_factory=list)
 
@@ -217,6 +218,11 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
     if style == "auto":
         style = "nsq" if snap.N <= nm.nsq_max_atoms else "bin"
     steps.append(f"neighbor {style} ({snap.N} elements; nsq up to {nm.nsq_max_atoms})")
+    substeps = lim.method.substeps(nm, run.dt, lim.w0)
+    if lim.method.subcycled:
+        steps.append(f"contact substeps = ceil(dt w0 / contact_w0_dt) = ceil({run.dt:.6g} * "
+                     f"{lim.w0:.6g} / {nm.contact_w0_dt:g}) = {substeps} (substep "
+                     f"{run.dt / substeps:.6g} s, fix nve/subcycle)")
     return Numerics(dt=run.dt, nsteps=run.nsteps, duration=run.duration,
                     thermo_every=run.thermo_every, snapshot_every=run.snapshot_every,
                     skin=lists.skin, neighbor_style=style, comm_cutoff=lists.comm, vmax=lim.vmax,
@@ -230,7 +236,8 @@ def choose_numerics(scene, placed, snap, size_limits=DEFAULT_LIMITS):
                     energy_tolerance=nm.energy_tolerance, auto_stop=nm.auto_stop,
                     settle_time=settle.time, settle_samples=settle.samples,
                     settle_epair=settle.epair, energy_floor=settle.energy_floor,
-                    contact_method=nm.contact_method, warnings=warnings, steps=steps)
+                    contact_method=nm.contact_method, substeps=substeps, warnings=warnings,
+                    steps=steps)
 
 
 def _limits(scene, placed, snap, steps):

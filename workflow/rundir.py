@@ -212,6 +212,7 @@ def settings_text(scene, num, data_title=""):
         ("overlap", repr(float(num.overlap)), "contact overlap at vmax / d"),
         ("contact_method", num.contact_method,
          " or ".join(f"{m.name} (pair {m.pair_style})" for m in CONTACT_METHODS.values())),
+        ("substeps", str(num.substeps), "contact substeps per step (subcycle: fix nve/subcycle)"),
         ("seed", str(scene.numerics.seed), "flaw seed (used by the generator)"),
         ("check_every", str(num.check_every), "steps between stability / settle checks"),
         ("checkpoint_every", str(num.checkpoint_every), "steps between checkpoints (0: none)"),

@@ -112,9 +112,11 @@ class NumericsSpec:
     contact_w0_dt: float = 0.2    # docs/benchmarks.md (accuracy)
     vmax_safety: float = 1.5
     contact_overlap: float = 0.025    # docs/benchmarks.md (accuracy)
-    # "spring": pair_style hardcore/inelastic; "impulse": hardcore/impulse
+    # "spring": pair_style hardcore/inelastic; "impulse": hardcore/impulse;
+    # "subcycle": hardcore/inelastic in substeps (fix nve/subcycle)
     contact_method: str = "spring"
     impulse_move_fraction: float = 0.1
+    subcycle_move_fraction: float = 0.1
     max_move_fraction: float = 0.05
     skin_over_l0: float = 1.0    # docs/benchmarks.md (accuracy)
     comm_margin: float = 0.1
@@ -440,6 +442,7 @@ _NUMERICS = {
     "contact_overlap": (interval(0, 0.5, lo_open=True, hi_open=True), None),
     "contact_method": (one_of(*CONTACT_METHODS), None),
     "impulse_move_fraction": (interval(0, 0.5, lo_open=True), None),
+    "subcycle_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "max_move_fraction": (interval(0, 0.5, lo_open=True), None),
     "skin_over_l0": (interval(0, 10, lo_open=True), None),
     "comm_margin": (interval(0, 10), None),

@@ -235,88 +235,7 @@ void FixHardcoreImpulse::build_candidates()
   for (int i = 1; i <= ntypes; i++)
     for (int j = 1; j <= ntypes; j++) dmax = std::max(dmax, pair->d[i][j]);
   const double cut = dmax + neighbor->skin;
-  const double cutsq = cut * cut;
-  cand_i.clear();
-  cand_j.clear();
-  if (nall > 0 && cut > 0.0) {
-    // cell coordinates from the lowest corner, 21 bits each
-    double lo[3] = {x[0][0], x[0][1], x[0][2]};
-    for (int a = 1; a < nall; a++)
-      for (int k = 0; k < 3; k++) lo[k] = std::min(lo[k], x[a][k]);
-    const double inv = 1.0 / cut;
-    constexpr std::uint64_t MASK = (1u << 21) - 1;
-    keyed.resize(nall);
-    for (int a = 0; a < nall; a++) {
-      std::uint64_t key = 0;
-      for (int k = 0; k < 3; k++) {
-        const double c = std::floor((x[a][k] - lo[k]) * inv);
-        // beyond 2^21 cells (an extent of 2e6 contact distances) cells wrap:
-        // far atoms then share cells, which costs time but misses no pair
-        key = (key << 21) | (static_cast<std::uint64_t>(c) & MASK);
-      }
-      keyed[a] = {key, a};
-    }
-    std::sort(keyed.begin(), keyed.end());
-    // the occupied cells, and a hash table from cell key to cell
-    cell_start.clear();
-    cell_key.clear();
-    for (int k = 0; k < nall; k++)
-      if (k == 0 || keyed[k].first != keyed[k - 1].first) {
-        cell_start.push_back(k);
-        cell_key.push_back(keyed[k].first);
-      }
-    const int ncells = static_cast<int>(cell_key.size());
-    cell_start.push_back(nall);
-    int bits = 4;
-    while ((std::size_t(1) << bits) < 2 * static_cast<std::size_t>(ncells)) bits++;
-    const std::size_t size = std::size_t(1) << bits;
-    table.assign(size, -1);
-    // Fibonacci hashing: the top bits of the product mix all of the key's
-    auto slot = [bits](std::uint64_t key) {
-      return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
-    };
-    for (int c = 0; c < ncells; c++) {
-      std::size_t h = slot(cell_key[c]);
-      while (table[h] >= 0) h = (h + 1) & (size - 1);
-      table[h] = c;
-    }
-    auto find = [&](std::uint64_t key) {
-      std::size_t h = slot(key);
-      while (table[h] >= 0) {
-        if (cell_key[table[h]] == key) return table[h];
-        h = (h + 1) & (size - 1);
-      }
-      return -1;
-    };
-    // each cell against itself and the 13 neighbours ahead of it
-    for (int c = 0; c < ncells; c++) {
-      const std::uint64_t key = cell_key[c];
-      const std::int64_t cx = (key >> 42) & MASK, cy = (key >> 21) & MASK, cz = key & MASK;
-      for (int off = 13; off < 27; off++) {
-        const int dx = off / 9 - 1, dy = (off / 3) % 3 - 1, dz = off % 3 - 1;
-        const std::uint64_t nkey = (static_cast<std::uint64_t>((cx + dx) & MASK) << 42) |
-            (static_cast<std::uint64_t>((cy + dy) & MASK) << 21) |
-            static_cast<std::uint64_t>((cz + dz) & MASK);
-        const int n = (off == 13) ? c : find(nkey);
-        if (n < 0) continue;
-        for (int ka = cell_start[c]; ka < cell_start[c + 1]; ka++) {
-          const int ia = keyed[ka].second;
-          const double xa = x[ia][0], ya = x[ia][1], za = x[ia][2];
-          const int kb0 = (n == c) ? ka + 1 : cell_start[n];
-          for (int kb = kb0; kb < cell_start[n + 1]; kb++) {
-            const int ib = keyed[kb].second;
-            if (ia >= nlocal && ib >= nlocal) continue;
-            const double dx2 = xa - x[ib][0], dy2 = ya - x[ib][1], dz2 = za - x[ib][2];
-            if (dx2 * dx2 + dy2 * dy2 + dz2 * dz2 >= cutsq) continue;
-            // the local atom first
-            const bool a_first = ia < nlocal && (ib >= nlocal || ia < ib);
-            cand_i.push_back(a_first ? ia : ib);
-            cand_j.push_back(a_first ? ib : ia);
-          }
-        }
-      }
-    }
-  }
+  sparse.find(x, nlocal, nall, cut, cand_i, cand_j);
   // the candidates of each atom
   const int npairs = static_cast<int>(cand_i.size());
   cand_first.assign(nall + 1, 0);
@@ -881,9 +800,7 @@ double FixHardcoreImpulse::memory_usage()
   bytes += (double) (event_time.capacity() + ref.capacity()) * sizeof(double);
   bytes += (double) contact_stamp.capacity() * sizeof(bigint);
   bytes += (double) (cand_i.capacity() + cand_j.capacity() + cand_first.capacity() +
-                     cand_rows.capacity() + member.capacity() + fill.capacity() +
-                     cell_start.capacity() + table.capacity()) * sizeof(int);
-  bytes += (double) keyed.capacity() * sizeof(std::pair<std::uint64_t, int>);
-  bytes += (double) cell_key.capacity() * sizeof(std::uint64_t);
+                     cand_rows.capacity() + member.capacity() + fill.capacity()) * sizeof(int);
+  bytes += sparse.memory_usage();
   return bytes;
 }

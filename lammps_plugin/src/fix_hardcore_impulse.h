@@ -17,6 +17,7 @@
 #define FRAGMENT_FIX_HARDCORE_IMPULSE_H
 
 #include "fix.h"
+#include "sparse_pairs.h"
 
 #include <cstdint>
 #include <utility>
@@ -70,9 +71,7 @@ class FixHardcoreImpulse : public Fix {
   std::vector<int> member;               // per candidate: contact index + 1, 0: none
   std::vector<int> fill;
   // the sparse cell list of build_candidates()
-  std::vector<std::pair<std::uint64_t, int>> keyed;
-  std::vector<std::uint64_t> cell_key;
-  std::vector<int> cell_start, table;
+  fragment::SparsePairs sparse;
   // reference line of each atom: position at the build's time, velocity
   enum { REF_SIZE = 6, HORIZON_MIN = 8, HORIZON_MAX = 128 };
   std::vector<double> ref;

@@ -18,6 +18,9 @@
 #include "fragment_format.h"
 #include "force.h"
 #include "memory.h"
+#include "modify.h"
+#include "fix.h"
+#include "fix_nve_subcycle.h"
 #include "neigh_list.h"
 #include "neighbor.h"
 #include "update.h"
@@ -87,7 +90,7 @@ double calibrated_damping_ratio(double restitution, double wdt)
 
 PairHardcoreInelastic::PairHardcoreInelastic(LAMMPS *lmp) :
     PairHardcoreBase(lmp, "hardcore/inelastic"), vmax(DEFAULT_VMAX), overlap(DEFAULT_OVERLAP),
-    zeta(nullptr), omega(nullptr), contact_ncalls(-1)
+    zeta(nullptr), omega(nullptr), substeps(1), subcycle_fix(nullptr), contact_ncalls(-1)
 {
   maxoverlap = DEFAULT_MAXOVERLAP;
 }
@@ -151,6 +154,12 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
 
   double evdwl = 0.0;
 
+  // fix nve/subcycle applies the contact forces within its substeps: here
+  // only the energies of an energy step, over the fix's candidate pairs
+  if (subcycle_fix) {
+    if (eflag) subcycled_energies();
+    return;
+  }
   if (contact_skin > 0.0) update_contact_list();
 
   const int nvisit = candidate_atoms();
@@ -202,6 +211,56 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
 }
 
 /* ----------------------------------------------------------------------
+   energies and diagnostics with fix nve/subcycle (one rank): the
+   elastic energy of every pair of its candidates in contact
+------------------------------------------------------------------------- */
+
+void PairHardcoreInelastic::subcycled_energies()
+{
+  const std::vector<int> *pi, *pj;
+  subcycle_fix->candidate_pairs(pi, pj);
+  double **x = atom->x;
+  const int *type = atom->type;
+  const int nlocal = atom->nlocal;
+  for (std::size_t p = 0; p < pi->size(); p++) {
+    const int i = (*pi)[p], j = (*pj)[p];
+    const int itype = type[i], jtype = type[j];
+    const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
+    const double rsq = delx * delx + dely * dely + delz * delz;
+    if (rsq >= cutsq[itype][jtype]) continue;
+    const double mi = atom->rmass ? atom->rmass[i] : atom->mass[itype];
+    const double mj = atom->rmass ? atom->rmass[j] : atom->mass[jtype];
+    const double mred = mi * mj / (mi + mj);
+    const double w = omega[itype][jtype];
+    const double delta = d[itype][jtype] - sqrt(rsq);
+    ev_tally(i, j, nlocal, 1, 0.5 * mred * w * w * delta * delta, 0.0, 0.0, delx, dely, delz);
+  }
+  if (eflag_global) approach_diagnostics();
+}
+
+/* ----------------------------------------------------------------------
+   the contact force of one pair for fix nve/subcycle: the same spring-
+   dashpot as compute(), at the positions and velocities it is given
+------------------------------------------------------------------------- */
+
+double PairHardcoreInelastic::contact_fpair(int i, int j, double rsq, const double *del,
+                                            const double *vi, const double *vj, double &energy)
+{
+  const int itype = atom->type[i], jtype = atom->type[j];
+  const double mi = atom->rmass ? atom->rmass[i] : atom->mass[itype];
+  const double mj = atom->rmass ? atom->rmass[j] : atom->mass[jtype];
+  const double r = sqrt(rsq);
+  const double dij = d[itype][jtype];
+  const double delta = dij - r;
+  if (delta > maxoverlap * dij) overlap_error(i, j, delta / dij);
+  const double mred = mi * mj / (mi + mj);
+  const double w = omega[itype][jtype];
+  const double vn = ((vi[0] - vj[0]) * del[0] + (vi[1] - vj[1]) * del[1] + (vi[2] - vj[2]) * del[2]) / r;
+  energy = 0.5 * mred * w * w * delta * delta;
+  return mred * (w * w * delta - 2.0 * zeta[itype][jtype] * w * vn) / r;
+}
+
+/* ----------------------------------------------------------------------
    on energy steps only: pairs of LAMMPS's list within contact range
    (closer than d + contact_skin; d without a contact list) that approach
    each other,
@@ -225,22 +284,18 @@ void PairHardcoreInelastic::approach_diagnostics()
   double approaching = 0.0, energy = 0.0, in_contact = 0.0, largest = 0.0;
 
   // LAMMPS's full list, not the contact list: a pair may have closed to
-  // within d + contact_skin since the contact list was built
-  for (int ii = 0; ii < list->inum; ii++) {
-    const int i = list->ilist[ii];
-    const int *jlist = list->firstneigh[i];
-    const int jnum = list->numneigh[i];
-    const int itype = type[i];
-    const double mi = rmass ? rmass[i] : mass[itype];
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
+  // within d + contact_skin since the contact list was built (with fix
+  // nve/subcycle its candidates, every pair within d + the neighbour skin)
+  auto visit = [&](int i, int j) {
+      const int itype = type[i];
+      const double mi = rmass ? rmass[i] : mass[itype];
       const int jtype = type[j];
       const double delx = x[i][0] - x[j][0];
       const double dely = x[i][1] - x[j][1];
       const double delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       const double reach = d[itype][jtype] + contact_skin;
-      if (rsq >= reach * reach || rsq <= 0.0) continue;
+      if (rsq >= reach * reach || rsq <= 0.0) return;
       // a pair with a ghost is seen on both ranks unless newton_pair is on
       const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
       const double mj = rmass ? rmass[j] : mass[jtype];
@@ -261,6 +316,16 @@ void PairHardcoreInelastic::approach_diagnostics()
         pair_energy += closing;
       }
       largest = std::max(largest, pair_energy);
+  };
+  if (subcycle_fix) {
+    const std::vector<int> *pi, *pj;
+    subcycle_fix->candidate_pairs(pi, pj);
+    for (std::size_t p = 0; p < pi->size(); p++) visit((*pi)[p], (*pj)[p]);
+  } else {
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      const int *jlist = list->firstneigh[i];
+      for (int jj = 0; jj < list->numneigh[i]; jj++) visit(i, jlist[jj] & NEIGHMASK);
     }
   }
   pvector[APPROACHING] = approaching;
@@ -421,7 +486,20 @@ void PairHardcoreInelastic::settings(int narg, char **arg)
 void PairHardcoreInelastic::init_style()
 {
   check_setup("damps the normal relative velocity");
-  neighbor->request(this, instance_me);
+
+  // contacts integrated in substeps by fix nve/subcycle: the damping is
+  // calibrated, and the stiffness checked, for the substep; the fix finds
+  // the pairs itself (LAMMPS's binned list spans the growing box)
+  substeps = 1;
+  subcycle_fix = nullptr;
+  for (int k = 0; k < modify->nfix; k++)
+    if (utils::strmatch(modify->fix[k]->style, "^nve/subcycle$")) {
+      auto *fix = dynamic_cast<FixNVESubcycle *>(modify->fix[k]);
+      if (!fix) continue;
+      if (!subcycle_fix || fix->substeps() > substeps) substeps = fix->substeps();
+      subcycle_fix = fix;
+    }
+  if (!subcycle_fix) neighbor->request(this, instance_me);
 
   // automatic contact skin: half the gap between the longest contact
   // distance and the shortest bond rest length, so that bonded neighbours
@@ -457,20 +535,23 @@ double PairHardcoreInelastic::init_one(int i, int j)
     eta[i][j] = 0.5 * (eta[i][i] + eta[j][j]);
   }
   omega[i][j] = vmax / (overlap * d[i][j]);
-  const double wdt = omega[i][j] * update->dt;
+  const double step = update->dt / substeps;    // the contacts' step
+  const double wdt = omega[i][j] * step;
   // for the time step of this run (init_one runs again before every run)
   zeta[i][j] = calibrated_damping_ratio(eta[i][j], wdt);
 
   if (wdt > OMEGA_DT_STABLE)
     error->all(FLERR,
-               "pair_style hardcore/inelastic: timestep " + num(update->dt) +
+               "pair_style hardcore/inelastic: timestep " + num(step) +
+                   (subcycle_fix ? " (of the substeps of fix nve/subcycle)" : "") +
                    " is unstable for the contact of types " + std::to_string(i) + "," +
                    std::to_string(j) + " (omega*dt = " + num(wdt) + " > " +
                    num(OMEGA_DT_STABLE) + "); use timestep <= " +
                    num(OMEGA_DT_ACCURATE / omega[i][j]) + " or lower vmax");
   else if (wdt > OMEGA_DT_ACCURATE && comm->me == 0)
     error->warning(FLERR,
-                   "pair_style hardcore/inelastic: timestep " + num(update->dt) +
+                   "pair_style hardcore/inelastic: timestep " + num(step) +
+                       (subcycle_fix ? " (of the substeps of fix nve/subcycle)" : "") +
                        " resolves the contact of types " + std::to_string(i) + "," +
                        std::to_string(j) + " coarsely (omega*dt = " + num(wdt) +
                        "); restitution and overlap errors grow: use timestep <= " +

@@ -35,6 +35,18 @@ class PairHardcoreInelastic : public PairHardcoreBase {
   static constexpr double DEFAULT_OVERLAP = 0.025;
   static constexpr double DEFAULT_MAXOVERLAP = 0.5;
 
+  // fix nve/subcycle integrates the contacts itself in substeps of each
+  // step (found at init_style, before the damping is calibrated for the
+  // substep); 1 without it, and then compute() applies the forces
+  int get_substeps() const { return substeps; }
+  // the distance beyond d of the contact list (0: none), set by init_style
+  double get_contact_skin() const { return contact_skin; }
+  // the contact's force over r (fpair, as in compute()) on a pair at
+  // separation del (xi - xj, rsq = |del|^2 < cutsq) with velocities vi, vj;
+  // its elastic energy in `energy`; stops the run beyond maxoverlap
+  double contact_fpair(int i, int j, double rsq, const double *del, const double *vi,
+                       const double *vj, double &energy);
+
  protected:
   double vmax;           // approach speed the core is sized for (velocity units)
   double overlap;        // overlap allowed at vmax, fraction of d
@@ -45,6 +57,9 @@ class PairHardcoreInelastic : public PairHardcoreBase {
   // rebuilt when LAMMPS rebuilds or an atom has moved contact_skin / 2, so
   // that a large neighbour skin does not put bonded neighbours at rest into
   // every step's loop
+  int substeps;          // of fix nve/subcycle; 1 without it
+  class FixNVESubcycle *subcycle_fix;    // applies the contact forces, if any
+
   std::vector<int> contact_first, contact_j;
   std::vector<int> contact_atoms;    // ilist positions that have candidates
   std::vector<double> x_at_build;    // local positions when it was built
@@ -55,6 +70,7 @@ class PairHardcoreInelastic : public PairHardcoreBase {
   int candidate_atoms() const;
   int candidates(int n, const int *&jlist, int &jnum) const;
   void approach_diagnostics();
+  void subcycled_energies();
   void overlap_error(int i, int j, double ratio);
 };
 

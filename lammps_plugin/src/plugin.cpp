@@ -140,4 +140,10 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   record.info = "collisions of pair_style hardcore/impulse, between the drift and the forces";
   record.creator.v2 = reinterpret_cast<fragment_create2 *>(&fragment::create_impulse_fix);
   add(&record, lmp);
+
+  record.style = "fix";
+  record.name = fragment::SUBCYCLE_FIX_STYLE;
+  record.info = "velocity Verlet with the contacts of hardcore/inelastic in substeps";
+  record.creator.v2 = reinterpret_cast<fragment_create2 *>(&fragment::create_subcycle_fix);
+  add(&record, lmp);
 }

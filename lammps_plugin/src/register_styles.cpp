@@ -11,6 +11,7 @@
 #include "bond_harmonic_break.h"
 #include "fix_harmonic_break.h"
 #include "fix_hardcore_impulse.h"
+#include "fix_nve_subcycle.h"
 #include "force.h"
 #include "lammps.h"
 #include "modify.h"
@@ -24,6 +25,7 @@ const char *const fragment::PAIR_STYLE = "hardcore/inelastic";
 const char *const fragment::FIX_STYLE = "HARMONIC/BREAK";
 const char *const fragment::IMPULSE_PAIR_STYLE = "hardcore/impulse";
 const char *const fragment::IMPULSE_FIX_STYLE = "HARDCORE/IMPULSE";
+const char *const fragment::SUBCYCLE_FIX_STYLE = "nve/subcycle";
 
 Bond *fragment::create_bond(LAMMPS *lmp)
 {
@@ -50,6 +52,11 @@ Fix *fragment::create_impulse_fix(LAMMPS *lmp, int narg, char **arg)
   return new FixHardcoreImpulse(lmp, narg, arg);
 }
 
+Fix *fragment::create_subcycle_fix(LAMMPS *lmp, int narg, char **arg)
+{
+  return new FixNVESubcycle(lmp, narg, arg);
+}
+
 extern "C" int fragment_register_styles(void *handle)
 {
   if (!handle) return 1;
@@ -59,6 +66,7 @@ extern "C" int fragment_register_styles(void *handle)
   (*lmp->modify->fix_map)[fragment::FIX_STYLE] = &fragment::create_fix;
   (*lmp->force->pair_map)[fragment::IMPULSE_PAIR_STYLE] = &fragment::create_impulse_pair;
   (*lmp->modify->fix_map)[fragment::IMPULSE_FIX_STYLE] = &fragment::create_impulse_fix;
+  (*lmp->modify->fix_map)[fragment::SUBCYCLE_FIX_STYLE] = &fragment::create_subcycle_fix;
   return 0;
 }
 
