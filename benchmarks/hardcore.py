@@ -678,5 +678,5 @@ def readme_lines(rec):
         return []
     return [f"* **The hard-core limit** (`make bench-hardcore`, {measured(rec['stamp'])}; ensembles "
             f"of {rec.get('members')} members, spring contacts extrapolated to zero overlap): "
-            + "; ".join(parts) + ". The default stays `spring` (docs/decisions.md 5.2.34)."]
+            + "; ".join(parts) + ". The default stays `spring` (docs/decisions.md 5.2.34, 5.2.58)."]
 

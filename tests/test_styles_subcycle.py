@@ -150,21 +150,60 @@ run 10
     assert errors and message in errors[0], proc.output[-1500:]
 
 
-@pytest.mark.mpi
-def test_more_than_one_rank_is_refused(tmp_path):
-    deck = HEADER + f"""
+def parallel_deck(nsub, h, steps, speed, positions, velocities):
+    """The row of ``positions`` on the x axis as a deck for build/lmp,
+    printing each element's velocity at the end (``processors 2 1 1``:
+    on two ranks each half of the x axis has its own)."""
+    atoms = "\n".join(f"create_atoms 1 single {x} {y} 0" for x, y in positions)
+    speeds = "\n".join(f"set atom {k + 1} vx {vx} vy {vy}" for k, (vx, vy) in enumerate(velocities))
+    prints = "\n".join(f'print "V {k + 1} $(vx[{k + 1}]:%.17g) $(vy[{k + 1}]:%.17g)"'
+                        for k in range(len(positions)))
+    fix = f"fix 1 all nve/subcycle {nsub}" if nsub else "fix 1 all nve"
+    return f"""
+units si
+atom_style bond
+atom_modify map array
+boundary s s s
+processors * 1 1
+special_bonds lj/coul 1.0 1.0 1.0
+comm_modify vel yes cutoff 0.06
 region box block -1 1 -1 1 -1 1
 create_box 1 box bond/types 1
 mass 1 {MASS}
-create_atoms 1 single -0.01 0 0
-create_atoms 1 single 0.01 0 0
-pair_style hardcore/inelastic vmax 1000 overlap 0.01
-pair_coeff 1 1 {D} 0.2
-neighbor 0.01 nsq
-fix 1 all nve/subcycle 4
-timestep 1e-8
-run 10
+{atoms}
+{speeds}
+pair_style hardcore/inelastic vmax {speed} overlap 0.01
+pair_coeff 1 1 {D} 0.5
+neighbor {D} bin
+{fix}
+timestep {h * max(nsub, 1)}
+run {steps}
+{prints}
 """
-    proc = run_lmp(deck, tmp_path, np_ranks=2, check=False)
-    assert proc.returncode != 0
-    assert "fix nve/subcycle runs on one MPI rank (this run has 2)" in proc.output
+
+
+def printed_velocities(output):
+    rows = [ln.split() for ln in output.splitlines() if ln.startswith("V ")]
+    return np.array([[float(r[2]), float(r[3])] for r in rows])
+
+
+@pytest.mark.mpi
+def test_contacts_across_ranks_are_those_of_one_rank(tmp_path):
+    """A row of four, two on each rank: 1 hits 2, 2 is pushed into 3 (on
+    the other rank) and 3 into 4 within single steps: the ghosts follow
+    their owners through the substeps, and the row ends as on one rank
+    and as under fix nve at the substep."""
+    speed = 1000.0
+    h = 0.05 / omega(speed)
+    gap = 0.0211 * D
+    pos = [(-1.5 * D - 1.5 * gap, 0.0), (-0.5 * D - 0.5 * gap, 0.001),
+           (0.5 * D + 0.5 * gap, -0.001), (1.5 * D + 1.5 * gap, 0.0)]
+    vel = [(speed, 0.0), (0.0, 0.0), (0.0, 0.0), (-0.3 * speed, 0.0)]
+    plain = printed_velocities(run_lmp(parallel_deck(0, h, 2048, speed, pos, vel), tmp_path / "nve").output)
+    for ranks in (1, 2):
+        proc = run_lmp(parallel_deck(256, h, 8, speed, pos, vel), tmp_path / f"np{ranks}", np_ranks=ranks)
+        assert "2 by 1 by 1" in proc.output if ranks == 2 else True
+        v = printed_velocities(proc.output)
+        assert np.abs(v - plain).max() < 1e-9 * speed, (ranks, v, plain)
+        assert abs(v[:, 0].sum() - plain[:, 0].sum()) < 1e-12 * speed
+    assert np.abs(plain[2:]).max() > 0.1 * speed       # the blow crossed to the other rank

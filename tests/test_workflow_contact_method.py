@@ -4,7 +4,7 @@ switch between pair_style hardcore/inelastic ("spring"), hardcore/impulse
 ("subcycle"), and runs through the workflow with the impulse method:
 complete, validated, the same catalog on one and two ranks, auto-stop
 from the new style's diagnostics, resume from a checkpoint; and with the
-subcycle method: complete, validated, resumed, on one rank only."""
+subcycle method: complete, validated, resumed, on one and two ranks."""
 import json
 import math
 import os
@@ -191,25 +191,29 @@ def test_impulse_run_settles_and_resumes(tmp_path):
 
 
 @pytest.mark.lammps
-def test_subcycle_run_completes_validates_and_resumes_on_one_rank(tmp_path):
+@pytest.mark.mpi
+def test_subcycle_run_completes_validates_and_resumes(tmp_path):
     scene = small(tmp_path, "sub", **{"numerics.contact_method": "subcycle",
                                       "numerics.auto_stop": False,
                                       "numerics.duration": 2.0e-4,
                                       "output.checkpoint_interval": 5.0e-5})
-    refused = workflow("run", scene, "--out", tmp_path / "np2", "--np", 2, "--no-analysis")
-    assert refused.returncode != 0
-    lines = [ln for ln in refused.stderr.splitlines() if ln.strip()]
-    assert lines[-1].startswith("error: --np = 2: contact_method = subcycle runs on one rank"), lines
-    out = tmp_path / "run"
-    res = workflow("run", scene, "--out", out, "--np", "auto", "--no-figures")
-    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-    assert "ranks:" not in res.stdout      # one rank, not chosen by size
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["validation"]["ok"], summary["validation"]
-    assert summary["bonds_broken"] > 10
-    log = (out / "log.lammps").read_text()
-    assert "fix             integrate all nve/subcycle" in log and "WARNING" not in log
+    runs = {}
+    for np_ in (1, 2):
+        out = tmp_path / f"np{np_}"
+        res = workflow("run", scene, "--out", out, "--np", np_, "--no-figures")
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["validation"]["ok"], summary["validation"]
+        assert summary["bonds_broken"] > 10
+        log = (out / "log.lammps").read_text()
+        assert "fix             integrate all nve/subcycle" in log and "WARNING" not in log
+        runs[np_] = (summary, catalog(out))
+    # as for impulse: two ranks sum in another order, so members of one ensemble
+    (s1, c1), (s2, c2) = runs[1], runs[2]
+    assert abs(s1["n_fragments"] - s2["n_fragments"]) <= max(2, 0.1 * s1["n_fragments"])
+    assert np.sum(c1["mass_kg"]) == pytest.approx(np.sum(c2["mass_kg"]), rel=1e-12)
     # cut back to the first checkpoint, resumed to the same end: the same bonds break
+    out = tmp_path / "np1"
     info = json.loads((out / "run.json").read_text())
     kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
     assert kept
@@ -220,7 +224,7 @@ def test_subcycle_run_completes_validates_and_resumes_on_one_rank(tmp_path):
         (cut / f"checkpoint.{step}.restart").unlink()
     from rundir.atomic import atomic_write_json
     atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
-    res = workflow("resume", cut, "--no-analysis")
+    res = workflow("resume", cut, "--np", 1, "--no-analysis")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     assert json.loads((cut / "run.json").read_text())["state"] == "complete"
 

@@ -65,7 +65,8 @@ def test_settings_file(paper):
     values = {ln.split()[1]: ln.split()[3] for ln in text.splitlines()
               if ln.startswith("variable")}
     assert set(values) == {"dt", "nsteps", "thermo_every", "snapshot_every", "skin",
-                           "neighbor_style", "comm_cutoff", "vmax", "overlap", "contact_method", "seed",
+                           "neighbor_style", "comm_cutoff", "vmax", "overlap", "contact_method",
+                           "substeps", "seed",
                            "check_every", "checkpoint_every", "checkpoint_wall", "l0_min",
                            "halt_move_fraction",
                            "stable_step_length", "dt_rule", "energy_tolerance",

@@ -69,15 +69,9 @@ def _np(text):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _resolve_np(np_, n_elements, contact_method="spring"):
-    """The ranks for ``--np``: ``auto`` by the scene's size; one for
-    ``contact_method = subcycle`` (fix nve/subcycle runs on one rank)."""
+def _resolve_np(np_, n_elements):
+    """The ranks for ``--np``: ``auto`` by the scene's size."""
     from .ranks import auto_ranks
-    if contact_method == "subcycle":
-        if np_ not in ("auto", 1):
-            raise SceneError(f"--np = {np_}: contact_method = subcycle runs on one rank "
-                             "(fix nve/subcycle); allowed --np 1 or auto")
-        return 1
     if np_ != "auto":
         return np_
     chosen = auto_ranks(n_elements)
@@ -311,7 +305,7 @@ def _generate_and_run(args):
     from .runner import run_lammps
     from rundir.state import read_state
     try:
-        status = run_lammps(gen.out, _resolve_np(args.np, system.atoms, num.contact_method),
+        status = run_lammps(gen.out, _resolve_np(args.np, system.atoms),
                             seed=gen.scene.numerics.seed, progress_every=args.progress,
                             driver=driver, lock=gen.lock)
         return _finish(args, gen.out, status, read_state(gen.out)["state"])
@@ -343,8 +337,7 @@ def _resume(args):
               f"({segment['checkpoint'] or 'no checkpoint: from the start'}) to step {nsteps}")
         atoms = generated.derived.system.atoms
         try:
-            status = run_lammps(run_dir, _resolve_np(args.np, atoms, generated.numerics.contact_method),
-                                nsteps,
+            status = run_lammps(run_dir, _resolve_np(args.np, atoms), nsteps,
                                 seed=generated.scene.numerics.seed,
                                 progress_every=args.progress, driver=driver, lock=lock,
                                 extra_vars=extra_vars, segment=segment)

@@ -31,6 +31,7 @@
 #include "error.h"
 #include "force.h"
 #include "lammps_compat.h"
+#include "fragment_format.h"
 #include "memory.h"
 #include "neighbor.h"
 #include "pair_hardcore_inelastic.h"
@@ -68,6 +69,7 @@ FixNVESubcycle::FixNVESubcycle(LAMMPS *lmp, int narg, char **arg) :
   size_vector = NVECTOR;
   global_freq = 1;
   extvector = 0;
+  comm_forward = COMM_SIZE;
   f_contact = nullptr;
   fc_nmax = 0;
   FixNVESubcycle::grow_arrays(atom->nmax);
@@ -107,10 +109,6 @@ void FixNVESubcycle::init()
   if (utils::strmatch(update->integrate_style, "^respa"))
     error->all(FLERR, std::string("fix nve/subcycle does not support run_style respa: it is a "
                                   "multiple-time-step integrator of its own"));
-  // within a step the substeps move elements that ghosts would need to follow
-  if (comm->nprocs > 1)
-    error->all(FLERR, "fix nve/subcycle runs on one MPI rank (this run has " +
-                          std::to_string(comm->nprocs) + "): the substeps do not yet update ghost atoms");
   if (domain->xperiodic || domain->yperiodic || domain->zperiodic)
     error->all(FLERR, std::string("fix nve/subcycle needs a non-periodic box: the substeps do "
                                   "not update periodic images"));
@@ -386,19 +384,73 @@ void FixNVESubcycle::expand(int a)
 void FixNVESubcycle::activate(int a, double t, bool zero_force)
 {
   if (active_stamp[a] == stamp) return;
-  active_stamp[a] = stamp;
-  active.push_back(a);
   double **x = atom->x;
   double **v = atom->v;
   for (int k = 0; k < 3; k++) {
     x[a][k] = x_start[a][k] + t * v[a][k];
     if (zero_force) f_contact[a][k] = 0.0;
   }
+  mark_active(a);
+}
+
+/* ----------------------------------------------------------------------
+   atom a is in the substeps from now on (where it is: its own position,
+   or that its owner sent for a ghost); its near pairs are looked at
+------------------------------------------------------------------------- */
+
+void FixNVESubcycle::mark_active(int a)
+{
+  active_stamp[a] = stamp;
+  active.push_back(a);
   for (int k = near_first[a]; k < near_first[a + 1]; k++) {
     const int p = near_other[k];
     if (pair_stamp[p] == stamp) continue;
     pair_stamp[p] = stamp;
     touching.push_back(p);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   ghosts: positions, velocities and whether in the substeps, from their
+   owners (after the first kick, and after each substep's drift)
+------------------------------------------------------------------------- */
+
+void FixNVESubcycle::exchange_ghosts()
+{
+  if (comm->nprocs > 1) fragment::forward_comm(comm, this, COMM_SIZE);
+}
+
+int FixNVESubcycle::pack_forward_comm(int n, int *list, double *buf, int /*pbc_flag*/, int * /*pbc*/)
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  int m = 0;
+  for (int k = 0; k < n; k++) {
+    const int i = list[k];
+    buf[m++] = x[i][0];
+    buf[m++] = x[i][1];
+    buf[m++] = x[i][2];
+    buf[m++] = v[i][0];
+    buf[m++] = v[i][1];
+    buf[m++] = v[i][2];
+    buf[m++] = active_stamp[i] == stamp ? 1.0 : 0.0;
+  }
+  return m;
+}
+
+void FixNVESubcycle::unpack_forward_comm(int n, int first, double *buf)
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  int m = 0;
+  for (int i = first; i < first + n; i++) {
+    x[i][0] = buf[m++];
+    x[i][1] = buf[m++];
+    x[i][2] = buf[m++];
+    v[i][0] = buf[m++];
+    v[i][1] = buf[m++];
+    v[i][2] = buf[m++];
+    if (buf[m++] != 0.0 && active_stamp[i] != stamp) mark_active(i);
   }
 }
 
@@ -463,6 +515,9 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
   stamp++;
   active.clear();
   touching.clear();
+  // the ghosts' kicked velocities: a pair with a ghost is looked at by
+  // both ranks, which must see the same paths
+  exchange_ghosts();
   if (nall > 0) std::memcpy(x_start[0], x[0], 3 * sizeof(double) * nall);
   if (dtv != near_dt) near_step = -1;
   double now = near_step < 0 ? 0.0 : (update->ntimestep - near_step) * dtv;
@@ -491,19 +546,28 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
     activate(j, 0.0, false);
   }
 
-  if (!active.empty()) {
+  // substeps wherever a rank has atoms in them: its neighbours exchange
+  // ghosts with it at every substep
+  int any = active.empty() ? 0 : 1;
+  if (comm->nprocs > 1) {
+    int mine = any;
+    MPI_Allreduce(&mine, &any, 1, MPI_INT, MPI_MAX, world);
+  }
+  if (any) {
     // the contact forces of the last substep carry over (an atom newly
     // active starts without: it touched nothing at the end of the last step)
     const double h = dtv / nsub;
     const double hf = 0.5 * h * force->ftm2v;
     for (int n = 1; n <= nsub; n++) {
       for (const int a : active) {
+        if (a >= nlocal) continue;    // a ghost moves with its owner
         const double hfm = hf / (rmass ? rmass[a] : mass[type[a]]);
         for (int c = 0; c < 3; c++) {
           v[a][c] += hfm * f_contact[a][c];
           x[a][c] += h * v[a][c];
         }
       }
+      exchange_ghosts();
       // an atom the contacts took off its line: all its pairs from now on
       if (near_skin > 0.0) {
         const double limit = 0.25 * near_skin * near_skin;
@@ -517,12 +581,13 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
       // bonds' dashpots see the half-step velocity, as with fix nve
       if (n == nsub) break;
       for (const int a : active) {
+        if (a >= nlocal) continue;
         const double hfm = hf / (rmass ? rmass[a] : mass[type[a]]);
         for (int c = 0; c < 3; c++) v[a][c] += hfm * f_contact[a][c];
       }
     }
   }
-  last_hf = active.empty() ? 0.0 : 0.5 * (dtv / nsub) * force->ftm2v;
+  last_hf = any ? 0.5 * (dtv / nsub) * force->ftm2v : 0.0;
 
   for (int i = 0; i < nlocal; i++) {
     if (active_stamp[i] == stamp) continue;
@@ -530,7 +595,8 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
     x[i][1] += dtv * v[i][1];
     x[i][2] += dtv * v[i][2];
   }
-  last_active = static_cast<double>(active.size());
+  last_active = static_cast<double>(std::count_if(active.begin(), active.end(),
+                                                  [nlocal](int a) { return a < nlocal; }));
   last_pairs = static_cast<double>(touching.size());
   total_atom_substeps += last_active * nsub;
   total_steps += 1.0;
@@ -565,19 +631,22 @@ void FixNVESubcycle::final_integrate()
 /* ----------------------------------------------------------------------
    1: atoms in the substeps in the last step, 2: pairs looked at in them,
    3: atom-substeps so far (the substeps' work), 4: substeps per step,
-   5: builds of the near pairs so far
+   5: builds of the near pairs so far (this rank's)
 ------------------------------------------------------------------------- */
 
 double FixNVESubcycle::compute_vector(int n)
 {
-  switch (n) {
-    case 0: return last_active;
-    case 1: return last_pairs;
-    case 2: return total_atom_substeps;
-    case 3: return nsub;
-    case 4: return near_builds;
-    default: return 0.0;
+  // 1-3 summed over ranks (collective: every rank asks, as thermo does);
+  // a pair with a ghost is looked at by both ranks
+  const double mine[3] = {last_active, last_pairs, total_atom_substeps};
+  if (n <= 2) {
+    double all = mine[n];
+    if (comm->nprocs > 1) MPI_Allreduce(&mine[n], &all, 1, MPI_DOUBLE, MPI_SUM, world);
+    return all;
   }
+  if (n == 3) return nsub;
+  if (n == 4) return near_builds;
+  return 0.0;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -35,6 +35,8 @@ class FixNVESubcycle : public Fix {
   void copy_arrays(int, int, int) override;
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
+  int pack_forward_comm(int, int *, double *, int, int *) override;
+  void unpack_forward_comm(int, int, double *) override;
 
   int substeps() const { return nsub; }
   // every pair closer than the longest d + the neighbour skin when LAMMPS
@@ -42,7 +44,7 @@ class FixNVESubcycle : public Fix {
   // style's energies and diagnostics
   void candidate_pairs(const std::vector<int> *&pi, const std::vector<int> *&pj);
 
-  enum { NVECTOR = 5, HORIZON = 32 };
+  enum { NVECTOR = 5, HORIZON = 32, COMM_SIZE = 7 };
 
  private:
   int nsub;                       // substeps per step
@@ -93,6 +95,8 @@ class FixNVESubcycle : public Fix {
   double deviation_sq(int a, double t, double now) const;
   void expand(int a);
   void activate(int a, double t, bool zero_force);
+  void mark_active(int a);
+  void exchange_ghosts();
   void contact_forces(double t);
 };
 

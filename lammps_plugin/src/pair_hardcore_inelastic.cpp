@@ -211,7 +211,7 @@ void PairHardcoreInelastic::compute(int eflag, int vflag)
 }
 
 /* ----------------------------------------------------------------------
-   energies and diagnostics with fix nve/subcycle (one rank): the
+   energies and diagnostics with fix nve/subcycle: the
    elastic energy of every pair of its candidates in contact
 ------------------------------------------------------------------------- */
 
@@ -233,7 +233,8 @@ void PairHardcoreInelastic::subcycled_energies()
     const double mred = mi * mj / (mi + mj);
     const double w = omega[itype][jtype];
     const double delta = d[itype][jtype] - sqrt(rsq);
-    ev_tally(i, j, nlocal, 1, 0.5 * mred * w * w * delta * delta, 0.0, 0.0, delx, dely, delz);
+    // a pair with a ghost is held by both ranks (newton off: half each)
+    ev_tally(i, j, nlocal, 0, 0.5 * mred * w * w * delta * delta, 0.0, 0.0, delx, dely, delz);
   }
   if (eflag_global) approach_diagnostics();
 }
@@ -297,7 +298,8 @@ void PairHardcoreInelastic::approach_diagnostics()
       const double reach = d[itype][jtype] + contact_skin;
       if (rsq >= reach * reach || rsq <= 0.0) return;
       // a pair with a ghost is seen on both ranks unless newton_pair is on
-      const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
+      // (the pairs of fix nve/subcycle: on both ranks always)
+      const double share = ((newton_pair && !subcycle_fix) || j < nlocal) ? 1.0 : 0.5;
       const double mj = rmass ? rmass[j] : mass[jtype];
       const double mred = mi * mj / (mi + mj);
       double pair_energy = 0.0;
