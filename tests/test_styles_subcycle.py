@@ -37,6 +37,7 @@ pair_style hardcore/inelastic vmax {vmax} overlap {overlap}
 pair_coeff 1 1 {D} {eta}
 {bonds}
 neighbor {D} nsq
+neigh_modify every 1 delay 0 check yes
 {fix}
 timestep {dt}
 run 0
@@ -128,6 +129,9 @@ def test_one_substep_with_bonds_is_fix_nve():
     ("fix 1 all nve/subcycle", "hardcore/inelastic", "fix ID all nve/subcycle N"),
     ("group one id 1\nfix 1 one nve/subcycle 4", "hardcore/inelastic", "must be for group all"),
     ("fix 1 all nve/subcycle 4", "hardcore/impulse", "needs pair_style hardcore/inelastic"),
+    ("fix 1 all nve/subcycle 4\nfix 2 all nve/subcycle 4", "hardcore/inelastic", "only one may be defined"),
+    ("neigh_modify delay 5\nfix 1 all nve/subcycle 4", "hardcore/inelastic", "needs neigh_modify every 1 delay 0"),
+    ("fix 1 all nve/subcycle 4\nminimize 0 0 10 10", "hardcore/inelastic", "minimize would see no contact forces"),
 ])
 def test_bad_use_is_a_one_line_error(tmp_path, fix, pair, message):
     coeff = "" if pair == "hardcore/impulse" else " vmax 1000 overlap 0.01"
@@ -140,6 +144,7 @@ create_atoms 1 single 0.01 0 0
 pair_style {pair}{coeff}
 pair_coeff 1 1 {D} 0.2
 neighbor 0.01 nsq
+neigh_modify every 1 delay 0 check yes
 {fix}
 timestep 1e-8
 run 10
@@ -175,6 +180,7 @@ mass 1 {MASS}
 pair_style hardcore/inelastic vmax {speed} overlap 0.01
 pair_coeff 1 1 {D} 0.5
 neighbor {D} bin
+neigh_modify every 1 delay 0 check yes
 {fix}
 timestep {h * max(nsub, 1)}
 run {steps}

@@ -33,6 +33,7 @@
 #include "lammps_compat.h"
 #include "fragment_format.h"
 #include "memory.h"
+#include "modify.h"
 #include "neighbor.h"
 #include "pair_hardcore_inelastic.h"
 #include "update.h"
@@ -70,6 +71,8 @@ FixNVESubcycle::FixNVESubcycle(LAMMPS *lmp, int narg, char **arg) :
   global_freq = 1;
   extvector = 0;
   comm_forward = COMM_SIZE;
+  create_attribute = 1;    // set_arrays(): an atom created later has no contact force
+  maxexchange = 3;
   f_contact = nullptr;
   fc_nmax = 0;
   FixNVESubcycle::grow_arrays(atom->nmax);
@@ -103,6 +106,18 @@ void FixNVESubcycle::init()
   if (!pair)
     error->all(FLERR, std::string("fix nve/subcycle needs pair_style hardcore/inelastic: it "
                                   "integrates that style's contacts"));
+  if (force->pair != pair)
+    error->all(FLERR, std::string("fix nve/subcycle needs pair_style hardcore/inelastic on its "
+                                  "own (not a sub-style of pair_style hybrid)"));
+  int nfixes = 0;
+  for (int k = 0; k < modify->nfix; k++)
+    if (utils::strmatch(modify->fix[k]->style, "^nve/subcycle$")) nfixes++;
+  if (nfixes > 1) error->all(FLERR, std::string("fix nve/subcycle: only one may be defined"));
+  // the candidate pairs hold while no atom has moved half the skin since
+  // LAMMPS rebuilt its lists: that check must run at every step
+  if (neighbor->every != 1 || neighbor->delay != 0 || !neighbor->dist_check)
+    error->all(FLERR, std::string("fix nve/subcycle needs neigh_modify every 1 delay 0 check yes "
+                                  "(its candidate pairs hold only while LAMMPS checks every step)"));
   if (pair->get_substeps() != nsub)
     error->all(FLERR, std::string("fix nve/subcycle: pair_style hardcore/inelastic was set up "
                                   "for another number of substeps (two fixes nve/subcycle?)"));
@@ -161,6 +176,11 @@ void FixNVESubcycle::copy_arrays(int i, int j, int /*delflag*/)
   f_contact[j][2] = f_contact[i][2];
 }
 
+void FixNVESubcycle::set_arrays(int i)
+{
+  f_contact[i][0] = f_contact[i][1] = f_contact[i][2] = 0.0;
+}
+
 int FixNVESubcycle::pack_exchange(int i, double *buf)
 {
   buf[0] = f_contact[i][0];
@@ -188,6 +208,7 @@ void FixNVESubcycle::setup(int /*vflag*/)
   build_adjacency();
   build_near(0.0);
   stamp++;
+  exchange_ghosts();    // the ghosts' velocities as their owners have them
   active.clear();
   touching.clear();
   const int nall = atom->nlocal + atom->nghost;
@@ -337,6 +358,7 @@ bool FixNVESubcycle::near_current(double now) const
   if (near_skin <= 0.0) return true;
   if (now + dtv > near_horizon * dtv * (1.0 + 1e-12)) return false;
   const int nall = atom->nlocal + atom->nghost;
+  if (nall == 0) return true;
   const double limit = 0.25 * near_skin * near_skin;
   // no atom is active yet: each is at the start of its straight path;
   // counting (not a break) keeps the loop free of branches
@@ -450,7 +472,12 @@ void FixNVESubcycle::unpack_forward_comm(int n, int first, double *buf)
     v[i][0] = buf[m++];
     v[i][1] = buf[m++];
     v[i][2] = buf[m++];
-    if (buf[m++] != 0.0 && active_stamp[i] != stamp) mark_active(i);
+    const bool owner_active = buf[m++] != 0.0;
+    if (owner_active && active_stamp[i] != stamp) mark_active(i);
+    else if (!owner_active && active_stamp[i] == stamp)
+      error->one(FLERR, "fix nve/subcycle: atom " + std::to_string(atom->tag[i]) +
+                            " is in the substeps here but not on its owner (a contact the "
+                            "ranks decided differently; please report)");
   }
 }
 
@@ -538,10 +565,12 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
     }
     const double ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
     double s = ww > 0.0 ? -(r[0] * w[0] + r[1] * w[1] + r[2] * w[2]) / ww : 0.0;
-    s = std::min(std::max(s, 0.0), dtv);
+    s = std::min(std::max(s, 0.0), nsub * (dtv / nsub));    // the last substep's time
     double dsq = 0.0;
     for (int c = 0; c < 3; c++) dsq += (r[c] + s * w[c]) * (r[c] + s * w[c]);
-    if (dsq >= cutsq[type[i]][type[j]]) continue;
+    // a margin over round-off: a pair the substeps would find in contact on
+    // straight paths is in them from the start, on every rank that holds it
+    if (dsq >= cutsq[type[i]][type[j]] * (1.0 + START_MARGIN)) continue;
     activate(i, 0.0, false);
     activate(j, 0.0, false);
   }
@@ -594,6 +623,8 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
     x[i][0] += dtv * v[i][0];
     x[i][1] += dtv * v[i][1];
     x[i][2] += dtv * v[i][2];
+    // outside the substeps an atom touches nothing: no carried force
+    f_contact[i][0] = f_contact[i][1] = f_contact[i][2] = 0.0;
   }
   last_active = static_cast<double>(std::count_if(active.begin(), active.end(),
                                                   [nlocal](int a) { return a < nlocal; }));
@@ -662,8 +693,14 @@ void *FixNVESubcycle::extract(const char *name, int &dim)
 
 double FixNVESubcycle::memory_usage()
 {
-  return static_cast<double>(nmax) * (6 * sizeof(double) + sizeof(bigint)) +
-      static_cast<double>(adj_other.size() + adj_first.size() + pair_i.size() + pair_j.size()) *
-      sizeof(int) +
-      static_cast<double>(pair_stamp.size()) * sizeof(bigint);
+  double bytes = static_cast<double>(fc_nmax) * 3 * sizeof(double);
+  bytes += static_cast<double>(nmax) * (3 * sizeof(double) + 2 * sizeof(bigint));
+  bytes += static_cast<double>(adj_other.capacity() + adj_first.capacity() + pair_i.capacity() +
+                               pair_j.capacity() + near_pairs.capacity() + near_first.capacity() +
+                               near_other.capacity() + active.capacity() + touching.capacity()) *
+      sizeof(int);
+  bytes += static_cast<double>(pair_stamp.capacity()) * sizeof(bigint);
+  bytes += static_cast<double>(ref.capacity()) * sizeof(double);
+  bytes += sparse.memory_usage();
+  return bytes;
 }

@@ -33,6 +33,7 @@ class FixNVESubcycle : public Fix {
   double memory_usage() override;
   void grow_arrays(int) override;
   void copy_arrays(int, int, int) override;
+  void set_arrays(int) override;
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
   int pack_forward_comm(int, int *, double *, int, int *) override;
@@ -45,6 +46,7 @@ class FixNVESubcycle : public Fix {
   void candidate_pairs(const std::vector<int> *&pi, const std::vector<int> *&pj);
 
   enum { NVECTOR = 5, HORIZON = 32, COMM_SIZE = 7 };
+  static constexpr double START_MARGIN = 1.0e-10;
 
  private:
   int nsub;                       // substeps per step

@@ -498,10 +498,13 @@ void PairHardcoreInelastic::init_style()
     if (utils::strmatch(modify->fix[k]->style, "^nve/subcycle$")) {
       auto *fix = dynamic_cast<FixNVESubcycle *>(modify->fix[k]);
       if (!fix) continue;
-      if (!subcycle_fix || fix->substeps() > substeps) substeps = fix->substeps();
+      substeps = fix->substeps();    // fix nve/subcycle allows only one of itself
       subcycle_fix = fix;
     }
   if (!subcycle_fix) neighbor->request(this, instance_me);
+  else if (update->whichflag == 2)
+    error->all(FLERR, std::string("pair_style hardcore/inelastic with fix nve/subcycle: minimize "
+                                  "would see no contact forces (the fix applies them); unfix it first"));
 
   // automatic contact skin: half the gap between the longest contact
   // distance and the shortest bond rest length, so that bonded neighbours
