@@ -52,3 +52,11 @@ def test_command_line_lists_every_subcommand():
     assert out.returncode == 0, out.stderr
     for name in ("styles", "scaling", "accuracy", "sorting", "stress", "render"):
         assert f"\n    {name} " in out.stdout
+
+
+def test_probe_reads_cases_as_numerics_overrides():
+    from benchmarks.probe import parse_case
+    assert parse_case("contact_method=subcycle,contact_overlap=0.00625") == {
+        "contact_method": "subcycle", "contact_overlap": 0.00625}
+    with pytest.raises(SystemExit, match="is not key=value"):
+        parse_case("contact_overlap")
