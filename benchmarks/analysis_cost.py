@@ -23,7 +23,7 @@ import subprocess
 import sys
 import time
 
-from .common import PAPER, REPO, lammps_version_of, loadavg, machine_stamp
+from .common import PAPER, REPO, built_worktree, lammps_version_of, loadavg, machine_stamp, remove_worktree
 
 NAME = "analysis"
 HELP = "the analysis of one run by stages, and make paper warm, against an earlier commit (make bench-analysis)"
@@ -59,19 +59,6 @@ def add_arguments(ap):
     ap.add_argument("--quick", action="store_true", help="one repeat of each: a check")
 
 
-def _worktree(commit, workdir):
-    """``commit`` checked out under ``workdir`` with its styles built; its root."""
-    src = Path(workdir) / "before-src"
-    if not (src / "analysis").is_dir():
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-f", "--detach", str(src), commit],
-                       check=True, capture_output=True)
-    build = src / "build"
-    subprocess.run(["cmake", "-S", str(src / "lammps_plugin"), "-B", str(build),
-                    "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
-    subprocess.run(["cmake", "--build", str(build), "-j", "2"], check=True, capture_output=True)
-    return src
-
-
 def _env(tree):
     env = dict(os.environ, PYTHONPATH=str(tree), FRAGMENT_BUILD_DIR=str(Path(tree) / "build"),
                MPLBACKEND="Agg", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
@@ -104,7 +91,7 @@ def measure(args, workdir, command):
     workdir = Path(workdir)
     load = [loadavg()]
     t0 = time.perf_counter()
-    trees = {"before": _worktree(args.before, workdir), "after": REPO}
+    trees = {"before": built_worktree(args.before, workdir), "after": REPO}
     run_dir = workdir / "ref"
     subprocess.run([sys.executable, "-m", "workflow", "run", str(PAPER), "--np", "1", "--out", str(run_dir),
                     "--force", "--no-analysis"], cwd=REPO, env=_env(REPO), check=True, capture_output=True)
@@ -126,8 +113,7 @@ def measure(args, workdir, command):
                 paper.append(dict(side=side, repeat=r, **times))
                 print(f"make paper: {side}, repeat {r}: {sum(times.values()):.1f} s", flush=True)
     finally:
-        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees["before"])],
-                       capture_output=True)
+        remove_worktree(trees["before"])
     load.append(loadavg())
     return dict(benchmark=NAME, command=command, quick=args.quick, before=args.before,
                 stamp=machine_stamp(lammps_version_of(run_dir), load=f"{load[0]} at the start, {load[1]} at the end"),

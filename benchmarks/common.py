@@ -173,6 +173,28 @@ def blas_kernel():
     return f"{b.get('internal_api', '?')} {b.get('version', '?')} {b.get('architecture', '?')}"
 
 
+def built_worktree(commit, workdir):
+    """``commit`` checked out in a git worktree ``workdir/before-src`` with
+    its styles built in its ``build/``; the worktree's root (remove it with
+    :func:`remove_worktree`)."""
+    import subprocess
+    src = Path(workdir) / "before-src"
+    if not (src / "lammps_plugin").is_dir():
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-f", "--detach", str(src), commit],
+                       check=True, capture_output=True)
+    build = src / "build"
+    subprocess.run(["cmake", "-S", str(src / "lammps_plugin"), "-B", str(build),
+                    "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", str(build), "-j", "2"], check=True, capture_output=True)
+    return src
+
+
+def remove_worktree(src):
+    """Remove a worktree of :func:`built_worktree` (what is left of it)."""
+    import subprocess
+    subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(src)], capture_output=True)
+
+
 def lammps_version_of(run_dir):
     """The LAMMPS version a run directory's log names ("29 Sep 2021 - Update 2"), or None."""
     from rundir import RunDir

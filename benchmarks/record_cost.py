@@ -13,30 +13,16 @@ same record.
 """
 import os
 from pathlib import Path
-import subprocess
 import time
 
 from rundir import files
 
-from .common import REPO, loadavg, machine_stamp, run_deck
+from .common import REPO, built_worktree, loadavg, machine_stamp, remove_worktree, run_deck
 
 NAME = "record-cost"
 HELP = "the break record's cost before and after it left the force computation (make bench-record-cost)"
 BEFORE = "8e8835d^"
 N, STEPS = 46, 510      # the shattering block of bench-scaling
-
-
-def build_before(workdir):
-    """The styles of :data:`BEFORE`, built in a worktree; its build dir."""
-    src = Path(workdir) / "before-src"
-    if not (src / "lammps_plugin").is_dir():
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-f", "--detach", str(src), BEFORE],
-                       check=True, capture_output=True)
-    build = src / "build"
-    subprocess.run(["cmake", "-S", str(src / "lammps_plugin"), "-B", str(build),
-                    "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
-    subprocess.run(["cmake", "--build", str(build), "-j", "2"], check=True, capture_output=True)
-    return build
 
 
 def add_arguments(ap):
@@ -49,7 +35,8 @@ def measure(args, workdir, command):
     from .styles import Block, Case, deck, reference
     load = loadavg()
     workdir = Path(workdir)
-    builds = {"before": build_before(workdir), "after": REPO / "build"}
+    before = built_worktree(BEFORE, workdir)
+    builds = {"before": before / "build", "after": REPO / "build"}
     ref = reference()
     block = Block(n=20 if args.quick else N, steps=STEPS, kind="hot")
     repeats = 1 if args.quick else args.repeats
@@ -78,8 +65,7 @@ def measure(args, workdir, command):
             os.environ.pop("FRAGMENT_BUILD_DIR", None)
         else:
             os.environ["FRAGMENT_BUILD_DIR"] = old_env
-        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force",
-                        str(workdir / "before-src")], capture_output=True)
+        remove_worktree(before)
     return dict(benchmark=NAME, command=command, quick=args.quick, before=BEFORE, n=block.n,
                 repeats=repeats, stamp=machine_stamp(load=load), wall_s=time.perf_counter() - t0,
                 runs=runs)

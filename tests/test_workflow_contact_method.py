@@ -126,6 +126,27 @@ def catalog(run):
     return np.genfromtxt(run / "fragments.csv", delimiter=",", names=True)
 
 
+def cut_back_to_first_checkpoint(out, cut):
+    """A copy of the finished run ``out`` in ``cut`` as a killed run would
+    leave it at its first checkpoint (the later ones and final.restart
+    gone); returns ``out``'s run.json."""
+    info = json.loads((out / "run.json").read_text())
+    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
+    assert kept
+    subprocess.run(["cp", "-r", str(out), str(cut)], check=True)
+    (cut / "final.restart").unlink()
+    for step in kept[1:]:
+        (cut / f"checkpoint.{step}.restart").unlink()
+    from rundir.atomic import atomic_write_json
+    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    return info
+
+
+def broken(text):
+    """The broken bonds of a break record, sorted (step and time left out)."""
+    return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
+
+
 @pytest.mark.lammps
 @pytest.mark.mpi
 def test_impulse_run_on_one_and_two_ranks(tmp_path):
@@ -169,25 +190,14 @@ def test_impulse_run_settles_and_resumes(tmp_path):
     derived = json.loads((out / "derived.json").read_text())["numerics"]
     assert info["steps"] < derived["nsteps"]
     # a copy cut back to its first checkpoint resumes to the same end
-    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
-    assert kept
-    whole = (out / "breaks.txt").read_text()
     cut = tmp_path / "cut"
-    subprocess.run(["cp", "-r", str(out), str(cut)], check=True)
-    (cut / "final.restart").unlink()
-    for step in kept[1:]:
-        (cut / f"checkpoint.{step}.restart").unlink()
-    from rundir.atomic import atomic_write_json
-    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    cut_back_to_first_checkpoint(out, cut)
     res = workflow("resume", cut, "--no-analysis")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     again = json.loads((cut / "run.json").read_text())
     # the settle window starts again at a resume, so it may end later
     assert again["state"] == "settled" and again["steps"] >= info["steps"]
-
-    def broken(text):
-        return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
-    assert broken((cut / "breaks.txt").read_text()) == broken(whole)
+    assert broken((cut / "breaks.txt").read_text()) == broken((out / "breaks.txt").read_text())
 
 
 @pytest.mark.lammps
@@ -214,20 +224,9 @@ def test_subcycle_run_completes_validates_and_resumes(tmp_path):
     assert np.sum(c1["mass_kg"]) == pytest.approx(np.sum(c2["mass_kg"]), rel=1e-12)
     # cut back to the first checkpoint, resumed to the same end: the same bonds break
     out = tmp_path / "np1"
-    info = json.loads((out / "run.json").read_text())
-    kept = sorted(int(n.split(".")[1]) for n in os.listdir(out) if n.startswith("checkpoint."))
-    assert kept
     cut = tmp_path / "cut"
-    subprocess.run(["cp", "-r", str(out), str(cut)], check=True)
-    (cut / "final.restart").unlink()
-    for step in kept[1:]:
-        (cut / f"checkpoint.{step}.restart").unlink()
-    from rundir.atomic import atomic_write_json
-    atomic_write_json(cut / "run.json", dict(info, state="killed", detail="test"))
+    cut_back_to_first_checkpoint(out, cut)
     res = workflow("resume", cut, "--np", 1, "--no-analysis")
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     assert json.loads((cut / "run.json").read_text())["state"] == "complete"
-
-    def broken(text):
-        return sorted(tuple(ln.split()[2:4]) for ln in text.splitlines() if not ln.startswith("#"))
     assert broken((cut / "breaks.txt").read_text()) == broken((out / "breaks.txt").read_text())

@@ -237,19 +237,7 @@ void FixHardcoreImpulse::build_candidates()
   const double cut = dmax + neighbor->skin;
   sparse.find(x, nlocal, nall, cut, cand_i, cand_j);
   // the candidates of each atom
-  const int npairs = static_cast<int>(cand_i.size());
-  cand_first.assign(nall + 1, 0);
-  for (int p = 0; p < npairs; p++) {
-    cand_first[cand_i[p] + 1]++;
-    cand_first[cand_j[p] + 1]++;
-  }
-  for (int a = 0; a < nall; a++) cand_first[a + 1] += cand_first[a];
-  cand_rows.resize(2 * static_cast<std::size_t>(npairs));
-  fill.assign(cand_first.begin(), cand_first.end() - 1);
-  for (int p = 0; p < npairs; p++) {
-    cand_rows[fill[cand_i[p]]++] = p;
-    cand_rows[fill[cand_j[p]]++] = p;
-  }
+  fragment::pairs_by_atom(nall, cand_i, cand_j, nullptr, cand_first, cand_rows, fill);
   (void) type;
   built_ncalls = neighbor->ncalls;
   built_nall = nall;

@@ -47,6 +47,25 @@
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
+namespace {
+// squared closest distance over 0 <= s <= s_max of atoms i and j flying
+// straight from where they are at their velocities
+double closest_sq(double **x, double **v, int i, int j, double s_max)
+{
+  double r[3], w[3];
+  for (int c = 0; c < 3; c++) {
+    r[c] = x[i][c] - x[j][c];
+    w[c] = v[i][c] - v[j][c];
+  }
+  const double ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+  double s = ww > 0.0 ? -(r[0] * w[0] + r[1] * w[1] + r[2] * w[2]) / ww : 0.0;
+  s = std::min(std::max(s, 0.0), s_max);
+  double dsq = 0.0;
+  for (int c = 0; c < 3; c++) dsq += (r[c] + s * w[c]) * (r[c] + s * w[c]);
+  return dsq;
+}
+}    // namespace
+
 /* ---------------------------------------------------------------------- */
 
 FixNVESubcycle::FixNVESubcycle(LAMMPS *lmp, int narg, char **arg) :
@@ -236,19 +255,8 @@ void FixNVESubcycle::build_adjacency()
   for (int i = 1; i <= atom->ntypes; i++)
     for (int j = 1; j <= atom->ntypes; j++) dsq = std::max(dsq, cutsq[i][j]);
   sparse.find(atom->x, atom->nlocal, nall, sqrt(dsq) + neighbor->skin, pair_i, pair_j);
+  fragment::pairs_by_atom(nall, pair_i, pair_j, nullptr, adj_first, adj_other, fill);
   const int npairs = static_cast<int>(pair_i.size());
-  adj_first.assign(nall + 1, 0);
-  for (int p = 0; p < npairs; p++) {
-    adj_first[pair_i[p] + 1]++;
-    adj_first[pair_j[p] + 1]++;
-  }
-  for (int a = 0; a < nall; a++) adj_first[a + 1] += adj_first[a];
-  adj_other.resize(2 * static_cast<std::size_t>(npairs));
-  std::vector<int> fill(adj_first.begin(), adj_first.end() - 1);
-  for (int p = 0; p < npairs; p++) {
-    adj_other[fill[pair_i[p]]++] = p;
-    adj_other[fill[pair_j[p]]++] = p;
-  }
   pair_stamp.assign(npairs, -1);
   adj_ncalls = neighbor->ncalls;
   adj_nall = nall;
@@ -294,34 +302,12 @@ void FixNVESubcycle::build_near(double /*now*/)
   for (int p = 0; p < npairs; p++) {
     const int i = pair_i[p], j = pair_j[p];
     if (near_skin > 0.0) {
-      double r[3], w[3];
-      for (int c = 0; c < 3; c++) {
-        r[c] = x[i][c] - x[j][c];
-        w[c] = v[i][c] - v[j][c];
-      }
-      const double ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-      double s = ww > 0.0 ? -(r[0] * w[0] + r[1] * w[1] + r[2] * w[2]) / ww : 0.0;
-      s = std::min(std::max(s, 0.0), horizon);
-      double dsq = 0.0;
-      for (int c = 0; c < 3; c++) dsq += (r[c] + s * w[c]) * (r[c] + s * w[c]);
       const double reach = sqrt(cutsq[type[i]][type[j]]) + near_skin;
-      if (dsq >= reach * reach) continue;
+      if (closest_sq(x, v, i, j, horizon) >= reach * reach) continue;
     }
     near_pairs.push_back(p);
   }
-  const int nnear = static_cast<int>(near_pairs.size());
-  near_first.assign(nall + 1, 0);
-  for (const int p : near_pairs) {
-    near_first[pair_i[p] + 1]++;
-    near_first[pair_j[p] + 1]++;
-  }
-  for (int a = 0; a < nall; a++) near_first[a + 1] += near_first[a];
-  near_other.resize(2 * static_cast<std::size_t>(nnear));
-  std::vector<int> fill(near_first.begin(), near_first.end() - 1);
-  for (const int p : near_pairs) {
-    near_other[fill[pair_i[p]]++] = p;
-    near_other[fill[pair_j[p]]++] = p;
-  }
+  fragment::pairs_by_atom(nall, pair_i, pair_j, &near_pairs, near_first, near_other, fill);
   near_step = update->ntimestep;
   near_builds += 1.0;
 }
@@ -558,16 +544,7 @@ void FixNVESubcycle::initial_integrate(int /*vflag*/)
   double **cutsq = pair->cutsq;
   for (const int p : near_pairs) {
     const int i = pair_i[p], j = pair_j[p];
-    double r[3], w[3];
-    for (int c = 0; c < 3; c++) {
-      r[c] = x[i][c] - x[j][c];
-      w[c] = v[i][c] - v[j][c];
-    }
-    const double ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-    double s = ww > 0.0 ? -(r[0] * w[0] + r[1] * w[1] + r[2] * w[2]) / ww : 0.0;
-    s = std::min(std::max(s, 0.0), nsub * (dtv / nsub));    // the last substep's time
-    double dsq = 0.0;
-    for (int c = 0; c < 3; c++) dsq += (r[c] + s * w[c]) * (r[c] + s * w[c]);
+    const double dsq = closest_sq(x, v, i, j, nsub * (dtv / nsub));    // to the last substep's time
     // a margin over round-off: a pair the substeps would find in contact on
     // straight paths is in them from the start, on every rank that holds it
     if (dsq >= cutsq[type[i]][type[j]] * (1.0 + START_MARGIN)) continue;
@@ -697,7 +674,8 @@ double FixNVESubcycle::memory_usage()
   bytes += static_cast<double>(nmax) * (3 * sizeof(double) + 2 * sizeof(bigint));
   bytes += static_cast<double>(adj_other.capacity() + adj_first.capacity() + pair_i.capacity() +
                                pair_j.capacity() + near_pairs.capacity() + near_first.capacity() +
-                               near_other.capacity() + active.capacity() + touching.capacity()) *
+                               near_other.capacity() + active.capacity() + touching.capacity() +
+                               fill.capacity()) *
       sizeof(int);
   bytes += static_cast<double>(pair_stamp.capacity()) * sizeof(bigint);
   bytes += static_cast<double>(ref.capacity()) * sizeof(double);

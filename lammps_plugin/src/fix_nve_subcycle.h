@@ -65,6 +65,7 @@ class FixNVESubcycle : public Fix {
   // velocity at the build, extrapolated) come within d + near_skin before
   // the horizon; each atom's near pairs (CSR, indices into pair_i/pair_j)
   std::vector<int> near_pairs, near_first, near_other;
+  std::vector<int> fill;      // scratch of the per-atom lists
   std::vector<double> ref;    // 6 per atom: x and v at the build
   double near_skin;           // 0: every pair of the list is near
   bigint near_step;           // the build's step

@@ -98,6 +98,29 @@ void SparsePairs::find(double **x, int nlocal, int nall, double cut, std::vector
   }
 }
 
+void LAMMPS_NS::fragment::pairs_by_atom(int nall, const std::vector<int> &pair_i,
+                                         const std::vector<int> &pair_j, const std::vector<int> *which,
+                                         std::vector<int> &first, std::vector<int> &rows,
+                                         std::vector<int> &fill)
+{
+  const int n = which ? static_cast<int>(which->size()) : static_cast<int>(pair_i.size());
+  auto pair_at = [which](int k) { return which ? (*which)[k] : k; };
+  first.assign(nall + 1, 0);
+  for (int k = 0; k < n; k++) {
+    const int p = pair_at(k);
+    first[pair_i[p] + 1]++;
+    first[pair_j[p] + 1]++;
+  }
+  for (int a = 0; a < nall; a++) first[a + 1] += first[a];
+  rows.resize(2 * static_cast<std::size_t>(n));
+  fill.assign(first.begin(), first.end() - 1);
+  for (int k = 0; k < n; k++) {
+    const int p = pair_at(k);
+    rows[fill[pair_i[p]]++] = p;
+    rows[fill[pair_j[p]]++] = p;
+  }
+}
+
 double SparsePairs::memory_usage() const
 {
   return static_cast<double>(cell_start.capacity() + table.capacity()) * sizeof(int) +

@@ -35,6 +35,13 @@ class SparsePairs {
   std::vector<int> cell_start, table;
 };
 
+// each atom's pairs, both ways (CSR): the pairs `which` (indices into
+// pair_i / pair_j, in their order; every pair if null) that atom a
+// belongs to are rows[first[a] .. first[a + 1]); `fill` is scratch
+void pairs_by_atom(int nall, const std::vector<int> &pair_i, const std::vector<int> &pair_j,
+                   const std::vector<int> *which, std::vector<int> &first, std::vector<int> &rows,
+                   std::vector<int> &fill);
+
 }    // namespace fragment
 }    // namespace LAMMPS_NS
 
